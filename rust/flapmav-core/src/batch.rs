@@ -1,0 +1,245 @@
+//! A batch of independent vehicles stepped together, in parallel over
+//! vehicles with rayon. Each vehicle is integrated by exactly the same
+//! sequential arithmetic whatever the batch size or thread count, so results
+//! are bit-identical for a vehicle alone, inside any batch, on any pool.
+
+use rayon::prelude::*;
+
+use crate::dynamics::State;
+use crate::error::{CoreError, CoreResult};
+use crate::params::VehicleParams;
+use crate::sim::{
+    Divergence, SimConfig, Until, Vehicle, check_carrier, check_state, validate_inputs,
+};
+
+/// Vehicles per rayon task: large enough to amortise scheduling, small enough
+/// to balance two cores on small batches.
+const CHUNK: usize = 8;
+
+/// Many vehicles, each with its own parameters, inputs, carrier and state.
+#[derive(Debug)]
+pub struct Batch {
+    vehicles: Vec<Vehicle>,
+    cfg: SimConfig,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl Batch {
+    /// A batch with one vehicle per parameter set, all at `initial` state.
+    /// `threads`: `None` = rayon's global pool, `Some(n)` = a private pool of n threads.
+    pub fn new(
+        params: &[VehicleParams],
+        initial: State,
+        cfg: SimConfig,
+        threads: Option<usize>,
+    ) -> CoreResult<Self> {
+        cfg.validate()?;
+        if params.is_empty() {
+            return Err(CoreError::config(
+                "num_vehicles",
+                "a batch needs at least one vehicle",
+            ));
+        }
+        let vehicles = params
+            .iter()
+            .map(|p| Vehicle::new(*p, initial))
+            .collect::<CoreResult<Vec<_>>>()?;
+        let pool = match threads {
+            None => None,
+            Some(n) if (1..=256).contains(&n) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| CoreError::config("num_threads", e.to_string()))?,
+            ),
+            Some(n) => {
+                return Err(CoreError::config(
+                    "num_threads",
+                    format!("must be in [1, 256], got {n}"),
+                ));
+            }
+        };
+        Ok(Self {
+            vehicles,
+            cfg,
+            pool,
+        })
+    }
+
+    /// Number of vehicles.
+    pub fn len(&self) -> usize {
+        self.vehicles.len()
+    }
+
+    /// Always false: a batch has at least one vehicle.
+    pub fn is_empty(&self) -> bool {
+        self.vehicles.is_empty()
+    }
+
+    /// The options every vehicle is integrated with.
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    /// The vehicles (read-only).
+    pub fn vehicles(&self) -> &[Vehicle] {
+        &self.vehicles
+    }
+
+    /// One vehicle (read-only).
+    pub fn vehicle(&self, i: usize) -> Option<&Vehicle> {
+        self.vehicles.get(i)
+    }
+
+    fn check_len(&self, field: &str, n: usize) -> CoreResult<()> {
+        if n == self.vehicles.len() {
+            Ok(())
+        } else {
+            Err(CoreError::config(
+                field,
+                format!(
+                    "expected {} rows (one per vehicle), got {n}",
+                    self.vehicles.len()
+                ),
+            ))
+        }
+    }
+
+    /// Set every vehicle's inputs [uRW, uLW, aRW1, aLW1, aRW2, aLW2]; all rows are
+    /// validated before any is applied, so a bad row changes nothing.
+    pub fn set_inputs(&mut self, inputs: &[[f64; 6]]) -> CoreResult<()> {
+        self.check_len("inputs", inputs.len())?;
+        for (i, row) in inputs.iter().enumerate() {
+            validate_inputs(i, row)?;
+        }
+        for (v, row) in self.vehicles.iter_mut().zip(inputs) {
+            v.set_inputs(row)?;
+        }
+        Ok(())
+    }
+
+    /// Set every vehicle's carrier frequency ω0 (rad/s); validated first.
+    pub fn set_carriers(&mut self, carriers_rad_s: &[f64]) -> CoreResult<()> {
+        self.check_len("carrier_rad_s", carriers_rad_s.len())?;
+        for (i, &w) in carriers_rad_s.iter().enumerate() {
+            check_carrier(i, w)?;
+        }
+        for (v, &w) in self.vehicles.iter_mut().zip(carriers_rad_s) {
+            v.set_carrier(w)?;
+        }
+        Ok(())
+    }
+
+    /// Overwrite every vehicle's state (time and phases unchanged); validated first.
+    pub fn set_states(&mut self, states: &[State]) -> CoreResult<()> {
+        self.check_len("states", states.len())?;
+        for (i, x) in states.iter().enumerate() {
+            check_state(i, x)?;
+        }
+        for (v, x) in self.vehicles.iter_mut().zip(states) {
+            v.set_state(*x)?;
+        }
+        Ok(())
+    }
+
+    /// Reset vehicle `i` to `state` at time 0 with both wings at λ = 0.
+    pub fn reset_vehicle(&mut self, i: usize, state: State) -> CoreResult<()> {
+        let n = self.vehicles.len();
+        let v = self.vehicles.get_mut(i).ok_or_else(|| {
+            CoreError::config("index", format!("vehicle index {i} out of range [0, {n})"))
+        })?;
+        check_state(i, &state)?;
+        v.reset(state)
+    }
+
+    /// Replace vehicle `i`'s parameters.
+    pub fn set_vehicle_params(&mut self, i: usize, params: VehicleParams) -> CoreResult<()> {
+        let n = self.vehicles.len();
+        let v = self.vehicles.get_mut(i).ok_or_else(|| {
+            CoreError::config("index", format!("vehicle index {i} out of range [0, {n})"))
+        })?;
+        v.set_params(params)
+    }
+
+    fn run<F: Fn(&mut Vehicle) + Sync + Send>(&mut self, f: F) {
+        let vehicles = &mut self.vehicles;
+        let mut work = move || {
+            vehicles
+                .par_chunks_mut(CHUNK)
+                .for_each(|chunk| chunk.iter_mut().for_each(&f));
+        };
+        match &self.pool {
+            Some(pool) => pool.install(work),
+            None => work(),
+        }
+    }
+
+    /// Advance every vehicle by `k` cycles of its right wing.
+    pub fn step(&mut self, k: u64) {
+        let cfg = self.cfg;
+        self.run(|v| {
+            v.advance(&cfg, Until::RightCycles(k), None);
+        });
+    }
+
+    /// Advance every vehicle by `duration_s` seconds of flight.
+    pub fn advance_time(&mut self, duration_s: f64) -> CoreResult<()> {
+        if !(duration_s.is_finite() && duration_s >= 0.0 && duration_s <= 1.0e4) {
+            return Err(CoreError::config(
+                "duration_s",
+                format!("must be in [0, 1e4] s, got {duration_s}"),
+            ));
+        }
+        let cfg = self.cfg;
+        self.run(|v| {
+            let t_end = v.time_s() + duration_s;
+            v.advance(&cfg, Until::Time(t_end), None);
+        });
+        Ok(())
+    }
+
+    /// Advance every vehicle by `k` right-wing cycles, sampling the state at
+    /// `samples_per_beat` equally spaced right-wing phases of every cycle.
+    /// Returns per vehicle the (time, state) samples. Sampling adds integrator
+    /// stops, so results agree with [`Batch::step`] to round-off, not bit for bit.
+    pub fn step_recorded(
+        &mut self,
+        k: u64,
+        samples_per_beat: u32,
+    ) -> CoreResult<Vec<Vec<(f64, State)>>> {
+        if !(1..=4096).contains(&samples_per_beat) {
+            return Err(CoreError::config(
+                "samples_per_beat",
+                format!("must be in [1, 4096], got {samples_per_beat}"),
+            ));
+        }
+        let cfg = self.cfg;
+        let mut out: Vec<Vec<(f64, State)>> = vec![Vec::new(); self.vehicles.len()];
+        let vehicles = &mut self.vehicles;
+        let mut work = || {
+            vehicles
+                .par_iter_mut()
+                .zip(out.par_iter_mut())
+                .for_each(|(v, o)| {
+                    *o = v.advance(&cfg, Until::RightCycles(k), Some(samples_per_beat));
+                });
+        };
+        match &self.pool {
+            Some(pool) => pool.install(work),
+            None => work(),
+        }
+        Ok(out)
+    }
+
+    /// Copy all states into `out` (row-major N×12).
+    pub fn write_states(&self, out: &mut [f64]) {
+        for (row, v) in out.chunks_exact_mut(12).zip(&self.vehicles) {
+            row.copy_from_slice(v.state());
+        }
+    }
+
+    /// Per vehicle, the divergence reason if it stopped.
+    pub fn divergences(&self) -> Vec<Option<Divergence>> {
+        self.vehicles.iter().map(|v| v.divergence()).collect()
+    }
+}

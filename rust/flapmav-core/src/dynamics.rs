@@ -1,0 +1,142 @@
+//! 6-DOF rigid-body flight equations (Sec. 5.1, Eq. 5.1–5.3).
+//!
+//! State `[x y z φ θ ψ u v w p q r]`: inertial position (m), Euler angles (rad),
+//! body velocity (m/s), body rates (rad/s). Body x points up (along the fuselage),
+//! y toward the right wing, z ventral; inertial x is up and gravity is −g along it.
+
+use crate::aero::Loads;
+use crate::params::VehicleParams;
+
+/// The 12-component flight state.
+pub type State = [f64; 12];
+
+/// Names of the state components, in order.
+pub const STATE_NAMES: [&str; 12] = [
+    "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+];
+
+/// Mass properties the flight equations need.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidBody {
+    /// Mass m (kg).
+    pub mass_kg: f64,
+    /// Gravity g (m/s²).
+    pub gravity_m_s2: f64,
+    /// Diagonal inertia [J_xx, J_yy, J_zz] (kg·m²).
+    pub inertia_kg_m2: [f64; 3],
+}
+
+impl RigidBody {
+    /// Mass properties of `p`.
+    pub fn new(p: &VehicleParams) -> Self {
+        Self {
+            mass_kg: p.mass_kg,
+            gravity_m_s2: p.gravity_m_s2,
+            inertia_kg_m2: p.inertia_diag(),
+        }
+    }
+}
+
+/// Rotation R_I^B from inertial to body axes, Eq. (5.2). Row-major.
+pub fn body_from_inertial(phi: f64, theta: f64, psi: f64) -> [[f64; 3]; 3] {
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    [
+        [cp * ct, sp * cf + cp * st * sf, sp * sf - cp * st * cf],
+        [-sp * ct, cp * cf - sp * st * sf, cp * sf + sp * st * cf],
+        [st, -ct * sf, ct * cf],
+    ]
+}
+
+/// Euler-rate matrix E(Φ) with Φ̇ = E ω, Eq. (5.3). Row-major. Singular at cos θ = 0.
+pub fn euler_rate_matrix(theta: f64, psi: f64) -> [[f64; 3]; 3] {
+    let (sp, cp) = psi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let tt = st / ct;
+    [
+        [cp / ct, -sp / ct, 0.0],
+        [sp, cp, 0.0],
+        [-tt * cp, tt * sp, 1.0],
+    ]
+}
+
+/// Time derivative of the state under body loads `loads`, Eq. (5.1)/(5.3):
+/// ṗ = R^T v, Φ̇ = E ω, v̇ = −ω × v + F/m + R [−g 0 0]ᵀ, ω̇ = J⁻¹ (M − ω × Jω).
+#[inline]
+pub fn state_derivative(body: &RigidBody, x: &State, loads: &Loads) -> State {
+    let [_, _, _, phi, theta, psi, u, v, w, p, q, r] = *x;
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    // Rows of R = R_I^B (Eq. 5.2).
+    let r00 = cp * ct;
+    let r01 = sp * cf + cp * st * sf;
+    let r02 = sp * sf - cp * st * cf;
+    let r10 = -sp * ct;
+    let r11 = cp * cf - sp * st * sf;
+    let r12 = cp * sf + sp * st * cf;
+    let r20 = st;
+    let r21 = -ct * sf;
+    let r22 = ct * cf;
+    // Inertial velocity R^T v.
+    let xd = r00 * u + r10 * v + r20 * w;
+    let yd = r01 * u + r11 * v + r21 * w;
+    let zd = r02 * u + r12 * v + r22 * w;
+    // Euler kinematics.
+    let inv_ct = 1.0 / ct;
+    let phid = (cp * p - sp * q) * inv_ct;
+    let thetad = sp * p + cp * q;
+    let psid = (-cp * p + sp * q) * st * inv_ct + r;
+    // Translational dynamics; gravity R [-g, 0, 0] uses the first column of R.
+    let inv_m = 1.0 / body.mass_kg;
+    let g = body.gravity_m_s2;
+    let ud = r * v - q * w + loads[0] * inv_m - g * r00;
+    let vd = p * w - r * u + loads[1] * inv_m - g * r10;
+    let wd = q * u - p * v + loads[2] * inv_m - g * r20;
+    // Rotational dynamics with diagonal J.
+    let [jx, jy, jz] = body.inertia_kg_m2;
+    let pd = (loads[3] - (q * r * jz - r * q * jy)) / jx;
+    let qd = (loads[4] - (r * p * jx - p * r * jz)) / jy;
+    let rd = (loads[5] - (p * q * jy - q * p * jx)) / jz;
+    [xd, yd, zd, phid, thetad, psid, ud, vd, wd, pd, qd, rd]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_is_orthonormal_and_matches_hover_identity() {
+        let r = body_from_inertial(0.3, -0.2, 1.1);
+        for i in 0..3 {
+            for j in 0..3 {
+                let dot: f64 = (0..3).map(|k| r[i][k] * r[j][k]).sum();
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((dot - want).abs() < 1e-15);
+            }
+        }
+        let id = body_from_inertial(0.0, 0.0, 0.0);
+        assert_eq!(id, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+    }
+
+    #[test]
+    fn euler_rates_agree_with_matrix_form() {
+        let body = RigidBody::new(&VehicleParams::nominal());
+        let x: State = [0.0, 0.0, 0.0, 0.2, -0.3, 0.7, 0.0, 0.0, 0.0, 1.0, -2.0, 0.5];
+        let d = state_derivative(&body, &x, &[0.0; 6]);
+        let e = euler_rate_matrix(x[4], x[5]);
+        for i in 0..3 {
+            let want: f64 = (0..3).map(|k| e[i][k] * x[9 + k]).sum();
+            assert!((d[3 + i] - want).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn free_fall_at_level_attitude() {
+        let body = RigidBody::new(&VehicleParams::nominal());
+        let d = state_derivative(&body, &[0.0; 12], &[0.0; 6]);
+        assert_eq!(d[6], -9.82);
+        assert!(d.iter().enumerate().all(|(i, v)| i == 6 || *v == 0.0));
+    }
+}

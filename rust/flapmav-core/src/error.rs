@@ -1,0 +1,53 @@
+//! The one error type of the core. Every user-reachable failure is a value of
+//! [`CoreError`]; nothing in the core panics on user input.
+
+use thiserror::Error;
+
+/// Errors returned by the core. The binding crate maps each variant to one
+/// Python exception class (see `flapmav_env/errors.py`).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CoreError {
+    /// A vehicle parameter or configuration value is outside its allowed range.
+    #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
+    InvalidParameter {
+        /// Name of the offending field (as spelled in the API).
+        field: String,
+        /// The rejected value.
+        value: f64,
+        /// Human-readable allowed range, e.g. `"(0, 90) deg"`.
+        allowed: &'static str,
+    },
+    /// A control input (amplitude, phase rate, carrier) is outside its range.
+    #[error("invalid input `{field}` of vehicle {vehicle} = {value}: allowed {allowed}")]
+    InvalidInput {
+        /// Name of the input, e.g. `aRW1`.
+        field: String,
+        /// Index of the vehicle in the batch.
+        vehicle: usize,
+        /// The rejected value.
+        value: f64,
+        /// Human-readable allowed range.
+        allowed: &'static str,
+    },
+    /// A configuration choice (enum-like string, count, size) is invalid.
+    #[error("invalid config `{field}`: {message}")]
+    InvalidConfig {
+        /// Name of the offending option.
+        field: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+}
+
+/// Result alias of the core.
+pub type CoreResult<T> = Result<T, CoreError>;
+
+impl CoreError {
+    /// Shorthand constructor for [`CoreError::InvalidConfig`].
+    pub fn config(field: &str, message: impl Into<String>) -> Self {
+        CoreError::InvalidConfig {
+            field: field.to_string(),
+            message: message.into(),
+        }
+    }
+}

@@ -1,0 +1,37 @@
+//! # flapmav-core
+//!
+//! A pure-Rust simulator of the insect-scale flapping-wing micro air vehicle of
+//! Vernekar (2012, Ohio State MS thesis): two independently driven triangular
+//! wings with a split-cycle wingbeat (different up/down-stroke amplitudes, a
+//! continuity patch, a phase-rate input per wing), instantaneous blade-element
+//! aerodynamics, and 6-DOF rigid-body flight.
+//!
+//! Frames, units and every deviation from the thesis text are documented in
+//! `docs/model.md`. All quantities are SI; equation numbers refer to the thesis.
+//!
+//! Modules, bottom-up:
+//! - [`params`]: vehicle parameters and derived constants (Eq. 2.2, 2.3, 5.8);
+//! - [`wingbeat`]: the split-cycle forcing μ(λ) (Eq. 2.15–2.37);
+//! - [`aero`]: instantaneous wing loads (Eq. 2.1–2.14);
+//! - [`dynamics`]: the flight equations (Eq. 5.1–5.3);
+//! - [`quadrature`], [`averaging`]: cycle averages (Ch. 3);
+//! - [`limit_cycle`]: the periodic hover orbit;
+//! - [`sim`]: segment-aligned RK4 for one vehicle; [`batch`]: many in parallel.
+
+pub mod aero;
+pub mod averaging;
+pub mod batch;
+pub mod dynamics;
+pub mod error;
+pub mod limit_cycle;
+pub mod params;
+pub mod quadrature;
+pub mod sim;
+pub mod wingbeat;
+
+pub use batch::Batch;
+pub use dynamics::State;
+pub use error::{CoreError, CoreResult};
+pub use params::VehicleParams;
+pub use sim::{Divergence, Fidelity, SimConfig, Until, Vehicle};
+pub use wingbeat::{Stroke, StrokeRule, Wing, WingInputs};

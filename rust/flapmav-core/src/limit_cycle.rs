@@ -1,0 +1,72 @@
+//! The hover limit cycle: the state at λ = 0 of the zero-mean periodic
+//! solution of the longitudinal equations linearised about hover, forced by
+//! the zero-mean part of the trim loads (see `docs/model.md`, "Hover limit cycle").
+//!
+//! q̇ = (My − ⟨My⟩)/J_yy, θ̇ = q, u̇ = (Fx − ⟨Fx⟩)/m, ẇ = (Fz − ⟨Fz⟩)/m − g θ,
+//! ẋ = u, ż = w, each of q, θ, u, w, x, z with zero cycle mean. The zero-mean
+//! n-th antiderivative of a T-periodic zero-mean f, at t = 0, is
+//! −(−1)ⁿ Tⁿ⁻¹/n! ∫₀ᵀ f(s) Bₙ(s/T) ds with Bₙ the Bernoulli polynomials.
+//! Open-loop hover started anywhere else drifts off within about a second.
+
+use std::f64::consts::TAU;
+
+use crate::aero::{AeroCoeffs, wing_loads_at};
+use crate::dynamics::State;
+use crate::params::VehicleParams;
+use crate::quadrature::integrate_cycle;
+use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
+
+fn bernoulli(n: usize, x: f64) -> f64 {
+    match n {
+        1 => x - 0.5,
+        2 => x * x - x + 1.0 / 6.0,
+        3 => x * x * x - 1.5 * x * x + 0.5 * x,
+        _ => x * x * x * x - 2.0 * x * x * x + x * x - 1.0 / 30.0,
+    }
+}
+
+/// State at λ = 0 (both wings) of the hover limit cycle of `p` with trim inputs
+/// (a1 = a2 = 0.5, u = 0) at carrier `carrier_rad_s` (normally ω*), patch width
+/// from `p`. Lateral components are exactly 0.
+pub fn hover_limit_cycle(p: &VehicleParams, carrier_rad_s: f64, rule: StrokeRule) -> State {
+    let c = AeroCoeffs::new(p);
+    let shape = CycleShape::new(WingInputs::TRIM.a1, WingInputs::TRIM.a2, p.patch_width_rad);
+    let period = TAU / carrier_rad_s;
+    let loads = |seg: usize, l: f64| {
+        let r = wing_loads_at(&c, Wing::Right, &shape, seg, l, carrier_rad_s, rule);
+        let le = wing_loads_at(&c, Wing::Left, &shape, seg, l, carrier_rad_s, rule);
+        [r[0] + le[0], r[2] + le[2], r[4] + le[4]]
+    };
+    // Cycle means of Fx, Fz, My.
+    let mean = integrate_cycle(&shape, loads).map(|v| v / TAU);
+    // ∫₀ᵀ f̃(s) Bₙ(s/T) ds = (1/ω) ∫₀^{2π} f̃(λ) Bₙ(λ/2π) dλ for n = 1..4,
+    // f̃ ∈ {Fx/m, Fz/m, My/J_yy} with their means removed.
+    let scale = [1.0 / p.mass_kg, 1.0 / p.mass_kg, 1.0 / p.inertia_yy_kg_m2];
+    let moments: [f64; 12] = integrate_cycle(&shape, |seg, l| {
+        let f = loads(seg, l);
+        let x = l / TAU;
+        let mut out = [0.0; 12];
+        for (k, out_k) in out.chunks_exact_mut(4).enumerate() {
+            let fk = (f[k] - mean[k]) * scale[k];
+            for (n, o) in out_k.iter_mut().enumerate() {
+                *o = fk * bernoulli(n + 1, x);
+            }
+        }
+        out
+    });
+    let antiderivative = |k: usize, n: usize| {
+        let sign = if n % 2 == 0 { -1.0 } else { 1.0 }; // −(−1)ⁿ
+        let fact = [1.0, 1.0, 2.0, 6.0, 24.0][n];
+        sign * period.powi(n as i32 - 1) / fact * moments[4 * k + n - 1] / carrier_rad_s
+    };
+    let (fx, fz, my) = (0, 1, 2);
+    let g = p.gravity_m_s2;
+    let mut x = [0.0; 12];
+    x[0] = antiderivative(fx, 2);
+    x[2] = antiderivative(fz, 2) - g * antiderivative(my, 4);
+    x[4] = antiderivative(my, 2);
+    x[6] = antiderivative(fx, 1);
+    x[8] = antiderivative(fz, 1) - g * antiderivative(my, 3);
+    x[10] = antiderivative(my, 1);
+    x
+}

@@ -1,0 +1,525 @@
+//! Time integration of one vehicle: segment-aligned fixed-step RK4.
+//!
+//! Each wing runs its own chain of cycles at phase rate ω0 (1 + u). The
+//! integrator stops at every segment boundary of either wing (where μ̇ jumps),
+//! splits each interval between boundaries into equal RK4 steps no longer than
+//! one `steps_per_beat`-th of the faster wing's period, and evaluates each
+//! wing's loads with the formulas of the segment the interval lies in, so
+//! one-sided limits are used at the ends. A wing takes the latest inputs set
+//! for it at the start of each of its cycles (λ = 0) and holds them for the
+//! whole cycle.
+
+use std::f64::consts::TAU;
+
+use crate::aero::{AeroCoeffs, Loads, wing_loads_at};
+use crate::averaging::cycle_average_closed_form;
+use crate::dynamics::{RigidBody, State, state_derivative};
+use crate::error::{CoreError, CoreResult};
+use crate::params::VehicleParams;
+use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
+
+/// Which load model drives the flight equations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Fidelity {
+    /// Instantaneous blade-element loads (the truth model, Ch. 2 / Sec. 5.1).
+    #[default]
+    BladeElement,
+    /// Closed-form cycle-averaged loads of each wing's current cycle (the
+    /// nonlinear control design model, Eq. 5.3); patches are ignored (ε = 0 forms).
+    Averaged,
+}
+
+/// Integrator and model options shared by every vehicle of a batch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Minimum RK4 steps per wingbeat (of the faster wing). Default 80, which
+    /// gives ≈5e-7 relative position error after 0.25 s of hover (see tests).
+    pub steps_per_beat: u32,
+    /// How the stroke form is chosen in each segment.
+    pub stroke_rule: StrokeRule,
+    /// Load model.
+    pub fidelity: Fidelity,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            steps_per_beat: 80,
+            stroke_rule: StrokeRule::Physical,
+            fidelity: Fidelity::BladeElement,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Check the options.
+    pub fn validate(&self) -> CoreResult<()> {
+        if !(4..=65_536).contains(&self.steps_per_beat) {
+            return Err(CoreError::config(
+                "steps_per_beat",
+                format!(
+                    "must be an integer in [4, 65536], got {}",
+                    self.steps_per_beat
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Why a vehicle stopped being integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Divergence {
+    /// A state component became NaN or infinite.
+    NonFinite,
+    /// |cos θ| fell below 1e-6: the Euler-angle kinematics (Eq. 5.3) are singular.
+    GimbalLock,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WingState {
+    /// Phase λ in [0, 2π) of the current cycle (rad).
+    phase_rad: f64,
+    /// Inputs of the current cycle.
+    active: WingInputs,
+    /// Latest inputs set; taken at the next cycle start.
+    pending: WingInputs,
+    shape: CycleShape,
+    /// Cycle-averaged loads of the current cycle (averaged fidelity).
+    averaged: Loads,
+    /// Completed cycles since construction or the last reset.
+    cycles: u64,
+}
+
+/// Validate one vehicle's six inputs [uRW, uLW, aRW1, aLW1, aRW2, aLW2].
+pub fn validate_inputs(vehicle: usize, inputs: &[f64; 6]) -> CoreResult<()> {
+    const NAMES: [&str; 6] = ["uRW", "uLW", "aRW1", "aLW1", "aRW2", "aLW2"];
+    for (k, (&v, name)) in inputs.iter().zip(NAMES).enumerate() {
+        let (ok, allowed) = if k < 2 {
+            (v > -1.0 && v < 1.0, "(-1, 1) (|u| < 1)")
+        } else {
+            ((0.0..=1.0).contains(&v), "[0, 1] rad")
+        };
+        if !ok || !v.is_finite() {
+            return Err(CoreError::InvalidInput {
+                field: name.to_string(),
+                vehicle,
+                value: v,
+                allowed,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Split an input vector into the right and left wings' triples.
+pub fn wing_inputs(inputs: &[f64; 6]) -> [WingInputs; 2] {
+    [
+        WingInputs {
+            a1: inputs[2],
+            a2: inputs[4],
+            u: inputs[0],
+        },
+        WingInputs {
+            a1: inputs[3],
+            a2: inputs[5],
+            u: inputs[1],
+        },
+    ]
+}
+
+/// Join two wing triples into [uRW, uLW, aRW1, aLW1, aRW2, aLW2].
+pub fn input_vector(w: &[WingInputs; 2]) -> [f64; 6] {
+    [w[0].u, w[1].u, w[0].a1, w[1].a1, w[0].a2, w[1].a2]
+}
+
+/// When an advance stops.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Until {
+    /// After the right wing has completed this many more cycles.
+    RightCycles(u64),
+    /// At this absolute time (s).
+    Time(f64),
+}
+
+/// One simulated vehicle: parameters, flight state, both wings' cycle state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    params: VehicleParams,
+    coeffs: AeroCoeffs,
+    body: RigidBody,
+    state: State,
+    time_s: f64,
+    carrier_rad_s: f64,
+    wings: [WingState; 2],
+    divergence: Option<Divergence>,
+    /// ∫ state dt over the last completed right-wing cycle and its duration.
+    last_cycle_integral: State,
+    last_cycle_duration_s: f64,
+    running_integral: State,
+    running_duration_s: f64,
+}
+
+impl Vehicle {
+    /// A vehicle at `state`, time 0, both wings at λ = 0 with trim inputs, carrier ω* of `params`.
+    pub fn new(params: VehicleParams, state: State) -> CoreResult<Self> {
+        params.validate()?;
+        let mut v = Self {
+            coeffs: AeroCoeffs::new(&params),
+            body: RigidBody::new(&params),
+            carrier_rad_s: params.omega_star_rad_s(),
+            params,
+            state,
+            time_s: 0.0,
+            wings: [Self::fresh_wing(&params); 2],
+            divergence: None,
+            last_cycle_integral: [0.0; 12],
+            last_cycle_duration_s: 0.0,
+            running_integral: [0.0; 12],
+            running_duration_s: 0.0,
+        };
+        v.reset(state)?;
+        Ok(v)
+    }
+
+    fn fresh_wing(p: &VehicleParams) -> WingState {
+        let t = WingInputs::TRIM;
+        WingState {
+            phase_rad: 0.0,
+            active: t,
+            pending: t,
+            shape: CycleShape::new(t.a1, t.a2, p.patch_width_rad),
+            averaged: [0.0; 6],
+            cycles: 0,
+        }
+    }
+
+    /// Put the vehicle at `state`, time 0, both wings at λ = 0; keeps inputs and carrier.
+    pub fn reset(&mut self, state: State) -> CoreResult<()> {
+        check_state(0, &state)?;
+        self.state = state;
+        self.time_s = 0.0;
+        for w in &mut self.wings {
+            w.phase_rad = 0.0;
+            w.cycles = 0;
+        }
+        self.divergence = None;
+        self.last_cycle_integral = [0.0; 12];
+        self.last_cycle_duration_s = 0.0;
+        self.running_integral = [0.0; 12];
+        self.running_duration_s = 0.0;
+        Ok(())
+    }
+
+    /// Replace the parameters (rebuilds the derived constants).
+    pub fn set_params(&mut self, params: VehicleParams) -> CoreResult<()> {
+        params.validate()?;
+        self.params = params;
+        self.coeffs = AeroCoeffs::new(&params);
+        self.body = RigidBody::new(&params);
+        for w in &mut self.wings {
+            w.shape = CycleShape::new(w.active.a1, w.active.a2, params.patch_width_rad);
+        }
+        Ok(())
+    }
+
+    /// Parameters of this vehicle.
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+    /// Current state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// Current time (s).
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+    /// Carrier frequency ω0 (rad/s).
+    pub fn carrier_rad_s(&self) -> f64 {
+        self.carrier_rad_s
+    }
+    /// Each wing's phase λ (rad), [right, left].
+    pub fn wing_phases_rad(&self) -> [f64; 2] {
+        [self.wings[0].phase_rad, self.wings[1].phase_rad]
+    }
+    /// Completed cycles of [right, left] wing since the last reset.
+    pub fn wing_cycles(&self) -> [u64; 2] {
+        [self.wings[0].cycles, self.wings[1].cycles]
+    }
+    /// The latest inputs set (taken by each wing at its next cycle start).
+    pub fn pending_inputs(&self) -> [f64; 6] {
+        input_vector(&[self.wings[0].pending, self.wings[1].pending])
+    }
+    /// Inputs of each wing's current cycle.
+    pub fn active_inputs(&self) -> [f64; 6] {
+        input_vector(&[self.wings[0].active, self.wings[1].active])
+    }
+    /// Why the vehicle stopped, if it diverged.
+    pub fn divergence(&self) -> Option<Divergence> {
+        self.divergence
+    }
+    /// Mean of the state over the last completed right-wing cycle (exact for
+    /// the RK4 solution: the integral is integrated as extra ODE components).
+    /// `None` before the first completed cycle.
+    pub fn last_cycle_mean(&self) -> Option<State> {
+        (self.last_cycle_duration_s > 0.0).then(|| {
+            self.last_cycle_integral
+                .map(|v| v / self.last_cycle_duration_s)
+        })
+    }
+
+    /// Set the inputs for the wings' next cycles (validated).
+    pub fn set_inputs(&mut self, inputs: &[f64; 6]) -> CoreResult<()> {
+        validate_inputs(0, inputs)?;
+        let [r, l] = wing_inputs(inputs);
+        self.wings[0].pending = r;
+        self.wings[1].pending = l;
+        Ok(())
+    }
+
+    /// Set the carrier frequency ω0 (rad/s).
+    pub fn set_carrier(&mut self, carrier_rad_s: f64) -> CoreResult<()> {
+        check_carrier(0, carrier_rad_s)?;
+        self.carrier_rad_s = carrier_rad_s;
+        Ok(())
+    }
+
+    /// Overwrite the flight state (time and wing phases unchanged).
+    pub fn set_state(&mut self, state: State) -> CoreResult<()> {
+        check_state(0, &state)?;
+        self.state = state;
+        self.divergence = None;
+        Ok(())
+    }
+
+    fn latch(&mut self, w: usize, cfg: &SimConfig) {
+        let eps = self.params.patch_width_rad;
+        let ws = &mut self.wings[w];
+        ws.active = ws.pending;
+        ws.shape = CycleShape::new(ws.active.a1, ws.active.a2, eps);
+        if cfg.fidelity == Fidelity::Averaged {
+            let wing = Wing::BOTH[w];
+            ws.averaged =
+                cycle_average_closed_form(&self.coeffs, wing, ws.active, self.carrier_rad_s);
+        }
+    }
+
+    /// Integrate until `until`; returns the (time, state) samples taken at
+    /// `samples_per_beat` equally spaced right-wing phases if asked.
+    pub fn advance(
+        &mut self,
+        cfg: &SimConfig,
+        until: Until,
+        samples_per_beat: Option<u32>,
+    ) -> Vec<(f64, State)> {
+        let mut record = Vec::new();
+        let start_cycles = self.wings[0].cycles;
+        let n_beat = f64::from(cfg.steps_per_beat);
+        let sample_dphi = samples_per_beat.map(|s| TAU / f64::from(s.max(1)));
+        while self.divergence.is_none() {
+            match until {
+                Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => break,
+                Until::Time(t_end) if self.time_s >= t_end => break,
+                _ => {}
+            }
+            for w in 0..2 {
+                if self.wings[w].phase_rad == 0.0 {
+                    self.latch(w, cfg);
+                }
+            }
+            // Next stop of each wing: its next segment boundary (or sample phase).
+            let mut seg = [0usize; 2];
+            let mut next = [0.0f64; 2];
+            let mut dt_w = [0.0f64; 2];
+            let mut omega = [0.0f64; 2];
+            let mut stop_is_sample = false;
+            for w in 0..2 {
+                let ws = &self.wings[w];
+                omega[w] = self.carrier_rad_s * (1.0 + ws.active.u);
+                seg[w] = ws.shape.segment_of(ws.phase_rad);
+                next[w] = ws.shape.bounds[seg[w] + 1];
+                if let (0, Some(d)) = (w, sample_dphi) {
+                    let mut j = (ws.phase_rad / d).floor() + 1.0;
+                    if j * d <= ws.phase_rad {
+                        j += 1.0;
+                    }
+                    if j * d <= next[w] {
+                        next[w] = j * d;
+                        stop_is_sample = true;
+                    }
+                }
+                dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
+            }
+            let mut dt = dt_w[0].min(dt_w[1]);
+            let mut hits_end = false;
+            if let Until::Time(t_end) = until {
+                if t_end - self.time_s <= dt {
+                    dt = t_end - self.time_s;
+                    hits_end = true;
+                }
+            }
+            let h_max = (TAU / omega[0].max(omega[1])) / n_beat;
+            let n = ((dt / h_max) - 1e-9).ceil().max(1.0) as u32;
+            let before = self.state;
+            let integral = self.integrate_interval(cfg, &seg, &omega, dt, n);
+            for (r, i) in self.running_integral.iter_mut().zip(integral) {
+                *r += i;
+            }
+            self.running_duration_s += dt;
+            // Advance phases; snap a wing that reached its stop to the exact value.
+            let mut right_wrapped = false;
+            let mut right_snapped = false;
+            for w in 0..2 {
+                let period = TAU / omega[w];
+                let ws = &mut self.wings[w];
+                if dt_w[w] - dt <= 1e-12 * period {
+                    right_snapped |= w == 0;
+                    if next[w] >= TAU {
+                        ws.phase_rad = 0.0;
+                        ws.cycles += 1;
+                        right_wrapped |= w == 0;
+                    } else {
+                        ws.phase_rad = next[w];
+                    }
+                } else {
+                    ws.phase_rad += omega[w] * dt;
+                }
+            }
+            self.time_s = match until {
+                Until::Time(t_end) if hits_end => t_end,
+                _ => self.time_s + dt,
+            };
+            if right_wrapped {
+                self.last_cycle_integral = self.running_integral;
+                self.last_cycle_duration_s = self.running_duration_s;
+                self.running_integral = [0.0; 12];
+                self.running_duration_s = 0.0;
+            }
+            if let Some(reason) = diverged(&self.state) {
+                self.state = before;
+                self.divergence = Some(reason);
+                break;
+            }
+            if stop_is_sample && right_snapped {
+                record.push((self.time_s, self.state));
+            }
+        }
+        record
+    }
+
+    /// Loads on the vehicle at offset `tau` (s) into the current interval.
+    #[inline]
+    fn loads_at(&self, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], tau: f64) -> Loads {
+        match cfg.fidelity {
+            Fidelity::Averaged => {
+                let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
+                std::array::from_fn(|k| a[k] + b[k])
+            }
+            Fidelity::BladeElement => {
+                let mut total = [0.0; 6];
+                for w in 0..2 {
+                    let ws = &self.wings[w];
+                    let lambda = ws.phase_rad + omega[w] * tau;
+                    let l = wing_loads_at(
+                        &self.coeffs,
+                        Wing::BOTH[w],
+                        &ws.shape,
+                        seg[w],
+                        lambda,
+                        omega[w],
+                        cfg.stroke_rule,
+                    );
+                    for k in 0..6 {
+                        total[k] += l[k];
+                    }
+                }
+                total
+            }
+        }
+    }
+
+    /// `n` RK4 steps over an interval of length `dt` inside which no wing
+    /// crosses a segment boundary. Returns ∫ state dt over the interval
+    /// (integrated as 12 extra ODE components, so it is exact for the RK4 solution).
+    fn integrate_interval(
+        &mut self,
+        cfg: &SimConfig,
+        seg: &[usize; 2],
+        omega: &[f64; 2],
+        dt: f64,
+        n: u32,
+    ) -> State {
+        let h = dt / f64::from(n);
+        let mut x = self.state;
+        let mut integral = [0.0; 12];
+        let mut loads_start = self.loads_at(cfg, seg, omega, 0.0);
+        for i in 0..n {
+            let t0 = f64::from(i) * h;
+            let loads_mid = self.loads_at(cfg, seg, omega, t0 + 0.5 * h);
+            let loads_end = self.loads_at(cfg, seg, omega, if i + 1 == n { dt } else { t0 + h });
+            let k1 = state_derivative(&self.body, &x, &loads_start);
+            let x2: State = std::array::from_fn(|j| x[j] + 0.5 * h * k1[j]);
+            let k2 = state_derivative(&self.body, &x2, &loads_mid);
+            let x3: State = std::array::from_fn(|j| x[j] + 0.5 * h * k2[j]);
+            let k3 = state_derivative(&self.body, &x3, &loads_mid);
+            let x4: State = std::array::from_fn(|j| x[j] + h * k3[j]);
+            let k4 = state_derivative(&self.body, &x4, &loads_end);
+            for j in 0..12 {
+                // RK4 for the augmented component ∫x: its stage derivatives are the stage states.
+                integral[j] += h / 6.0 * (x[j] + 2.0 * x2[j] + 2.0 * x3[j] + x4[j]);
+                x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+            }
+            loads_start = loads_end;
+        }
+        self.state = x;
+        integral
+    }
+}
+
+fn diverged(x: &State) -> Option<Divergence> {
+    if x.iter().any(|v| !v.is_finite()) {
+        Some(Divergence::NonFinite)
+    } else if x[4].cos().abs() < 1e-6 {
+        Some(Divergence::GimbalLock)
+    } else {
+        None
+    }
+}
+
+/// Check that a state is finite and away from the Euler-angle singularity.
+pub fn check_state(vehicle: usize, x: &State) -> CoreResult<()> {
+    for (k, &v) in x.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(CoreError::InvalidInput {
+                field: format!("state[{k}] ({})", crate::dynamics::STATE_NAMES[k]),
+                vehicle,
+                value: v,
+                allowed: "finite",
+            });
+        }
+    }
+    if x[4].abs() >= 1.5 {
+        return Err(CoreError::InvalidInput {
+            field: "state[4] (theta)".to_string(),
+            vehicle,
+            value: x[4],
+            allowed: "|theta| < 1.5 rad (Euler kinematics are singular at pi/2)",
+        });
+    }
+    Ok(())
+}
+
+/// Check a carrier frequency ω0 (rad/s).
+pub fn check_carrier(vehicle: usize, omega: f64) -> CoreResult<()> {
+    if omega.is_finite() && omega > 0.0 && omega <= 1.0e5 {
+        Ok(())
+    } else {
+        Err(CoreError::InvalidInput {
+            field: "carrier_rad_s".to_string(),
+            vehicle,
+            value: omega,
+            allowed: "(0, 1e5] rad/s",
+        })
+    }
+}
