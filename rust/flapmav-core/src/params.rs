@@ -93,6 +93,54 @@ fn check(field: &str, value: f64, ok: bool, allowed: &'static str) -> CoreResult
     }
 }
 
+/// Generates the by-name field access used by bindings and randomisation.
+macro_rules! named_fields {
+    ($($field:ident),* $(,)?) => {
+        impl VehicleParams {
+            /// Names of all fields, in declaration order.
+            pub const FIELD_NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
+
+            /// Value of the field called `name`, if there is one.
+            pub fn get_field(&self, name: &str) -> Option<f64> {
+                match name {
+                    $(stringify!($field) => Some(self.$field),)*
+                    _ => None,
+                }
+            }
+
+            /// Set the field called `name`; `false` if there is no such field
+            /// (the value is not validated here: call [`VehicleParams::validate`]).
+            pub fn set_field(&mut self, name: &str, value: f64) -> bool {
+                match name {
+                    $(stringify!($field) => { self.$field = value; true })*
+                    _ => false,
+                }
+            }
+        }
+    };
+}
+
+named_fields!(
+    mass_kg,
+    gravity_m_s2,
+    air_density_kg_m3,
+    alpha_deg,
+    cl_scale,
+    cd_scale,
+    chord_m,
+    chord_station_m,
+    wing_length_m,
+    body_width_m,
+    root_dx_right_m,
+    root_dx_left_m,
+    root_dz_right_m,
+    root_dz_left_m,
+    inertia_xx_kg_m2,
+    inertia_yy_kg_m2,
+    inertia_zz_kg_m2,
+    patch_width_rad,
+);
+
 impl VehicleParams {
     /// The project's nominal vehicle (see the type docs).
     pub const fn nominal() -> Self {

@@ -1,5 +1,28 @@
+//! PyO3 bindings of `flapmav-core`, built by maturin into the private module
+//! `flapmav_env._core`. This crate only converts arguments, releases the GIL
+//! around the pure-Rust work and maps errors; all physics lives in the core.
+
+mod arrays;
+mod batch;
+mod errors;
+mod functions;
+mod params;
+
 use pyo3::prelude::*;
+
+/// Native core of flapmav_env (private: import from `flapmav_env`).
 #[pymodule]
-fn _core(_m: &Bound<PyModule>) -> PyResult<()> {
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<params::PyVehicleParams>()?;
+    m.add_class::<batch::PyBatch>()?;
+    m.add_function(wrap_pyfunction!(batch::py_hover_limit_cycle, m)?)?;
+    m.add_function(wrap_pyfunction!(functions::wing_loads, m)?)?;
+    m.add_function(wrap_pyfunction!(functions::cycle_average, m)?)?;
+    m.add("STATE_NAMES", flapmav_core::dynamics::STATE_NAMES.to_vec())?;
+    m.add(
+        "INPUT_NAMES",
+        vec!["uRW", "uLW", "aRW1", "aLW1", "aRW2", "aLW2"],
+    )?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

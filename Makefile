@@ -1,0 +1,43 @@
+# One place for the project's commands. `make demo` and `make test` are the
+# README's two fresh-machine commands; both set up the environment first.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+UV := $(VENV)/bin/uv
+export OMP_NUM_THREADS ?= 1
+
+.PHONY: setup demo test check lint rust-test py-test clean
+
+# Create the venv with uv (from PyPI) and build the native module in release mode.
+setup: $(VENV)/.deps-stamp
+	$(VENV)/bin/maturin develop --release --uv --quiet
+	@$(PY) -c "import flapmav_env, sys; print('flapmav_env', flapmav_env.__version__, 'ready in', sys.prefix)"
+
+$(VENV)/.deps-stamp: pyproject.toml
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check uv
+	$(UV) pip install --quiet -p $(PY) "maturin>=1.9,<2" "numpy>=1.24" "matplotlib>=3.7" "pytest>=8" "scipy>=1.11" "ruff>=0.6" "mypy>=1.10"
+	touch $@
+
+demo: setup
+	$(VENV)/bin/flapmav demo
+
+lint: setup
+	cargo fmt --all -- --check
+	cargo clippy --release --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p flapmav-core --quiet
+	$(VENV)/bin/ruff check flapmav_env tests
+	$(VENV)/bin/ruff format --check flapmav_env tests
+	$(PY) -m mypy.stubtest flapmav_env._core --ignore-missing-stub
+
+rust-test:
+	cargo test --release -p flapmav-core --quiet
+
+py-test: setup
+	$(PY) -m pytest -q
+
+# The whole quality gate and test suite (what CI runs).
+test: lint rust-test py-test
+
+clean:
+	rm -rf $(VENV) target

@@ -1,0 +1,44 @@
+"""flapmav_env: a Rust simulator and Gymnasium environment of an insect-scale
+flapping-wing micro air vehicle (Vernekar 2012, Ohio State MS thesis).
+
+The simulator core is the private native module ``flapmav_env._core``; this
+package re-exports its public objects:
+
+- :class:`VehicleParams`: one vehicle's physical parameters (SI units);
+- :class:`Batch`: N vehicles stepped together (GIL released, parallel);
+- :func:`hover_limit_cycle`, :func:`wing_loads`, :func:`cycle_average`.
+
+Frames, units and conventions: ``docs/model.md``.
+"""
+
+from __future__ import annotations
+
+from flapmav_env import errors
+from flapmav_env._core import (
+    INPUT_NAMES,
+    STATE_NAMES,
+    Batch,
+    VehicleParams,
+    __version__,
+    cycle_average,
+    hover_limit_cycle,
+    wing_loads,
+)
+from flapmav_env.errors import FlapMAVError
+
+TRIM_INPUTS: tuple[float, ...] = (0.0, 0.0, 0.5, 0.5, 0.5, 0.5)
+"""Hover trim inputs [uRW, uLW, aRW1, aLW1, aRW2, aLW2]."""
+
+__all__ = [
+    "INPUT_NAMES",
+    "STATE_NAMES",
+    "TRIM_INPUTS",
+    "Batch",
+    "FlapMAVError",
+    "VehicleParams",
+    "__version__",
+    "cycle_average",
+    "errors",
+    "hover_limit_cycle",
+    "wing_loads",
+]

@@ -1,0 +1,49 @@
+"""Exceptions raised by flapmav_env.
+
+Every error the package raises on bad input derives from :class:`FlapMAVError`
+and also from the builtin a caller would expect (``ValueError`` for values
+out of range or wrong shapes, ``TypeError`` for wrong types or dtypes), so both
+``except FlapMAVError`` and ``except ValueError`` work. The native module never
+raises ``pyo3_runtime.PanicException``: an internal failure surfaces as
+:class:`SimulationError`.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DTypeError",
+    "FlapMAVError",
+    "InvalidConfigError",
+    "InvalidInputError",
+    "InvalidParameterError",
+    "ShapeError",
+    "SimulationError",
+]
+
+
+class FlapMAVError(Exception):
+    """Base class of every flapmav_env exception."""
+
+
+class InvalidParameterError(FlapMAVError, ValueError):
+    """A vehicle parameter is outside its allowed range (the message names field and range)."""
+
+
+class InvalidInputError(FlapMAVError, ValueError):
+    """A control input, state or action is outside its allowed range or not finite."""
+
+
+class InvalidConfigError(FlapMAVError, ValueError):
+    """An option (fidelity, steps per beat, thread count, ...) is invalid."""
+
+
+class ShapeError(FlapMAVError, ValueError):
+    """An array argument has the wrong shape."""
+
+
+class DTypeError(FlapMAVError, TypeError):
+    """An argument has the wrong type or dtype."""
+
+
+class SimulationError(FlapMAVError, RuntimeError):
+    """An internal failure of the simulator (a bug: please report it)."""

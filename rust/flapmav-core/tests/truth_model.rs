@@ -1,0 +1,259 @@
+//! Analytic cases, convergence and determinism of the truth model.
+
+use flapmav_core::aero::AeroCoeffs;
+use flapmav_core::averaging::cycle_average_numeric;
+use flapmav_core::limit_cycle::hover_limit_cycle;
+use flapmav_core::{Batch, SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs};
+
+const TRIM: [f64; 6] = [0.0, 0.0, 0.5, 0.5, 0.5, 0.5];
+
+#[test]
+fn hover_trim_balances_weight_at_eps_zero() {
+    for p in [VehicleParams::nominal(), VehicleParams::perturbed()] {
+        let p = VehicleParams {
+            patch_width_rad: 0.0,
+            ..p
+        };
+        let c = AeroCoeffs::new(&p);
+        let w = p.omega_star_rad_s();
+        let r = cycle_average_numeric(
+            &c,
+            Wing::Right,
+            WingInputs::TRIM,
+            0.0,
+            w,
+            StrokeRule::Physical,
+        );
+        let l = cycle_average_numeric(
+            &c,
+            Wing::Left,
+            WingInputs::TRIM,
+            0.0,
+            w,
+            StrokeRule::Physical,
+        );
+        let fx = r[0] + l[0];
+        assert!(
+            (fx - p.weight_n()).abs() <= 1e-9 * p.weight_n(),
+            "Fx {fx} vs mg {}",
+            p.weight_n()
+        );
+        // Eq. (3.29): each wing's mean y-force vanishes.
+        assert!(r[1].abs() <= 1e-12 * fx && l[1].abs() <= 1e-12 * fx);
+        // Mirror-symmetric inputs: the net roll and yaw moments cancel.
+        let m_scale = r[5].abs();
+        assert!(m_scale > 0.0);
+        assert!((r[3] + l[3]).abs() <= 1e-12 * m_scale, "Mx {}", r[3] + l[3]);
+        assert!((r[5] + l[5]).abs() <= 1e-12 * m_scale, "Mz {}", r[5] + l[5]);
+    }
+}
+
+/// Position after 0.25 s of open-loop hover from rest at trim, ε = 0.1.
+fn hover_from_rest(steps_per_beat: u32) -> [f64; 3] {
+    let cfg = SimConfig {
+        steps_per_beat,
+        ..SimConfig::default()
+    };
+    let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
+    v.set_inputs(&TRIM).expect("inputs");
+    v.advance(&cfg, Until::Time(0.25), None);
+    let x = v.state();
+    [x[0], x[1], x[2]]
+}
+
+fn rel_err(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    d / (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt()
+}
+
+#[test]
+fn convergence_is_fourth_order_and_default_meets_1e_minus_6() {
+    let reference = hover_from_rest(2048);
+    let ns = [16u32, 32, 64, 128];
+    let errs: Vec<f64> = ns
+        .iter()
+        .map(|&n| rel_err(hover_from_rest(n), reference))
+        .collect();
+    for (n, e) in ns.iter().zip(&errs) {
+        eprintln!("steps/beat {n:5}: relative position error {e:.3e}");
+    }
+    for k in 1..errs.len() {
+        let order = (errs[k - 1] / errs[k]).log2();
+        assert!(
+            (3.5..4.6).contains(&order),
+            "observed order {order} between {} and {}",
+            ns[k - 1],
+            ns[k]
+        );
+    }
+    let default_err = rel_err(
+        hover_from_rest(SimConfig::default().steps_per_beat),
+        reference,
+    );
+    eprintln!(
+        "default ({}): {default_err:.3e}",
+        SimConfig::default().steps_per_beat
+    );
+    assert!(default_err <= 1e-6, "default error {default_err:e}");
+}
+
+#[test]
+fn limit_cycle_start_stays_near_hover_while_rest_start_tumbles() {
+    let cfg = SimConfig::default();
+    let drift = |x: &[f64; 12]| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    for (eps, max_drift_m, max_pitch_rad) in [(0.0, 3e-3, 2e-3), (0.1, 2e-2, 2.5e-2)] {
+        let p = VehicleParams {
+            patch_width_rad: eps,
+            ..VehicleParams::nominal()
+        };
+        let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
+        let mut on = Vehicle::new(p, x0).expect("vehicle");
+        let mut rest = Vehicle::new(p, [0.0; 12]).expect("vehicle");
+        on.advance(&cfg, Until::Time(1.0), None);
+        rest.advance(&cfg, Until::Time(1.0), None);
+        // On the orbit: at eps = 0 only the second-order drift of the periodic
+        // forcing remains (millimetres per second); at eps = 0.1 the patches add
+        // a small mean My and Fz, so pitch and z drift slowly.
+        assert!(
+            drift(on.state()) < max_drift_m,
+            "eps {eps}: on-orbit drift {}",
+            drift(on.state())
+        );
+        assert!(
+            on.state()[4].abs() < max_pitch_rad,
+            "eps {eps}: on-orbit pitch {}",
+            on.state()[4]
+        );
+        // From rest, the missing pitch-rate offset of the orbit (q(0) = -0.23 rad/s)
+        // becomes a mean pitch rate: the vehicle tumbles.
+        assert!(
+            rest.state()[4].abs() > 0.2,
+            "eps {eps}: rest pitch {}",
+            rest.state()[4]
+        );
+        assert!(
+            drift(rest.state()) > 0.3,
+            "eps {eps}: rest drift {}",
+            drift(rest.state())
+        );
+    }
+}
+
+fn mixed_batch(n: usize, threads: Option<usize>) -> Batch {
+    let params: Vec<VehicleParams> = (0..n)
+        .map(|i| VehicleParams {
+            mass_kg: 9e-5 * (1.0 + 0.2 * ((i as f64) * 0.37).sin()),
+            alpha_deg: 45.0 + 5.0 * ((i as f64) * 0.11).cos(),
+            ..VehicleParams::nominal()
+        })
+        .collect();
+    let mut b = Batch::new(&params, [0.0; 12], SimConfig::default(), threads).expect("batch");
+    let inputs: Vec<[f64; 6]> = (0..n)
+        .map(|i| {
+            let s = (i as f64 * 0.7).sin();
+            [
+                0.02 * s,
+                -0.015 * s,
+                0.5 + 0.03 * s,
+                0.5 - 0.02 * s,
+                0.49,
+                0.51,
+            ]
+        })
+        .collect();
+    b.set_inputs(&inputs).expect("inputs");
+    b
+}
+
+fn states_of(b: &Batch) -> Vec<f64> {
+    let mut out = vec![0.0; 12 * b.len()];
+    b.write_states(&mut out);
+    out
+}
+
+#[test]
+fn bit_identical_for_any_thread_count_and_batch_position() {
+    let n = 1000;
+    let mut one = mixed_batch(n, Some(1));
+    let mut three = mixed_batch(n, Some(3));
+    let mut global = mixed_batch(n, None);
+    for b in [&mut one, &mut three, &mut global] {
+        b.step(3);
+    }
+    let (s1, s3, sg) = (states_of(&one), states_of(&three), states_of(&global));
+    assert!(s1.iter().zip(&s3).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(s1.iter().zip(&sg).all(|(a, b)| a.to_bits() == b.to_bits()));
+    // Vehicle 537 alone equals vehicle 537 inside the batch of 1000.
+    let i = 537;
+    let p = *one.vehicle(i).expect("vehicle").params();
+    let mut alone = Batch::new(&[p], [0.0; 12], SimConfig::default(), Some(2)).expect("batch");
+    let s = (i as f64 * 0.7).sin();
+    alone
+        .set_inputs(&[[
+            0.02 * s,
+            -0.015 * s,
+            0.5 + 0.03 * s,
+            0.5 - 0.02 * s,
+            0.49,
+            0.51,
+        ]])
+        .expect("inputs");
+    alone.step(3);
+    let a = states_of(&alone);
+    assert!(
+        a.iter()
+            .zip(&s1[12 * i..12 * i + 12])
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    );
+}
+
+#[test]
+fn diverged_vehicle_is_flagged_and_isolated() {
+    // A vehicle with absurdly small inertia spins up and goes non-finite or
+    // hits the Euler singularity; its neighbour is untouched.
+    let bad = VehicleParams {
+        inertia_yy_kg_m2: 1e-16,
+        ..VehicleParams::nominal()
+    };
+    let good = VehicleParams::nominal();
+    let mut b = Batch::new(&[good, bad], [0.0; 12], SimConfig::default(), Some(2)).expect("batch");
+    b.set_inputs(&[TRIM, [0.0, 0.0, 0.9, 0.9, 0.1, 0.1]])
+        .expect("inputs");
+    b.step(200);
+    let div = b.divergences();
+    assert!(div[0].is_none());
+    assert!(div[1].is_some(), "{div:?}");
+    let s = states_of(&b);
+    assert!(
+        s.iter().all(|v| v.is_finite()),
+        "a flagged vehicle keeps its last finite state"
+    );
+    let mut ref_b = Batch::new(&[good], [0.0; 12], SimConfig::default(), Some(1)).expect("batch");
+    ref_b.set_inputs(&[TRIM]).expect("inputs");
+    ref_b.step(200);
+    assert_eq!(states_of(&ref_b), s[..12].to_vec());
+}
+
+#[test]
+fn inputs_are_validated_before_any_row_applies() {
+    let mut b = mixed_batch(3, Some(1));
+    let before: Vec<[f64; 6]> = b.vehicles().iter().map(|v| v.pending_inputs()).collect();
+    let err = b
+        .set_inputs(&[TRIM, [0.0, 1.0, 0.5, 0.5, 0.5, 0.5], TRIM])
+        .expect_err("u = 1 is out of range");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("uLW") && msg.contains("vehicle 1") && msg.contains("(-1, 1)"),
+        "{msg}"
+    );
+    let after: Vec<[f64; 6]> = b.vehicles().iter().map(|v| v.pending_inputs()).collect();
+    assert_eq!(before, after);
+    let err = b
+        .set_inputs(&[TRIM, TRIM, [0.0, 0.0, 1.2, 0.5, 0.5, 0.5]])
+        .expect_err("a > 1");
+    assert!(err.to_string().contains("aRW1"));
+    let err = b
+        .set_inputs(&[TRIM, TRIM, [0.0, 0.0, f64::NAN, 0.5, 0.5, 0.5]])
+        .expect_err("NaN");
+    assert!(err.to_string().contains("aRW1"));
+}

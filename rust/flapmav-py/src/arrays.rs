@@ -1,0 +1,78 @@
+//! Strict extraction of NumPy arguments: float64 arrays of an exact shape,
+//! with errors that name the argument, the expected and the received shape/dtype.
+
+use numpy::{
+    PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+
+use crate::errors::{Kind, error};
+
+fn describe(obj: &Bound<'_, PyAny>) -> String {
+    match obj.cast::<PyUntypedArray>() {
+        Ok(a) => format!("array of dtype {} and shape {:?}", a.dtype(), a.shape()),
+        Err(_) => format!(
+            "object of type {}",
+            obj.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_else(|_| "?".into())
+        ),
+    }
+}
+
+/// Extract a float64 array of shape `(rows, cols)` as row-major rows.
+pub fn rows<const K: usize>(
+    obj: &Bound<'_, PyAny>,
+    field: &str,
+    rows: usize,
+) -> PyResult<Vec<[f64; K]>> {
+    let want = format!("a float64 numpy array of shape ({rows}, {K})");
+    let arr: PyReadonlyArrayDyn<'_, f64> = match obj.cast::<PyArrayDyn<f64>>() {
+        Ok(a) => a.readonly(),
+        Err(_) => {
+            return Err(error(
+                Kind::DType,
+                format!("`{field}` must be {want}; got {}", describe(obj)),
+            ));
+        }
+    };
+    let view = arr.as_array();
+    if view.shape() != [rows, K] {
+        return Err(error(
+            Kind::Shape,
+            format!("`{field}` must be {want}; got shape {:?}", view.shape()),
+        ));
+    }
+    let mut out = Vec::with_capacity(rows);
+    for r in view.outer_iter() {
+        let mut row = [0.0; K];
+        for (dst, src) in row.iter_mut().zip(r.iter()) {
+            *dst = *src;
+        }
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// Extract a float64 vector of length `n`.
+pub fn vector(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<f64>> {
+    let want = format!("a float64 numpy array of shape ({n},)");
+    let arr: PyReadonlyArrayDyn<'_, f64> = match obj.cast::<PyArrayDyn<f64>>() {
+        Ok(a) => a.readonly(),
+        Err(_) => {
+            return Err(error(
+                Kind::DType,
+                format!("`{field}` must be {want}; got {}", describe(obj)),
+            ));
+        }
+    };
+    let view = arr.as_array();
+    if view.shape() != [n] {
+        return Err(error(
+            Kind::Shape,
+            format!("`{field}` must be {want}; got shape {:?}", view.shape()),
+        ));
+    }
+    Ok(view.iter().copied().collect())
+}

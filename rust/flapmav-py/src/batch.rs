@@ -1,0 +1,475 @@
+//! `Batch`: N vehicles stepped together. Arguments are extracted while holding
+//! the GIL; the stepping itself runs in `py.detach` (GIL released), in parallel.
+
+use flapmav_core::limit_cycle::hover_limit_cycle;
+use flapmav_core::{Batch, Divergence, Fidelity, SimConfig, State, StrokeRule};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
+use pyo3::prelude::*;
+use pyo3::types::PySequence;
+
+use crate::arrays;
+use crate::errors::{Kind, core_err, error, guarded};
+use crate::params::PyVehicleParams;
+
+/// Parse a stroke-rule name.
+pub fn stroke_rule(name: &str) -> PyResult<StrokeRule> {
+    match name {
+        "physical" => Ok(StrokeRule::Physical),
+        "thesis" => Ok(StrokeRule::Thesis),
+        other => Err(error(
+            Kind::InvalidConfig,
+            format!("`stroke_rule` must be 'physical' or 'thesis', got {other:?}"),
+        )),
+    }
+}
+
+fn fidelity(name: &str) -> PyResult<Fidelity> {
+    match name {
+        "blade_element" => Ok(Fidelity::BladeElement),
+        "averaged" => Ok(Fidelity::Averaged),
+        other => Err(error(
+            Kind::InvalidConfig,
+            format!("`fidelity` must be 'blade_element' or 'averaged', got {other:?}"),
+        )),
+    }
+}
+
+fn fidelity_name(f: Fidelity) -> &'static str {
+    match f {
+        Fidelity::BladeElement => "blade_element",
+        Fidelity::Averaged => "averaged",
+    }
+}
+
+fn stroke_rule_name(r: StrokeRule) -> &'static str {
+    match r {
+        StrokeRule::Physical => "physical",
+        StrokeRule::Thesis => "thesis",
+    }
+}
+
+fn divergence_name(d: Divergence) -> &'static str {
+    match d {
+        Divergence::NonFinite => "non_finite",
+        Divergence::GimbalLock => "gimbal_lock",
+    }
+}
+
+/// Parameters argument: one `VehicleParams` (replicated) or a sequence of them.
+fn param_list(
+    obj: &Bound<'_, PyAny>,
+    num_vehicles: Option<usize>,
+) -> PyResult<Vec<flapmav_core::VehicleParams>> {
+    if let Ok(p) = obj.extract::<PyVehicleParams>() {
+        let n = num_vehicles.unwrap_or(1);
+        if n == 0 || n > 10_000_000 {
+            return Err(error(
+                Kind::InvalidConfig,
+                format!("`num_vehicles` must be in [1, 10000000], got {n}"),
+            ));
+        }
+        return Ok(vec![p.0; n]);
+    }
+    let seq = obj.cast::<PySequence>().map_err(|_| {
+        error(
+            Kind::DType,
+            "`params` must be a VehicleParams or a sequence of VehicleParams",
+        )
+    })?;
+    let mut out = Vec::new();
+    for (i, item) in seq.try_iter()?.enumerate() {
+        let item = item?;
+        let p = item.extract::<PyVehicleParams>().map_err(|_| {
+            error(
+                Kind::DType,
+                format!("`params[{i}]` must be a VehicleParams"),
+            )
+        })?;
+        out.push(p.0);
+    }
+    if let Some(n) = num_vehicles {
+        if n != out.len() {
+            return Err(error(
+                Kind::InvalidConfig,
+                format!(
+                    "`num_vehicles` = {n} disagrees with len(params) = {}",
+                    out.len()
+                ),
+            ));
+        }
+    }
+    Ok(out)
+}
+
+fn array2(rows: Vec<[f64; 12]>) -> Array2<f64> {
+    let n = rows.len();
+    let flat: Vec<f64> = rows.into_iter().flatten().collect();
+    Array2::from_shape_vec((n, 12), flat).unwrap_or_else(|_| Array2::zeros((n, 12)))
+}
+
+/// A batch of vehicles, each with its own parameters, inputs, carrier and state.
+#[pyclass(name = "Batch", module = "flapmav_env._core")]
+pub struct PyBatch {
+    inner: Batch,
+}
+
+#[pymethods]
+impl PyBatch {
+    #[new]
+    #[pyo3(signature = (params, *, num_vehicles=None, initial_state=None, steps_per_beat=80, stroke_rule="physical", fidelity="blade_element", num_threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        params: &Bound<'_, PyAny>,
+        num_vehicles: Option<usize>,
+        initial_state: Option<&Bound<'_, PyAny>>,
+        steps_per_beat: i64,
+        stroke_rule: &str,
+        fidelity: &str,
+        num_threads: Option<i64>,
+    ) -> PyResult<Self> {
+        let params = param_list(params, num_vehicles)?;
+        let x0: State = match initial_state {
+            None => [0.0; 12],
+            Some(obj) => {
+                let v = arrays::vector(obj, "initial_state", 12)?;
+                v.try_into().unwrap_or([0.0; 12])
+            }
+        };
+        let steps = u32::try_from(steps_per_beat).map_err(|_| {
+            error(
+                Kind::InvalidConfig,
+                format!("`steps_per_beat` must be in [4, 65536], got {steps_per_beat}"),
+            )
+        })?;
+        let threads = match num_threads {
+            None => None,
+            Some(n) => Some(usize::try_from(n).map_err(|_| {
+                error(
+                    Kind::InvalidConfig,
+                    format!("`num_threads` must be in [1, 256], got {n}"),
+                )
+            })?),
+        };
+        let cfg = SimConfig {
+            steps_per_beat: steps,
+            stroke_rule: self::stroke_rule(stroke_rule)?,
+            fidelity: self::fidelity(fidelity)?,
+        };
+        let inner = Batch::new(&params, x0, cfg, threads).map_err(core_err)?;
+        Ok(Self { inner })
+    }
+
+    /// Number of vehicles.
+    #[getter]
+    fn num_vehicles(&self) -> usize {
+        self.inner.len()
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Minimum RK4 steps per wingbeat.
+    #[getter]
+    fn steps_per_beat(&self) -> u32 {
+        self.inner.config().steps_per_beat
+    }
+
+    /// Load model: 'blade_element' or 'averaged'.
+    #[getter]
+    fn fidelity(&self) -> &'static str {
+        fidelity_name(self.inner.config().fidelity)
+    }
+
+    /// Stroke-form rule: 'physical' or 'thesis'.
+    #[getter]
+    fn stroke_rule(&self) -> &'static str {
+        stroke_rule_name(self.inner.config().stroke_rule)
+    }
+
+    /// Parameters of every vehicle.
+    #[getter]
+    fn params(&self) -> Vec<PyVehicleParams> {
+        self.inner
+            .vehicles()
+            .iter()
+            .map(|v| PyVehicleParams(*v.params()))
+            .collect()
+    }
+
+    /// Set the inputs (N, 6) [uRW, uLW, aRW1, aLW1, aRW2, aLW2]; each wing takes
+    /// them at its next cycle start. All rows are validated before any applies.
+    fn set_inputs(&mut self, inputs: &Bound<'_, PyAny>) -> PyResult<()> {
+        let rows = arrays::rows::<6>(inputs, "inputs", self.inner.len())?;
+        self.inner.set_inputs(&rows).map_err(core_err)
+    }
+
+    /// The latest inputs set (N, 6).
+    #[getter]
+    fn inputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let flat: Vec<f64> = self
+            .inner
+            .vehicles()
+            .iter()
+            .flat_map(|v| v.pending_inputs())
+            .collect();
+        let n = self.inner.len();
+        Array2::from_shape_vec((n, 6), flat)
+            .unwrap_or_else(|_| Array2::zeros((n, 6)))
+            .into_pyarray(py)
+    }
+
+    /// Inputs of each wing's current cycle (N, 6).
+    #[getter]
+    fn active_inputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let flat: Vec<f64> = self
+            .inner
+            .vehicles()
+            .iter()
+            .flat_map(|v| v.active_inputs())
+            .collect();
+        let n = self.inner.len();
+        Array2::from_shape_vec((n, 6), flat)
+            .unwrap_or_else(|_| Array2::zeros((n, 6)))
+            .into_pyarray(py)
+    }
+
+    /// Set the carrier frequencies ω0 (N,) in rad/s.
+    fn set_carriers(&mut self, carriers_rad_s: &Bound<'_, PyAny>) -> PyResult<()> {
+        let v = arrays::vector(carriers_rad_s, "carriers_rad_s", self.inner.len())?;
+        self.inner.set_carriers(&v).map_err(core_err)
+    }
+
+    /// Carrier frequencies ω0 (N,) in rad/s.
+    #[getter]
+    fn carriers_rad_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let v: Vec<f64> = self
+            .inner
+            .vehicles()
+            .iter()
+            .map(|v| v.carrier_rad_s())
+            .collect();
+        Array1::from(v).into_pyarray(py)
+    }
+
+    /// States (N, 12) [x y z φ θ ψ u v w p q r] (a copy).
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let mut flat = vec![0.0; 12 * self.inner.len()];
+        self.inner.write_states(&mut flat);
+        let n = self.inner.len();
+        Array2::from_shape_vec((n, 12), flat)
+            .unwrap_or_else(|_| Array2::zeros((n, 12)))
+            .into_pyarray(py)
+    }
+
+    /// Overwrite the states (N, 12); time and wing phases are unchanged.
+    fn set_states(&mut self, states: &Bound<'_, PyAny>) -> PyResult<()> {
+        let rows = arrays::rows::<12>(states, "states", self.inner.len())?;
+        self.inner.set_states(&rows).map_err(core_err)
+    }
+
+    /// Reset vehicles to `states` (N, 12) at time 0 with both wings at λ = 0.
+    /// `indices` (optional) selects which vehicles; then `states` has one row per index.
+    #[pyo3(signature = (states, indices=None))]
+    fn reset(&mut self, states: &Bound<'_, PyAny>, indices: Option<Vec<i64>>) -> PyResult<()> {
+        let n = self.inner.len();
+        let idx: Vec<usize> = match indices {
+            None => (0..n).collect(),
+            Some(list) => list
+                .into_iter()
+                .map(|i| {
+                    usize::try_from(i).ok().filter(|&u| u < n).ok_or_else(|| {
+                        error(
+                            Kind::InvalidConfig,
+                            format!("`indices` entry {i} out of range [0, {n})"),
+                        )
+                    })
+                })
+                .collect::<PyResult<_>>()?,
+        };
+        let rows = arrays::rows::<12>(states, "states", idx.len())?;
+        for (k, x) in rows.iter().enumerate() {
+            flapmav_core::sim::check_state(idx[k], x).map_err(core_err)?;
+        }
+        for (i, x) in idx.iter().zip(rows) {
+            self.inner.reset_vehicle(*i, x).map_err(core_err)?;
+        }
+        Ok(())
+    }
+
+    /// Replace the parameters of vehicle `index`.
+    fn set_vehicle_params(&mut self, index: usize, params: PyVehicleParams) -> PyResult<()> {
+        self.inner
+            .set_vehicle_params(index, params.0)
+            .map_err(core_err)
+    }
+
+    /// Advance every vehicle by `num_beats` cycles of its right wing (GIL released).
+    #[pyo3(signature = (num_beats=1))]
+    fn step(&mut self, py: Python<'_>, num_beats: i64) -> PyResult<()> {
+        let k = u64::try_from(num_beats)
+            .ok()
+            .filter(|&k| k <= 1_000_000)
+            .ok_or_else(|| {
+                error(
+                    Kind::InvalidConfig,
+                    format!("`num_beats` must be in [0, 1000000], got {num_beats}"),
+                )
+            })?;
+        let inner = &mut self.inner;
+        py.detach(|| guarded(|| inner.step(k)))
+    }
+
+    /// Advance every vehicle by `duration_s` seconds (GIL released).
+    fn advance(&mut self, py: Python<'_>, duration_s: f64) -> PyResult<()> {
+        let inner = &mut self.inner;
+        py.detach(|| guarded(|| inner.advance_time(duration_s)))?
+            .map_err(core_err)
+    }
+
+    /// Advance by `num_beats` right-wing cycles, sampling `samples_per_beat`
+    /// equally spaced right-wing phases per cycle. Returns (times (N, M),
+    /// states (N, M, 12)) with M = num_beats · samples_per_beat; samples a
+    /// diverged vehicle did not reach are NaN (see `diverged`).
+    #[pyo3(signature = (num_beats, samples_per_beat=32))]
+    fn step_recorded<'py>(
+        &mut self,
+        py: Python<'py>,
+        num_beats: i64,
+        samples_per_beat: i64,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>)> {
+        let k = u64::try_from(num_beats)
+            .ok()
+            .filter(|&k| (1..=100_000).contains(&k))
+            .ok_or_else(|| {
+                error(
+                    Kind::InvalidConfig,
+                    format!("`num_beats` must be in [1, 100000], got {num_beats}"),
+                )
+            })?;
+        let s = u32::try_from(samples_per_beat).map_err(|_| {
+            error(
+                Kind::InvalidConfig,
+                format!("`samples_per_beat` must be in [1, 4096], got {samples_per_beat}"),
+            )
+        })?;
+        let inner = &mut self.inner;
+        let rec = py
+            .detach(|| guarded(|| inner.step_recorded(k, s)))?
+            .map_err(core_err)?;
+        let m = usize::try_from(k).unwrap_or(0) * s as usize;
+        let n = rec.len();
+        let mut times = Array2::from_elem((n, m), f64::NAN);
+        let mut states = Array3::from_elem((n, m, 12), f64::NAN);
+        for (i, samples) in rec.iter().enumerate() {
+            for (j, (t, x)) in samples.iter().take(m).enumerate() {
+                times[[i, j]] = *t;
+                for c in 0..12 {
+                    states[[i, j, c]] = x[c];
+                }
+            }
+        }
+        Ok((times.into_pyarray(py), states.into_pyarray(py)))
+    }
+
+    /// Time of each vehicle (N,) in seconds.
+    #[getter]
+    fn time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        Array1::from_iter(self.inner.vehicles().iter().map(|v| v.time_s())).into_pyarray(py)
+    }
+
+    /// Wing phases λ (N, 2) [right, left] in rad.
+    #[getter]
+    fn wing_phases_rad<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let flat: Vec<f64> = self
+            .inner
+            .vehicles()
+            .iter()
+            .flat_map(|v| v.wing_phases_rad())
+            .collect();
+        let n = self.inner.len();
+        Array2::from_shape_vec((n, 2), flat)
+            .unwrap_or_else(|_| Array2::zeros((n, 2)))
+            .into_pyarray(py)
+    }
+
+    /// Completed cycles (N, 2) [right, left] since the last reset.
+    #[getter]
+    fn wing_cycles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u64>> {
+        let flat: Vec<u64> = self
+            .inner
+            .vehicles()
+            .iter()
+            .flat_map(|v| v.wing_cycles())
+            .collect();
+        let n = self.inner.len();
+        Array2::from_shape_vec((n, 2), flat)
+            .unwrap_or_else(|_| Array2::zeros((n, 2)))
+            .into_pyarray(py)
+    }
+
+    /// Per vehicle: has it diverged (non-finite state or Euler singularity)?
+    /// A diverged vehicle keeps its last finite state and is no longer stepped.
+    #[getter]
+    fn diverged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        Array1::from_iter(
+            self.inner
+                .vehicles()
+                .iter()
+                .map(|v| v.divergence().is_some()),
+        )
+        .into_pyarray(py)
+    }
+
+    /// Per vehicle: None, 'non_finite' or 'gimbal_lock'.
+    #[getter]
+    fn divergence_reasons(&self) -> Vec<Option<&'static str>> {
+        self.inner
+            .divergences()
+            .into_iter()
+            .map(|d| d.map(divergence_name))
+            .collect()
+    }
+
+    /// Mean state over each vehicle's last completed right-wing cycle (N, 12),
+    /// exact for the integrated solution; NaN before the first completed cycle.
+    #[getter]
+    fn last_beat_mean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let rows: Vec<[f64; 12]> = self
+            .inner
+            .vehicles()
+            .iter()
+            .map(|v| v.last_cycle_mean().unwrap_or([f64::NAN; 12]))
+            .collect();
+        array2(rows).into_pyarray(py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Batch(num_vehicles={}, fidelity={:?}, steps_per_beat={}, stroke_rule={:?})",
+            self.inner.len(),
+            self.fidelity(),
+            self.steps_per_beat(),
+            self.stroke_rule()
+        )
+    }
+}
+
+/// State at λ = 0 of the hover limit cycle (12,) for trim inputs at carrier
+/// `carrier_rad_s` (default ω* of `params`).
+#[pyfunction(name = "hover_limit_cycle")]
+#[pyo3(signature = (params, carrier_rad_s=None, stroke_rule="physical"))]
+pub fn py_hover_limit_cycle<'py>(
+    py: Python<'py>,
+    params: PyVehicleParams,
+    carrier_rad_s: Option<f64>,
+    stroke_rule: &str,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let rule = self::stroke_rule(stroke_rule)?;
+    let w = carrier_rad_s.unwrap_or_else(|| params.0.omega_star_rad_s());
+    flapmav_core::sim::check_carrier(0, w).map_err(core_err)?;
+    let x = guarded(|| hover_limit_cycle(&params.0, w, rule))?;
+    Ok(Array1::from(x.to_vec()).into_pyarray(py))
+}

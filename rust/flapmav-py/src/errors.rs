@@ -1,0 +1,86 @@
+//! Mapping of core errors to the package's exception tree, defined in Python
+//! (`flapmav_env/errors.py`) so that each class can subclass both the package
+//! base `FlapMAVError` and the builtin (`ValueError`/`TypeError`) callers expect.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use flapmav_core::CoreError;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyType;
+
+/// The Python exception classes of `flapmav_env.errors`.
+#[derive(Clone, Copy)]
+pub enum Kind {
+    /// A vehicle parameter out of range (`ValueError`).
+    InvalidParameter,
+    /// A control input or state out of range (`ValueError`).
+    InvalidInput,
+    /// An invalid option (`ValueError`).
+    InvalidConfig,
+    /// An array of the wrong shape (`ValueError`).
+    Shape,
+    /// An argument of the wrong type or dtype (`TypeError`).
+    DType,
+    /// An internal failure (`RuntimeError`): a bug, never user input.
+    Internal,
+}
+
+impl Kind {
+    fn class_name(self) -> &'static str {
+        match self {
+            Kind::InvalidParameter => "InvalidParameterError",
+            Kind::InvalidInput => "InvalidInputError",
+            Kind::InvalidConfig => "InvalidConfigError",
+            Kind::Shape => "ShapeError",
+            Kind::DType => "DTypeError",
+            Kind::Internal => "SimulationError",
+        }
+    }
+}
+
+/// Build the exception of `kind` with `message`. Falls back to the matching
+/// builtin if the Python module cannot be imported (never expected).
+pub fn error(kind: Kind, message: impl Into<String>) -> PyErr {
+    let message = message.into();
+    Python::attach(|py| {
+        let class = py
+            .import("flapmav_env.errors")
+            .and_then(|m| m.getattr(kind.class_name()))
+            .and_then(|c| c.cast_into::<PyType>().map_err(PyErr::from));
+        match class {
+            Ok(cls) => PyErr::from_type(cls, message),
+            Err(_) => match kind {
+                Kind::DType => PyTypeError::new_err(message),
+                Kind::Internal => PyRuntimeError::new_err(message),
+                _ => PyValueError::new_err(message),
+            },
+        }
+    })
+}
+
+/// Convert a core error into the matching Python exception.
+pub fn core_err(e: CoreError) -> PyErr {
+    let kind = match &e {
+        CoreError::InvalidParameter { .. } => Kind::InvalidParameter,
+        CoreError::InvalidInput { .. } => Kind::InvalidInput,
+        CoreError::InvalidConfig { .. } => Kind::InvalidConfig,
+    };
+    error(kind, e.to_string())
+}
+
+/// Run pure-Rust work, turning a panic (a bug) into `SimulationError` so that no
+/// `PanicException` can reach Python.
+pub fn guarded<T>(f: impl FnOnce() -> T) -> PyResult<T> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_string());
+        error(
+            Kind::Internal,
+            format!("internal error in the simulator (please report): {what}"),
+        )
+    })
+}
