@@ -200,8 +200,9 @@ impl Batch {
 
     /// Advance every vehicle by `k` right-wing cycles, sampling the state at
     /// `samples_per_beat` equally spaced right-wing phases of every cycle.
-    /// Returns per vehicle the (time, state) samples. Sampling adds integrator
-    /// stops, so results agree with [`Batch::step`] to round-off, not bit for bit.
+    /// Returns per vehicle the (time, state) samples, interpolated inside the
+    /// RK4 steps (cubic Hermite), so the trajectory itself is bit-identical to
+    /// [`Batch::step`].
     pub fn step_recorded(
         &mut self,
         k: u64,

@@ -333,22 +333,11 @@ impl Vehicle {
             let mut next = [0.0f64; 2];
             let mut dt_w = [0.0f64; 2];
             let mut omega = [0.0f64; 2];
-            let mut stop_is_sample = false;
             for w in 0..2 {
                 let ws = &self.wings[w];
                 omega[w] = self.carrier_rad_s * (1.0 + ws.active.u);
                 seg[w] = ws.shape.segment_of(ws.phase_rad);
                 next[w] = ws.shape.bounds[seg[w] + 1];
-                if let (0, Some(d)) = (w, sample_dphi) {
-                    let mut j = (ws.phase_rad / d).floor() + 1.0;
-                    if j * d <= ws.phase_rad {
-                        j += 1.0;
-                    }
-                    if j * d <= next[w] {
-                        next[w] = j * d;
-                        stop_is_sample = true;
-                    }
-                }
                 dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
             }
             let mut dt = dt_w[0].min(dt_w[1]);
@@ -362,19 +351,36 @@ impl Vehicle {
             let h_max = (TAU / omega[0].max(omega[1])) / n_beat;
             let n = ((dt / h_max) - 1e-9).ceil().max(1.0) as u32;
             let before = self.state;
-            let integral = self.integrate_interval(cfg, &seg, &omega, dt, n);
+            // Sample offsets of the right wing's phases j·2π/S inside (0, dt].
+            let mut sample_taus = Vec::new();
+            if let Some(d) = sample_dphi {
+                let phase0 = self.wings[0].phase_rad;
+                let mut j = (phase0 / d).floor() + 1.0;
+                loop {
+                    let tau = (j * d - phase0) / omega[0];
+                    if tau > dt * (1.0 + 1e-12) {
+                        break;
+                    }
+                    // A sample on the interval start was taken as the previous interval's end.
+                    if tau > 1e-12 * TAU / omega[0] {
+                        sample_taus.push(tau.min(dt));
+                    }
+                    j += 1.0;
+                }
+            }
+            let (integral, samples) =
+                self.integrate_interval(cfg, &seg, &omega, dt, n, &sample_taus);
+            let t_start = self.time_s;
             for (r, i) in self.running_integral.iter_mut().zip(integral) {
                 *r += i;
             }
             self.running_duration_s += dt;
             // Advance phases; snap a wing that reached its stop to the exact value.
             let mut right_wrapped = false;
-            let mut right_snapped = false;
             for w in 0..2 {
                 let period = TAU / omega[w];
                 let ws = &mut self.wings[w];
                 if dt_w[w] - dt <= 1e-12 * period {
-                    right_snapped |= w == 0;
                     if next[w] >= TAU {
                         ws.phase_rad = 0.0;
                         ws.cycles += 1;
@@ -401,9 +407,7 @@ impl Vehicle {
                 self.divergence = Some(reason);
                 break;
             }
-            if stop_is_sample && right_snapped {
-                record.push((self.time_s, self.state));
-            }
+            record.extend(samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
         }
         record
     }
@@ -441,7 +445,10 @@ impl Vehicle {
 
     /// `n` RK4 steps over an interval of length `dt` inside which no wing
     /// crosses a segment boundary. Returns ∫ state dt over the interval
-    /// (integrated as 12 extra ODE components, so it is exact for the RK4 solution).
+    /// (integrated as 12 extra ODE components, so it is exact for the RK4
+    /// solution) and the states at the offsets `sample_taus` (ascending, in
+    /// (0, dt]) by cubic Hermite interpolation inside each step, so sampling
+    /// never changes the trajectory.
     fn integrate_interval(
         &mut self,
         cfg: &SimConfig,
@@ -449,7 +456,10 @@ impl Vehicle {
         omega: &[f64; 2],
         dt: f64,
         n: u32,
-    ) -> State {
+        sample_taus: &[f64],
+    ) -> (State, Vec<(f64, State)>) {
+        let mut samples = Vec::with_capacity(sample_taus.len());
+        let mut next_sample = 0;
         let h = dt / f64::from(n);
         let mut x = self.state;
         let mut integral = [0.0; 12];
@@ -465,16 +475,43 @@ impl Vehicle {
             let k3 = state_derivative(&self.body, &x3, &loads_mid);
             let x4: State = std::array::from_fn(|j| x[j] + h * k3[j]);
             let k4 = state_derivative(&self.body, &x4, &loads_end);
+            let x_old = x;
             for j in 0..12 {
                 // RK4 for the augmented component ∫x: its stage derivatives are the stage states.
                 integral[j] += h / 6.0 * (x[j] + 2.0 * x2[j] + 2.0 * x3[j] + x4[j]);
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
+            let t1 = if i + 1 == n { dt } else { t0 + h };
+            if next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
+                let f1 = state_derivative(&self.body, &x, &loads_end);
+                while next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
+                    let tau = sample_taus[next_sample];
+                    let xs = if tau >= t1 {
+                        x
+                    } else {
+                        hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h)
+                    };
+                    samples.push((tau, xs));
+                    next_sample += 1;
+                }
+            }
             loads_start = loads_end;
         }
         self.state = x;
-        integral
+        (integral, samples)
     }
+}
+
+/// Cubic Hermite interpolation at fraction `s` of a step of length `h`
+/// between (x0, f0) and (x1, f1).
+fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> State {
+    let s2 = s * s;
+    let s3 = s2 * s;
+    let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+    let h10 = s3 - 2.0 * s2 + s;
+    let h01 = -2.0 * s3 + 3.0 * s2;
+    let h11 = s3 - s2;
+    std::array::from_fn(|j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j])
 }
 
 fn diverged(x: &State) -> Option<Divergence> {

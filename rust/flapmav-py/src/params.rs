@@ -129,14 +129,14 @@ pymethods_with_getters!(
 
         fn __reduce__<'py>(
             slf: &Bound<'py, Self>,
-        ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
             // Pickle as VehicleParams(**fields) through a helper that accepts a dict.
             let py = slf.py();
             let rebuild = py
                 .import("flapmav_env._params_pickle")?
                 .getattr("rebuild")?;
             let d = slf.get().to_dict(py)?;
-            Ok((rebuild, PyTuple::new(py, [d.clone()])?, PyDict::new(py)))
+            Ok((rebuild, PyTuple::new(py, [d])?))
         }
 
         fn __repr__(&self) -> String {

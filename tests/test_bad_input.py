@@ -1,0 +1,142 @@
+"""Every bad input raises the documented exception; none panics."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from flapmav_env import Batch, VehicleParams, cycle_average, errors, hover_limit_cycle, wing_loads
+
+TRIM = np.array([[0.0, 0.0, 0.5, 0.5, 0.5, 0.5]])
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "allowed"),
+    [
+        ("mass_kg", -1.0, "(0, 1] kg"),
+        ("mass_kg", float("nan"), "(0, 1] kg"),
+        ("alpha_deg", 90.0, "(0, 90) deg"),
+        ("patch_width_rad", 1.0, "[0, pi/4] rad"),
+        ("inertia_yy_kg_m2", 0.0, "(0, 1] kg m^2"),
+        ("chord_station_m", 0.02, "(0, wing_length_m) m"),
+        ("air_density_kg_m3", float("inf"), "(0, 10] kg/m^3"),
+    ],
+)
+def test_invalid_parameters_name_field_and_range(field: str, value: float, allowed: str) -> None:
+    with pytest.raises(errors.InvalidParameterError) as exc:
+        VehicleParams(**{field: value})
+    assert field in str(exc.value) and allowed in str(exc.value)
+    assert isinstance(exc.value, ValueError) and isinstance(exc.value, errors.FlapMAVError)
+
+
+def test_unknown_and_mistyped_parameters() -> None:
+    with pytest.raises(errors.InvalidParameterError, match="unknown parameter `mas_kg`"):
+        VehicleParams(mas_kg=1e-4)
+    with pytest.raises(errors.DTypeError, match="mass_kg"):
+        VehicleParams(mass_kg="heavy")  # type: ignore[arg-type]
+    with pytest.raises(TypeError):
+        VehicleParams(1e-4)  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ("row", "field"),
+    [
+        ([1.0, 0.0, 0.5, 0.5, 0.5, 0.5], "uRW"),
+        ([0.0, -1.0, 0.5, 0.5, 0.5, 0.5], "uLW"),
+        ([0.0, 0.0, 1.01, 0.5, 0.5, 0.5], "aRW1"),
+        ([0.0, 0.0, 0.5, -0.1, 0.5, 0.5], "aLW1"),
+        ([0.0, 0.0, 0.5, 0.5, np.nan, 0.5], "aRW2"),
+        ([0.0, 0.0, 0.5, 0.5, 0.5, np.inf], "aLW2"),
+    ],
+)
+def test_out_of_range_inputs(row: list[float], field: str) -> None:
+    b = Batch(VehicleParams.nominal(), num_vehicles=2)
+    before = b.inputs
+    with pytest.raises(errors.InvalidInputError) as exc:
+        b.set_inputs(np.array([TRIM[0], row]))
+    msg = str(exc.value)
+    assert field in msg and "vehicle 1" in msg
+    # Validation happens before anything applies.
+    np.testing.assert_array_equal(b.inputs, before)
+
+
+def test_wrong_shapes_and_dtypes() -> None:
+    b = Batch(VehicleParams.nominal(), num_vehicles=2)
+    with pytest.raises(errors.ShapeError, match=r"shape \(2, 6\)"):
+        b.set_inputs(np.zeros((3, 6)))
+    with pytest.raises(errors.ShapeError):
+        b.set_inputs(np.zeros(12))
+    with pytest.raises(errors.DTypeError, match="float64"):
+        b.set_inputs(np.zeros((2, 6), dtype=np.float32))
+    with pytest.raises(errors.DTypeError):
+        b.set_inputs([[0.0] * 6] * 2)  # type: ignore[arg-type]
+    with pytest.raises(errors.ShapeError):
+        b.set_states(np.zeros((2, 11)))
+    with pytest.raises(errors.InvalidInputError, match="theta"):
+        b.set_states(np.array([[0, 0, 0, 0, 1.6, 0, 0, 0, 0, 0, 0, 0]] * 2, dtype=float))
+    with pytest.raises(errors.InvalidInputError, match="finite"):
+        b.set_states(np.full((2, 12), np.nan))
+    with pytest.raises(errors.InvalidInputError, match="carrier_rad_s"):
+        b.set_carriers(np.array([1500.0, -1.0]))
+    with pytest.raises(errors.ShapeError):
+        b.set_carriers(np.array([1500.0]))
+
+
+def test_invalid_configs() -> None:
+    p = VehicleParams.nominal()
+    for kwargs, field in [
+        ({"steps_per_beat": 2}, "steps_per_beat"),
+        ({"steps_per_beat": -5}, "steps_per_beat"),
+        ({"fidelity": "cfd"}, "fidelity"),
+        ({"stroke_rule": "up"}, "stroke_rule"),
+        ({"num_threads": 0}, "num_threads"),
+        ({"num_vehicles": 0}, "num_vehicles"),
+    ]:
+        with pytest.raises(errors.InvalidConfigError, match=field):
+            Batch(p, **kwargs)  # type: ignore[arg-type]
+    with pytest.raises(errors.DTypeError, match="params"):
+        Batch(3.0)  # type: ignore[arg-type]
+    with pytest.raises(errors.DTypeError, match=r"params\[1\]"):
+        Batch([p, "x"])  # type: ignore[list-item]
+    b = Batch(p)
+    with pytest.raises(errors.InvalidConfigError, match="num_beats"):
+        b.step(-1)
+    with pytest.raises(errors.InvalidConfigError, match="duration_s"):
+        b.advance(float("nan"))
+    with pytest.raises(errors.InvalidConfigError, match="indices"):
+        b.reset(np.zeros((1, 12)), indices=[5])
+    with pytest.raises(errors.InvalidInputError, match="lambda_rad"):
+        wing_loads(p, "right", 7.0, 0.5, 0.5, 0.0, 1500.0)
+    with pytest.raises(errors.InvalidConfigError, match="wing"):
+        cycle_average(p, "middle", 0.5, 0.5, 0.0, 1500.0)  # type: ignore[arg-type]
+    with pytest.raises(errors.InvalidInputError, match="carrier_rad_s"):
+        hover_limit_cycle(p, carrier_rad_s=0.0)
+
+
+def test_divergence_is_flagged_per_vehicle() -> None:
+    bad = VehicleParams(inertia_yy_kg_m2=1e-16)
+    good = VehicleParams.nominal()
+    b = Batch([good, bad])
+    b.set_inputs(np.array([TRIM[0], [0.0, 0.0, 0.9, 0.9, 0.1, 0.1]]))
+    b.step(200)
+    assert b.diverged.tolist() == [False, True]
+    assert b.divergence_reasons[0] is None and b.divergence_reasons[1] in ("non_finite", "gimbal_lock")
+    assert np.all(np.isfinite(b.states))
+    alone = Batch([good])
+    alone.set_inputs(TRIM.copy())
+    alone.step(200)
+    np.testing.assert_array_equal(alone.states[0], b.states[0])
+    # A reset clears the flag.
+    b.reset(np.zeros((2, 12)))
+    assert not b.diverged.any()
+
+
+def test_params_roundtrip_and_pickle() -> None:
+    p = VehicleParams(mass_kg=8e-5, patch_width_rad=0.05)
+    assert pickle.loads(pickle.dumps(p)) == p
+    assert VehicleParams(**p.to_dict()) == p
+    assert p.replace(alpha_deg=40.0).alpha_deg == 40.0
+    assert eval(repr(p), {"VehicleParams": VehicleParams}) == p
+    assert VehicleParams.field_names()[0] == "mass_kg"

@@ -1,0 +1,176 @@
+"""The truth model through the Python API: reference vectors, thesis numbers,
+determinism, GIL release."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+from flapmav_env import Batch, VehicleParams, cycle_average, hover_limit_cycle, wing_loads
+
+
+def test_thesis_constants() -> None:
+    p = VehicleParams.nominal()
+    q = VehicleParams.perturbed()
+    # Eq. 3.1/5.8 against the thesis's printed trim frequencies, within 0.01 %.
+    assert p.omega_star_hz() == pytest.approx(240.9937, rel=1e-4)
+    assert q.omega_star_hz() == pytest.approx(207.4485, rel=1e-4)
+    # Table 7.1 planform: I_A = 1395 mm^4; centres of pressure from the planform integrals.
+    assert p.area_moment_m4() == pytest.approx(1395e-12, rel=1e-12)
+    assert p.y_cp_m() == pytest.approx(9.0581e-3, abs=5e-8)
+    assert p.x_cp_m() == pytest.approx(-0.9806e-3, abs=5e-8)
+    assert p.lift_coefficient() == pytest.approx(1.804561, abs=1e-6)
+    assert p.drag_coefficient() == pytest.approx(1.703746, abs=1e-6)
+
+
+def test_wing_loads_match_reference(vectors: dict[str, Any]) -> None:
+    for case in vectors["wing_loads"]:
+        i = case["inputs"]
+        p = VehicleParams(patch_width_rad=i["eps"])
+        wing = "right" if i["wing"] == "R" else "left"
+        loads, mu, mu_dot, seg = wing_loads(p, wing, i["lambda"], i["a1"], i["a2"], i["u"], i["omega"])
+        out = case["outputs"]
+        assert seg == case["segment"]
+        assert mu == pytest.approx(out["mu"], rel=1e-12)
+        assert mu_dot == pytest.approx(out["mu_dot"], rel=1e-12)
+        f, m = np.array(out["force_body"]), np.array(out["moment_body"])
+        np.testing.assert_allclose(loads[:3], f, rtol=0, atol=1e-12 * np.abs(f).max())
+        np.testing.assert_allclose(loads[3:], m, rtol=0, atol=1e-12 * np.abs(m).max())
+
+
+def test_cycle_averages_match_reference(vectors: dict[str, Any]) -> None:
+    for case in vectors["cycle_average"]:
+        i = case["inputs"]
+        p = VehicleParams(patch_width_rad=i["eps"])
+        wing = "right" if i["wing"] == "R" else "left"
+        got = cycle_average(p, wing, i["a1"], i["a2"], i["u"], i["omega"])
+        f, m = np.array(case["outputs"]["force"]), np.array(case["outputs"]["moment"])
+        np.testing.assert_allclose(got[:3], f, rtol=0, atol=1e-10 * np.abs(f).max())
+        np.testing.assert_allclose(got[3:], m, rtol=0, atol=1e-10 * np.abs(m).max())
+
+
+def test_hover_limit_cycle_matches_reference(vectors: dict[str, Any]) -> None:
+    for case in vectors["hover_limit_cycle"]["cases"]:
+        p = VehicleParams(patch_width_rad=case["eps"])
+        got = hover_limit_cycle(p, case["omega0"])
+        scale = np.array(case["amplitude_scale"])
+        assert np.all(np.abs(got - np.array(case["state"])) <= 1e-10 * scale)
+        assert got[[1, 3, 5, 7, 9, 11]].tolist() == [0.0] * 6
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_open_loop_trajectory_matches_reference(vectors: dict[str, Any], index: int) -> None:
+    case = vectors["trajectories"][index]
+    p = VehicleParams(patch_width_rad=case["eps"])
+    b = Batch(p, initial_state=np.array(case["x0"]), steps_per_beat=256)
+    b.set_carriers(np.array([case["omega0"]]))
+    scale = np.array(case["state_scale"])
+    for u, want in zip(case["inputs"], case["states_after_each_beat"], strict=True):
+        b.set_inputs(np.array([u]))
+        b.step(1)
+        assert np.all(np.abs(b.states[0] - np.array(want)) <= 1e-8 * scale)
+    np.testing.assert_allclose(b.time_s[0], case["times"][-1], rtol=1e-14)
+
+
+def test_async_trajectory_matches_reference(vectors: dict[str, Any]) -> None:
+    case = vectors["async_trajectory"][0]
+    p = VehicleParams(patch_width_rad=case["eps"])
+    b = Batch(p, initial_state=np.array(case["x0"]), steps_per_beat=256)
+    b.set_carriers(np.array([case["omega0"]]))
+    b.set_inputs(np.array([case["inputs"]]))
+    scale = np.array(case["state_scale"])
+    t_prev = 0.0
+    for t, want, phase in zip(case["times"], case["states"], case["wing_phase_at_times"], strict=True):
+        b.advance(t - t_prev)
+        t_prev = t
+        assert np.all(np.abs(b.states[0] - np.array(want)) <= 1e-8 * scale)
+        np.testing.assert_allclose(b.wing_phases_rad[0], phase, atol=1e-9)
+
+
+def test_hover_trim_balances_weight() -> None:
+    p = VehicleParams(patch_width_rad=0.0)
+    w = p.omega_star_rad_s()
+    r = cycle_average(p, "right", 0.5, 0.5, 0.0, w)
+    left = cycle_average(p, "left", 0.5, 0.5, 0.0, w)
+    assert r[0] + left[0] == pytest.approx(p.weight_n(), rel=1e-9)
+    assert abs(r[1]) < 1e-12 * r[0]
+    assert abs(r[3] + left[3]) < 1e-12 * abs(r[5])
+    assert abs(r[5] + left[5]) < 1e-12 * abs(r[5])
+
+
+def _mixed(n: int, threads: int | None) -> Batch:
+    rng = np.random.default_rng(3)
+    params = [
+        VehicleParams(mass_kg=9e-5 * (1 + 0.3 * rng.uniform(-1, 1)), alpha_deg=45 * (1 + 0.2 * rng.uniform(-1, 1)))
+        for _ in range(n)
+    ]
+    b = Batch(params, num_threads=threads)
+    inputs = np.column_stack(
+        [rng.uniform(-0.05, 0.05, (n, 2)), rng.uniform(0.4, 0.6, (n, 4))]
+    )
+    b.set_inputs(inputs)
+    return b
+
+
+def test_bit_identical_across_threads_and_batch_position() -> None:
+    outs = []
+    for threads in (1, 2, 4):
+        b = _mixed(200, threads)
+        b.step(5)
+        outs.append(b.states)
+    assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
+    # One vehicle alone equals the same vehicle inside the batch.
+    big = _mixed(200, 2)
+    k = 123
+    alone = Batch([big.params[k]], num_threads=1)
+    alone.set_inputs(big.inputs[k : k + 1].copy())
+    big.step(5)
+    alone.step(5)
+    assert np.array_equal(alone.states[0], big.states[k])
+
+
+def test_recording_samples_the_cycle() -> None:
+    p = VehicleParams.nominal()
+    x0 = hover_limit_cycle(p)
+    rec = Batch(p, initial_state=x0)
+    plain = Batch(p, initial_state=x0)
+    times, states = rec.step_recorded(2, samples_per_beat=16)
+    plain.step(2)
+    assert times.shape == (1, 32) and states.shape == (1, 32, 12)
+    period = 2 * np.pi / p.omega_star_rad_s()
+    np.testing.assert_allclose(np.diff(times[0]), period / 16, rtol=1e-9)
+    # Recording interpolates inside steps: the trajectory is bit-identical.
+    assert np.array_equal(states[0, -1], plain.states[0])
+    assert np.array_equal(rec.states, plain.states)
+    # Interpolated samples agree with a vehicle stopped exactly there (to the
+    # accuracy of cubic Hermite interpolation inside a 1/80-beat step).
+    probe = Batch(p, initial_state=x0)
+    probe.advance(float(times[0, 4]))
+    scale = np.abs(states[0]).max(axis=0) + 1e-30
+    assert np.all(np.abs(states[0, 4] - probe.states[0]) <= 1e-6 * scale)
+
+
+def test_gil_is_released_while_stepping() -> None:
+    b = Batch(VehicleParams.nominal(), num_vehicles=64, num_threads=1)
+    ticks = 0
+    stop = False
+
+    def count() -> None:
+        nonlocal ticks
+        while not stop:
+            ticks += 1
+            time.sleep(0)
+
+    t = threading.Thread(target=count)
+    t.start()
+    time.sleep(0.01)
+    before = ticks
+    b.step(40)
+    during = ticks - before
+    stop = True
+    t.join()
+    assert during > 10, f"the other Python thread ran only {during} times while stepping"
