@@ -28,7 +28,7 @@ lint: setup
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p flapmav-core --quiet
 	$(VENV)/bin/ruff check flapmav_env tests
 	$(VENV)/bin/ruff format --check flapmav_env tests
-	$(PY) -m mypy.stubtest flapmav_env._core --ignore-missing-stub
+	$(PY) -m mypy.stubtest flapmav_env._core
 
 rust-test:
 	cargo test --release -p flapmav-core --quiet

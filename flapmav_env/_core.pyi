@@ -1,10 +1,21 @@
 """Type stub of the native module flapmav_env._core (built from rust/flapmav-py)."""
 
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "INPUT_NAMES",
+    "STATE_NAMES",
+    "Batch",
+    "VehicleParams",
+    "__version__",
+    "cycle_average",
+    "hover_limit_cycle",
+    "wing_loads",
+]
 
 __version__: str
 STATE_NAMES: list[str]
@@ -12,12 +23,13 @@ INPUT_NAMES: list[str]
 
 _F64 = npt.NDArray[np.float64]
 
+@final
 class VehicleParams:
     """One vehicle's physical parameters (SI units). Keyword-only; unknown or
     out-of-range fields raise ``InvalidParameterError`` naming the field."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         mass_kg: float = ...,
         gravity_m_s2: float = ...,
@@ -37,7 +49,7 @@ class VehicleParams:
         inertia_yy_kg_m2: float = ...,
         inertia_zz_kg_m2: float = ...,
         patch_width_rad: float = ...,
-    ) -> None: ...
+    ) -> VehicleParams: ...
     @staticmethod
     def nominal() -> VehicleParams: ...
     @staticmethod
@@ -47,7 +59,7 @@ class VehicleParams:
     def replace(self, **kwargs: float) -> VehicleParams: ...
     def to_dict(self) -> dict[str, float]: ...
     def __reduce__(self) -> tuple[Any, tuple[dict[str, float]]]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
     @property
     def mass_kg(self) -> float: ...
     @property
@@ -95,11 +107,12 @@ class VehicleParams:
     def omega_star_hz(self) -> float: ...
     def weight_n(self) -> float: ...
 
+@final
 class Batch:
     """N vehicles stepped together (GIL released, parallel over vehicles)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         params: VehicleParams | Sequence[VehicleParams],
         *,
         num_vehicles: int | None = None,
@@ -108,7 +121,7 @@ class Batch:
         stroke_rule: Literal["physical", "thesis"] = "physical",
         fidelity: Literal["blade_element", "averaged"] = "blade_element",
         num_threads: int | None = None,
-    ) -> None: ...
+    ) -> Batch: ...
     @property
     def num_vehicles(self) -> int: ...
     def __len__(self) -> int: ...

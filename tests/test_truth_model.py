@@ -105,13 +105,13 @@ def test_hover_trim_balances_weight() -> None:
 def _mixed(n: int, threads: int | None) -> Batch:
     rng = np.random.default_rng(3)
     params = [
-        VehicleParams(mass_kg=9e-5 * (1 + 0.3 * rng.uniform(-1, 1)), alpha_deg=45 * (1 + 0.2 * rng.uniform(-1, 1)))
+        VehicleParams(
+            mass_kg=9e-5 * (1 + 0.3 * rng.uniform(-1, 1)), alpha_deg=45 * (1 + 0.2 * rng.uniform(-1, 1))
+        )
         for _ in range(n)
     ]
     b = Batch(params, num_threads=threads)
-    inputs = np.column_stack(
-        [rng.uniform(-0.05, 0.05, (n, 2)), rng.uniform(0.4, 0.6, (n, 4))]
-    )
+    inputs = np.column_stack([rng.uniform(-0.05, 0.05, (n, 2)), rng.uniform(0.4, 0.6, (n, 4))])
     b.set_inputs(inputs)
     return b
 

@@ -184,7 +184,7 @@ impl Batch {
 
     /// Advance every vehicle by `duration_s` seconds of flight.
     pub fn advance_time(&mut self, duration_s: f64) -> CoreResult<()> {
-        if !(duration_s.is_finite() && duration_s >= 0.0 && duration_s <= 1.0e4) {
+        if !(duration_s.is_finite() && (0.0..=1.0e4).contains(&duration_s)) {
             return Err(CoreError::config(
                 "duration_s",
                 format!("must be in [0, 1e4] s, got {duration_s}"),

@@ -108,6 +108,9 @@ fn array2(rows: Vec<[f64; 12]>) -> Array2<f64> {
     Array2::from_shape_vec((n, 12), flat).unwrap_or_else(|_| Array2::zeros((n, 12)))
 }
 
+/// Sample times (N, M) and states (N, M, 12) of a recorded step.
+type Recording<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>);
+
 /// A batch of vehicles, each with its own parameters, inputs, carrier and state.
 #[pyclass(name = "Batch", module = "flapmav_env._core")]
 pub struct PyBatch {
@@ -339,7 +342,7 @@ impl PyBatch {
         py: Python<'py>,
         num_beats: i64,
         samples_per_beat: i64,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>)> {
+    ) -> PyResult<Recording<'py>> {
         let k = u64::try_from(num_beats)
             .ok()
             .filter(|&k| (1..=100_000).contains(&k))

@@ -49,6 +49,14 @@ fn apply_kwargs(mut p: CoreParams, kwargs: Option<&Bound<'_, PyDict>>) -> PyResu
     Ok(p)
 }
 
+fn params_dict<'py>(py: Python<'py>, p: &CoreParams) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for name in CoreParams::FIELD_NAMES {
+        d.set_item(*name, p.get_field(name))?;
+    }
+    Ok(d)
+}
+
 /// One `#[pymethods]` block: a getter per field, then the other methods.
 macro_rules! pymethods_with_getters {
     ([$($field:ident),* $(,)?], { $($rest:tt)* }) => {
@@ -119,12 +127,9 @@ pymethods_with_getters!(
         }
 
         /// All fields as a dict.
-        fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-            let d = PyDict::new(py);
-            for name in CoreParams::FIELD_NAMES {
-                d.set_item(*name, self.0.get_field(name))?;
-            }
-            Ok(d)
+        #[pyo3(name = "to_dict")]
+        fn fields_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+            params_dict(py, &self.0)
         }
 
         fn __reduce__<'py>(
@@ -135,7 +140,7 @@ pymethods_with_getters!(
             let rebuild = py
                 .import("flapmav_env._params_pickle")?
                 .getattr("rebuild")?;
-            let d = slf.get().to_dict(py)?;
+            let d = params_dict(py, &slf.get().0)?;
             Ok((rebuild, PyTuple::new(py, [d])?))
         }
 
