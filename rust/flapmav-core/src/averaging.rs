@@ -34,8 +34,41 @@ pub fn di5_da(a: f64) -> f64 {
 }
 
 /// a² I5(a) = π a J1(a), the combination every closed form uses (no 0/0 at a = 0).
-fn a2_i5(a: f64) -> f64 {
+pub fn a2_i5(a: f64) -> f64 {
     PI * a * libm::j1(a)
+}
+
+/// d(a² I5(a))/da = a² I5′ + 2 a I5 = π a J0(a) (from d(a J1)/da = a J0), the
+/// amplitude derivative in Eq. (4.8)–(4.34).
+pub fn d_a2_i5(a: f64) -> f64 {
+    PI * a * libm::j0(a)
+}
+
+/// k1 of Eq. (3.9): least-squares slope of I1(a) ≈ k1·a on the 101-point grid
+/// a = 0, 0.01, …, 1 (the thesis's fit, 0.3201). Only a fit: I1 is π H1(a)/(2a)
+/// with H1 a Struve function, and it cancels from every average (I1 + I3 = 0).
+pub fn k1() -> f64 {
+    let (num, den) = (0..=100).fold((0.0, 0.0), |(n, d), i| {
+        let a = f64::from(i) / 100.0;
+        (n + a * i1(a), d + a * a)
+    });
+    num / den
+}
+
+/// d1 = I5(0.5) = 2π J1(0.5) (Eq. 4.11).
+pub fn d1() -> f64 {
+    i5(0.5)
+}
+
+/// f1 = dI5/da at a = 0.5 = −2π J2(0.5) (Eq. 4.11).
+pub fn f1() -> f64 {
+    di5_da(0.5)
+}
+
+/// g1 = f1/4 + d1 (Eq. 4.12), computed as printed; it equals d(a² I5)/da at
+/// a = 0.5 = (π/2) J0(0.5), the amplitude derivative of the z-force at hover.
+pub fn g1() -> f64 {
+    f1() / 4.0 + d1()
 }
 
 /// I1(a) = ∫₀^{π/2} cos²λ sin(a sin λ) dλ (Eq. 3.8), by quadrature. Eq. (3.9)
@@ -71,9 +104,52 @@ pub fn cycle_average_numeric(
     total.map(|v| v / TAU)
 }
 
-/// Closed-form cycle-averaged loads of one wing, Eq. (3.24)–(3.47)
-/// (right wing: 3.24, 3.29, 3.33, 3.37, 3.41, 3.46; left: 3.25, 3.30, 3.34,
-/// 3.38, 3.42, 3.47), exact for ε = 0.
+/// The amplitude combinations the closed forms are linear in:
+/// S = a1² + a2², Δ = a1² − a2², B− = I5 a1² − I46 a2², B+ = I5 a1² + I46 a2².
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AmplitudeTerms {
+    sum_sq: f64,
+    diff_sq: f64,
+    bessel_diff: f64,
+    bessel_sum: f64,
+}
+
+impl AmplitudeTerms {
+    fn new(a1: f64, a2: f64) -> Self {
+        Self {
+            sum_sq: a1 * a1 + a2 * a2,
+            diff_sq: a1 * a1 - a2 * a2,
+            bessel_diff: a2_i5(a1) - a2_i5(a2),
+            bessel_sum: a2_i5(a1) + a2_i5(a2),
+        }
+    }
+}
+
+/// Cycle-averaged loads per unit W² = (ω0 (1 + u))², linear in the amplitude
+/// terms: right wing Eq. 3.24, 3.29, 3.33, 3.37, 3.41, 3.46; left wing 3.25,
+/// 3.30, 3.34, 3.38, 3.42, 3.47.
+fn loads_per_w2(c: &AeroCoeffs, wing: Wing, t: AmplitudeTerms) -> Loads {
+    let root = c.roots_m[wing.index()];
+    let (dx, half_w, dz) = (root[0], root[1].abs(), root[2]);
+    let w = 2.0 * half_w;
+    let side = match wing {
+        Wing::Right => 1.0,
+        Wing::Left => -1.0,
+    };
+    let fx = 0.25 * c.k_lift * t.sum_sq;
+    let fy = 0.0; // Eq. (3.29)/(3.30): I2 = 0 and I1 + I3 = 0.
+    let fz = c.k_drag / TAU * t.bessel_diff;
+    let mx =
+        side * (0.25 * c.k_drag * c.y_cp_m * t.diff_sq + c.k_drag * w / (4.0 * PI) * t.bessel_diff);
+    let my = 0.25 * c.k_lift * dz * t.sum_sq
+        - (c.k_drag * dx + (c.k_lift * c.cos_alpha + c.k_drag * c.sin_alpha) * c.x_cp_m) / TAU
+            * t.bessel_diff;
+    let mz = -side * (c.k_lift * w / 8.0 * t.sum_sq + c.k_lift * c.y_cp_m / TAU * t.bessel_sum);
+    [fx, fy, fz, mx, my, mz]
+}
+
+/// Closed-form cycle-averaged loads of one wing, Eq. (3.24)–(3.47), exact for
+/// ε = 0 (I5 = I46 = π J1(a)/a, I2 = 0, I1 + I3 = 0).
 pub fn cycle_average_closed_form(
     c: &AeroCoeffs,
     wing: Wing,
@@ -82,31 +158,42 @@ pub fn cycle_average_closed_form(
 ) -> Loads {
     let WingInputs { a1, a2, u } = inputs;
     let w2 = (carrier_rad_s * (1.0 + u)).powi(2);
-    let sum_sq = a1 * a1 + a2 * a2;
-    let diff_sq = a1 * a1 - a2 * a2;
-    // I5 a1² − I46 a2² and I5 a1² + I46 a2².
-    let bessel_diff = a2_i5(a1) - a2_i5(a2);
-    let bessel_sum = a2_i5(a1) + a2_i5(a2);
-    let root = c.roots_m[wing.index()];
-    let (dx, half_w, dz) = (root[0], root[1].abs(), root[2]);
-    let w = 2.0 * half_w;
-    let side = match wing {
-        Wing::Right => 1.0,
-        Wing::Left => -1.0,
+    loads_per_w2(c, wing, AmplitudeTerms::new(a1, a2)).map(|v| v * w2)
+}
+
+/// Analytic derivatives of the closed-form averaged loads of one wing with
+/// respect to its inputs (u, a1, a2) at any operating point: the general
+/// control derivatives of Eq. (4.4)–(4.34) (Δz kept). Returns
+/// `[∂/∂u, ∂/∂a1, ∂/∂a2]`, each a load vector.
+pub fn closed_form_derivatives(
+    c: &AeroCoeffs,
+    wing: Wing,
+    inputs: WingInputs,
+    carrier_rad_s: f64,
+) -> [Loads; 3] {
+    let WingInputs { a1, a2, u } = inputs;
+    let w2 = (carrier_rad_s * (1.0 + u)).powi(2);
+    let dw2_du = 2.0 * carrier_rad_s * carrier_rad_s * (1.0 + u);
+    let base = loads_per_w2(c, wing, AmplitudeTerms::new(a1, a2));
+    // The loads are linear in the amplitude terms, so each derivative is the
+    // same linear map applied to the terms' derivatives.
+    let d_a1 = AmplitudeTerms {
+        sum_sq: 2.0 * a1,
+        diff_sq: 2.0 * a1,
+        bessel_diff: d_a2_i5(a1),
+        bessel_sum: d_a2_i5(a1),
     };
-    let fx = 0.25 * c.k_lift * w2 * sum_sq;
-    let fy = 0.0; // Eq. (3.29)/(3.30): I2 = 0 and I1 + I3 = 0.
-    let fz = c.k_drag / TAU * w2 * bessel_diff;
-    let mx = side
-        * (0.25 * c.k_drag * c.y_cp_m * w2 * diff_sq
-            + c.k_drag * w / (4.0 * PI) * w2 * bessel_diff);
-    let my = 0.25 * c.k_lift * dz * w2 * sum_sq
-        - (c.k_drag * dx + (c.k_lift * c.cos_alpha + c.k_drag * c.sin_alpha) * c.x_cp_m) / TAU
-            * w2
-            * bessel_diff;
-    let mz =
-        -side * (c.k_lift * w / 8.0 * w2 * sum_sq + c.k_lift * c.y_cp_m / TAU * w2 * bessel_sum);
-    [fx, fy, fz, mx, my, mz]
+    let d_a2 = AmplitudeTerms {
+        sum_sq: 2.0 * a2,
+        diff_sq: -2.0 * a2,
+        bessel_diff: -d_a2_i5(a2),
+        bessel_sum: d_a2_i5(a2),
+    };
+    [
+        base.map(|v| v * dw2_du),
+        loads_per_w2(c, wing, d_a1).map(|v| v * w2),
+        loads_per_w2(c, wing, d_a2).map(|v| v * w2),
+    ]
 }
 
 #[cfg(test)]

@@ -15,15 +15,19 @@
 //! - [`aero`]: instantaneous wing loads (Eq. 2.1–2.14);
 //! - [`dynamics`]: the flight equations (Eq. 5.1–5.3);
 //! - [`quadrature`], [`averaging`]: cycle averages (Ch. 3);
+//! - [`cdm`]: control derivatives, B_A, nonlinear and linear CDMs (Ch. 4–5);
+//! - [`normal_form`]: output selection and normal form (Sec. 6.1–6.2);
 //! - [`limit_cycle`]: the periodic hover orbit;
 //! - [`sim`]: segment-aligned RK4 for one vehicle; [`batch`]: many in parallel.
 
 pub mod aero;
 pub mod averaging;
 pub mod batch;
+pub mod cdm;
 pub mod dynamics;
 pub mod error;
 pub mod limit_cycle;
+pub mod normal_form;
 pub mod params;
 pub mod quadrature;
 pub mod sim;

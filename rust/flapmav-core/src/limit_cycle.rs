@@ -29,12 +29,25 @@ fn bernoulli(n: usize, x: f64) -> f64 {
 /// (a1 = a2 = 0.5, u = 0) at carrier `carrier_rad_s` (normally ω*), patch width
 /// from `p`. Lateral components are exactly 0.
 pub fn hover_limit_cycle(p: &VehicleParams, carrier_rad_s: f64, rule: StrokeRule) -> State {
+    periodic_offset(p, WingInputs::TRIM, carrier_rad_s, rule)
+}
+
+/// The same zero-mean periodic response for mirror-symmetric constant inputs
+/// `inputs` on both wings: the oscillation about the mean motion that a vehicle
+/// flying these inputs follows (the hover limit cycle for trim inputs).
+pub fn periodic_offset(
+    p: &VehicleParams,
+    inputs: WingInputs,
+    carrier_rad_s: f64,
+    rule: StrokeRule,
+) -> State {
     let c = AeroCoeffs::new(p);
-    let shape = CycleShape::new(WingInputs::TRIM.a1, WingInputs::TRIM.a2, p.patch_width_rad);
-    let period = TAU / carrier_rad_s;
+    let shape = CycleShape::new(inputs.a1, inputs.a2, p.patch_width_rad);
+    let omega = carrier_rad_s * (1.0 + inputs.u);
+    let period = TAU / omega;
     let loads = |seg: usize, l: f64| {
-        let r = wing_loads_at(&c, Wing::Right, &shape, seg, l, carrier_rad_s, rule);
-        let le = wing_loads_at(&c, Wing::Left, &shape, seg, l, carrier_rad_s, rule);
+        let r = wing_loads_at(&c, Wing::Right, &shape, seg, l, omega, rule);
+        let le = wing_loads_at(&c, Wing::Left, &shape, seg, l, omega, rule);
         [r[0] + le[0], r[2] + le[2], r[4] + le[4]]
     };
     // Cycle means of Fx, Fz, My.
@@ -57,7 +70,7 @@ pub fn hover_limit_cycle(p: &VehicleParams, carrier_rad_s: f64, rule: StrokeRule
     let antiderivative = |k: usize, n: usize| {
         let sign = if n % 2 == 0 { -1.0 } else { 1.0 }; // −(−1)ⁿ
         let fact = [1.0, 1.0, 2.0, 6.0, 24.0][n];
-        sign * period.powi(n as i32 - 1) / fact * moments[4 * k + n - 1] / carrier_rad_s
+        sign * period.powi(n as i32 - 1) / fact * moments[4 * k + n - 1] / omega
     };
     let (fx, fz, my) = (0, 1, 2);
     let g = p.gravity_m_s2;
