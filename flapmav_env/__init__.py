@@ -6,7 +6,11 @@ package re-exports its public objects:
 
 - :class:`VehicleParams`: one vehicle's physical parameters (SI units);
 - :class:`Batch`: N vehicles stepped together (GIL released, parallel);
-- :func:`hover_limit_cycle`, :func:`wing_loads`, :func:`cycle_average`.
+- :func:`hover_limit_cycle`, :func:`wing_loads`, :func:`cycle_average`;
+- control-design models (Ch. 3–6.2): :func:`averaging_constants`,
+  :func:`bessel_integrals`, :func:`control_effectiveness`, :func:`control_jacobian`,
+  :func:`linear_cdm`, :func:`nonlinear_cdm`, :func:`output_selection`,
+  :func:`thesis_output_cases`, :func:`normal_form`.
 
 Frames, units and conventions: ``docs/model.md``.
 """
@@ -20,8 +24,17 @@ from flapmav_env._core import (
     Batch,
     VehicleParams,
     __version__,
+    averaging_constants,
+    bessel_integrals,
+    control_effectiveness,
+    control_jacobian,
     cycle_average,
     hover_limit_cycle,
+    linear_cdm,
+    nonlinear_cdm,
+    normal_form,
+    output_selection,
+    thesis_output_cases,
     wing_loads,
 )
 from flapmav_env.errors import FlapMAVError
@@ -37,8 +50,17 @@ __all__ = [
     "FlapMAVError",
     "VehicleParams",
     "__version__",
+    "averaging_constants",
+    "bessel_integrals",
+    "control_effectiveness",
+    "control_jacobian",
     "cycle_average",
     "errors",
     "hover_limit_cycle",
+    "linear_cdm",
+    "nonlinear_cdm",
+    "normal_form",
+    "output_selection",
+    "thesis_output_cases",
     "wing_loads",
 ]

@@ -12,8 +12,17 @@ __all__ = [
     "Batch",
     "VehicleParams",
     "__version__",
+    "averaging_constants",
+    "bessel_integrals",
+    "control_effectiveness",
+    "control_jacobian",
     "cycle_average",
     "hover_limit_cycle",
+    "linear_cdm",
+    "nonlinear_cdm",
+    "normal_form",
+    "output_selection",
+    "thesis_output_cases",
     "wing_loads",
 ]
 
@@ -187,3 +196,16 @@ def cycle_average(
     method: Literal["numeric", "closed_form"] = "numeric",
     stroke_rule: Literal["physical", "thesis"] = "physical",
 ) -> _F64: ...
+def averaging_constants() -> dict[str, float]: ...
+def bessel_integrals(a: float) -> dict[str, float]: ...
+def control_effectiveness(params: VehicleParams, carrier_rad_s: float | None = None) -> _F64: ...
+def control_jacobian(params: VehicleParams, inputs: _F64, carrier_rad_s: float | None = None) -> _F64: ...
+def linear_cdm(params: VehicleParams, carrier_rad_s: float | None = None) -> tuple[_F64, _F64]: ...
+def nonlinear_cdm(
+    params: VehicleParams, state: _F64, inputs: _F64, carrier_rad_s: float | None = None
+) -> _F64: ...
+def output_selection(
+    params: VehicleParams, outputs: Sequence[str], carrier_rad_s: float | None = None
+) -> dict[str, Any]: ...
+def thesis_output_cases() -> list[list[str]]: ...
+def normal_form(params: VehicleParams, carrier_rad_s: float | None = None) -> dict[str, Any]: ...

@@ -4,6 +4,7 @@
 
 mod arrays;
 mod batch;
+mod cdm;
 mod errors;
 mod functions;
 mod params;
@@ -18,6 +19,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch::py_hover_limit_cycle, m)?)?;
     m.add_function(wrap_pyfunction!(functions::wing_loads, m)?)?;
     m.add_function(wrap_pyfunction!(functions::cycle_average, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::averaging_constants, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::bessel_integrals, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::control_effectiveness, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::control_jacobian, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::linear_cdm, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::nonlinear_cdm, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::output_selection, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::thesis_output_cases, m)?)?;
+    m.add_function(wrap_pyfunction!(cdm::normal_form, m)?)?;
     m.add("STATE_NAMES", flapmav_core::dynamics::STATE_NAMES.to_vec())?;
     m.add(
         "INPUT_NAMES",

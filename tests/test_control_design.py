@@ -1,0 +1,146 @@
+"""Control-design models (Ch. 3–6.2) through the Python API."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from flapmav_env import (
+    Batch,
+    VehicleParams,
+    averaging_constants,
+    bessel_integrals,
+    control_effectiveness,
+    control_jacobian,
+    cycle_average,
+    hover_limit_cycle,
+    linear_cdm,
+    nonlinear_cdm,
+    normal_form,
+    output_selection,
+    thesis_output_cases,
+)
+from flapmav_env import errors
+
+TRIM = np.array([0.0, 0.0, 0.5, 0.5, 0.5, 0.5])
+
+
+def test_constants_to_printed_digits(vectors: dict[str, Any]) -> None:
+    c = averaging_constants()
+    assert (round(c["k1"], 4), round(c["d1"], 4), round(c["f1"], 4), round(c["g1"], 4)) == (
+        0.3201,
+        1.5222,
+        -0.1923,
+        1.4741,
+    )
+    for k in ("k1", "d1", "f1", "g1"):
+        assert c[k] == pytest.approx(vectors["constants"][k], rel=1e-12)
+    b = bessel_integrals(0.5)
+    assert b["I5"] == b["I46"] == pytest.approx(c["d1"], rel=1e-15)
+
+
+def test_closed_forms_equal_numerical_average_at_eps_zero() -> None:
+    p = VehicleParams(patch_width_rad=0.0)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        a1, a2 = rng.uniform(0.3, 0.7, 2)
+        u = rng.uniform(-0.1, 0.1)
+        for wing in ("right", "left"):
+            num = cycle_average(p, wing, a1, a2, u, 1514.0, method="numeric")
+            cf = cycle_average(p, wing, a1, a2, u, 1514.0, method="closed_form")
+            scale = np.abs(num).copy()
+            scale[1] = abs(num[0])  # Fy is exactly 0 in closed form
+            assert np.all(np.abs(num - cf) <= 1e-9 * scale)
+
+
+def test_b_a_rank_finite_differences_and_reference(vectors: dict[str, Any]) -> None:
+    p = VehicleParams.nominal()
+    ba = control_effectiveness(p)
+    want = np.array(vectors["constants"]["B_A"])
+    row_scale = np.abs(want).max(axis=1, keepdims=True) + 1e-300
+    assert np.all(np.abs(ba - want) <= 1e-12 * row_scale)
+    sv = np.linalg.svd(ba, compute_uv=False)
+    assert np.linalg.matrix_rank(ba, tol=1e-12 * sv[0]) == 4
+    # Jacobian off hover agrees with finite differences of the closed forms.
+    u0 = np.array([0.03, -0.02, 0.55, 0.45, 0.48, 0.52])
+    jac = control_jacobian(p, u0)
+    w = p.omega_star_rad_s()
+
+    def loads(u: np.ndarray) -> np.ndarray:
+        r = cycle_average(p, "right", u[2], u[4], u[0], w, method="closed_form")
+        left = cycle_average(p, "left", u[3], u[5], u[1], w, method="closed_form")
+        return r + left
+
+    h = 1e-6
+    fd = np.column_stack([(loads(u0 + h * e) - loads(u0 - h * e)) / (2 * h) for e in np.eye(6)])
+    scale = np.abs(jac).max(axis=1, keepdims=True) + 1e-300
+    assert np.all(np.abs(fd - jac) <= 1e-6 * scale)
+
+
+def test_linear_cdm_is_jacobian_of_nonlinear_cdm() -> None:
+    p = VehicleParams.perturbed()
+    a, b = linear_cdm(p)
+    assert a.shape == (12, 12) and b.shape == (12, 6)
+    x0 = np.zeros(12)
+    h = 1e-6
+    ja = np.column_stack(
+        [(nonlinear_cdm(p, h * e, TRIM) - nonlinear_cdm(p, -h * e, TRIM)) / (2 * h) for e in np.eye(12)]
+    )
+    jb = np.column_stack(
+        [
+            (nonlinear_cdm(p, x0, TRIM + h * e) - nonlinear_cdm(p, x0, TRIM - h * e)) / (2 * h)
+            for e in np.eye(6)
+        ]
+    )
+    np.testing.assert_allclose(ja, a, atol=1e-7)
+    scale = np.abs(b).max(axis=1, keepdims=True) + 1e-300
+    assert np.all(np.abs(jb - b) <= 1e-6 * scale)
+
+
+def test_output_selection_table() -> None:
+    p = VehicleParams.nominal()
+    table = {tuple(c): output_selection(p, c) for c in thesis_output_cases()}
+    case1 = table[("x", "y", "z", "phi")]
+    assert case1["relative_degrees"] == [2, 4, 2, 2] and case1["rank"] == 4 and case1["internal_dim"] == 2
+    case4 = table[("x", "phi", "theta", "psi")]
+    assert case4["rank"] == 4 and case4["internal_dim"] == 4
+    for c in [
+        ("x", "y", "z", "theta"),
+        ("x", "y", "z", "psi"),
+        ("y", "phi", "theta", "psi"),
+        ("z", "phi", "theta", "psi"),
+    ]:
+        assert table[c]["rank"] == 3 and table[c]["internal_dim"] is None
+    with pytest.raises(errors.InvalidConfigError, match="unknown output"):
+        output_selection(p, ["x", "y", "z", "alpha"])
+
+
+def test_normal_form_numbers() -> None:
+    nf = normal_form(VehicleParams.nominal())
+    assert nf["b5"] == pytest.approx(77.3034, rel=1e-4)
+    np.testing.assert_allclose(nf["products"][:4], np.eye(4), atol=1e-10)
+    np.testing.assert_allclose(nf["products"][4], [0, 0, nf["b5"], 0], atol=1e-9 * nf["b5"])
+    assert np.abs(nf["G1"] @ nf["G2"]).max() < 1e-12 * np.abs(nf["G1"]).max()
+    np.testing.assert_allclose(nf["G1"] @ nf["G1_pinv"], np.eye(4), atol=1e-10)
+    eig = sorted(e[0] for e in nf["zero_eigenvalues"])
+    assert [round(e, 4) for e in eig] == [-27.5521, 27.5521]
+
+
+def test_averaged_fidelity_runs_side_by_side_with_truth() -> None:
+    p = VehicleParams(patch_width_rad=0.0)
+    truth = Batch(p, initial_state=hover_limit_cycle(p))
+    avg = Batch(p, fidelity="averaged")
+    inputs = np.array([[0.0, 0.0, 0.51, 0.51, 0.51, 0.51]])
+    for b in (truth, avg):
+        b.set_inputs(inputs)
+    worst = 0.0
+    for _ in range(120):  # half a second
+        truth.step(1)
+        avg.step(1)
+        worst = max(worst, float(np.linalg.norm(truth.last_beat_mean[0, :3] - avg.last_beat_mean[0, :3])))
+    # The truth model starts on the trim orbit, not the orbit of these inputs, so it
+    # picks up a small pitch drift; still within a few millimetres after 0.5 s.
+    assert worst < 5e-3
+    assert avg.fidelity == "averaged"
