@@ -18,18 +18,22 @@
 //! - [`cdm`]: control derivatives, B_A, nonlinear and linear CDMs (Ch. 4–5);
 //! - [`normal_form`]: output selection and normal form (Sec. 6.1–6.2);
 //! - [`limit_cycle`]: the periodic hover orbit;
+//! - [`riccati`], [`control`]: the LQI controller of Sec. 6.3; [`mission`]: closed-loop flights (Ch. 7);
 //! - [`sim`]: segment-aligned RK4 for one vehicle; [`batch`]: many in parallel.
 
 pub mod aero;
 pub mod averaging;
 pub mod batch;
 pub mod cdm;
+pub mod control;
 pub mod dynamics;
 pub mod error;
 pub mod limit_cycle;
+pub mod mission;
 pub mod normal_form;
 pub mod params;
 pub mod quadrature;
+pub mod riccati;
 pub mod sim;
 pub mod wingbeat;
 

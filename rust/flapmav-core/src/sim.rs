@@ -89,6 +89,21 @@ struct WingState {
     averaged: Loads,
     /// Completed cycles since construction or the last reset.
     cycles: u64,
+    stats: CycleStats,
+}
+
+/// Per-wing cycle bookkeeping for beat-mean measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct CycleStats {
+    /// ∫ state dt since the current cycle started, and its duration.
+    running_integral: State,
+    running_duration_s: f64,
+    /// The same over the last completed cycle.
+    last_integral: State,
+    last_duration_s: f64,
+    /// State at the start of the current cycle and of the last completed one.
+    start_state: State,
+    last_start_state: State,
 }
 
 /// Validate one vehicle's six inputs [uRW, uLW, aRW1, aLW1, aRW2, aLW2].
@@ -140,6 +155,8 @@ pub enum Until {
     RightCycles(u64),
     /// At this absolute time (s).
     Time(f64),
+    /// As soon as either wing completes a cycle.
+    NextCycleStart,
 }
 
 /// One simulated vehicle: parameters, flight state, both wings' cycle state.
@@ -153,11 +170,8 @@ pub struct Vehicle {
     carrier_rad_s: f64,
     wings: [WingState; 2],
     divergence: Option<Divergence>,
-    /// ∫ state dt over the last completed right-wing cycle and its duration.
-    last_cycle_integral: State,
-    last_cycle_duration_s: f64,
-    running_integral: State,
-    running_duration_s: f64,
+    /// Which wings completed a cycle in the last advance.
+    last_wrapped: [bool; 2],
 }
 
 impl Vehicle {
@@ -173,10 +187,7 @@ impl Vehicle {
             time_s: 0.0,
             wings: [Self::fresh_wing(&params); 2],
             divergence: None,
-            last_cycle_integral: [0.0; 12],
-            last_cycle_duration_s: 0.0,
-            running_integral: [0.0; 12],
-            running_duration_s: 0.0,
+            last_wrapped: [false; 2],
         };
         v.reset(state)?;
         Ok(v)
@@ -191,6 +202,7 @@ impl Vehicle {
             shape: CycleShape::new(t.a1, t.a2, p.patch_width_rad),
             averaged: [0.0; 6],
             cycles: 0,
+            stats: CycleStats::default(),
         }
     }
 
@@ -202,12 +214,14 @@ impl Vehicle {
         for w in &mut self.wings {
             w.phase_rad = 0.0;
             w.cycles = 0;
+            w.stats = CycleStats {
+                start_state: state,
+                last_start_state: state,
+                ..CycleStats::default()
+            };
         }
         self.divergence = None;
-        self.last_cycle_integral = [0.0; 12];
-        self.last_cycle_duration_s = 0.0;
-        self.running_integral = [0.0; 12];
-        self.running_duration_s = 0.0;
+        self.last_wrapped = [false; 2];
         Ok(())
     }
 
@@ -259,14 +273,23 @@ impl Vehicle {
     pub fn divergence(&self) -> Option<Divergence> {
         self.divergence
     }
-    /// Mean of the state over the last completed right-wing cycle (exact for
-    /// the RK4 solution: the integral is integrated as extra ODE components).
-    /// `None` before the first completed cycle.
-    pub fn last_cycle_mean(&self) -> Option<State> {
-        (self.last_cycle_duration_s > 0.0).then(|| {
-            self.last_cycle_integral
-                .map(|v| v / self.last_cycle_duration_s)
-        })
+    /// Mean of the state over the last completed cycle of `wing` (exact for the
+    /// RK4 solution: the integral is integrated as extra ODE components).
+    /// `None` before that wing's first completed cycle.
+    pub fn last_cycle_mean(&self, wing: Wing) -> Option<State> {
+        let st = &self.wings[wing.index()].stats;
+        (st.last_duration_s > 0.0).then(|| st.last_integral.map(|v| v / st.last_duration_s))
+    }
+
+    /// State at the start of the last completed cycle of `wing` (the current
+    /// state if none has completed yet).
+    pub fn last_cycle_start_state(&self, wing: Wing) -> State {
+        self.wings[wing.index()].stats.last_start_state
+    }
+
+    /// Which wings completed a cycle during the last call to [`Vehicle::advance`].
+    pub fn last_wrapped(&self) -> [bool; 2] {
+        self.last_wrapped
     }
 
     /// Set the inputs for the wings' next cycles (validated).
@@ -315,12 +338,14 @@ impl Vehicle {
     ) -> Vec<(f64, State)> {
         let mut record = Vec::new();
         let start_cycles = self.wings[0].cycles;
+        self.last_wrapped = [false; 2];
         let n_beat = f64::from(cfg.steps_per_beat);
         let sample_dphi = samples_per_beat.map(|s| TAU / f64::from(s.max(1)));
         while self.divergence.is_none() {
             match until {
                 Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => break,
                 Until::Time(t_end) if self.time_s >= t_end => break,
+                Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => break,
                 _ => {}
             }
             for w in 0..2 {
@@ -371,12 +396,13 @@ impl Vehicle {
             let (integral, samples) =
                 self.integrate_interval(cfg, &seg, &omega, dt, n, &sample_taus);
             let t_start = self.time_s;
-            for (r, i) in self.running_integral.iter_mut().zip(integral) {
-                *r += i;
+            for ws in &mut self.wings {
+                for (r, i) in ws.stats.running_integral.iter_mut().zip(&integral) {
+                    *r += i;
+                }
+                ws.stats.running_duration_s += dt;
             }
-            self.running_duration_s += dt;
             // Advance phases; snap a wing that reached its stop to the exact value.
-            let mut right_wrapped = false;
             for w in 0..2 {
                 let period = TAU / omega[w];
                 let ws = &mut self.wings[w];
@@ -384,7 +410,14 @@ impl Vehicle {
                     if next[w] >= TAU {
                         ws.phase_rad = 0.0;
                         ws.cycles += 1;
-                        right_wrapped |= w == 0;
+                        self.last_wrapped[w] = true;
+                        let st = &mut ws.stats;
+                        st.last_integral = st.running_integral;
+                        st.last_duration_s = st.running_duration_s;
+                        st.running_integral = [0.0; 12];
+                        st.running_duration_s = 0.0;
+                        st.last_start_state = st.start_state;
+                        st.start_state = self.state;
                     } else {
                         ws.phase_rad = next[w];
                     }
@@ -396,12 +429,6 @@ impl Vehicle {
                 Until::Time(t_end) if hits_end => t_end,
                 _ => self.time_s + dt,
             };
-            if right_wrapped {
-                self.last_cycle_integral = self.running_integral;
-                self.last_cycle_duration_s = self.running_duration_s;
-                self.running_integral = [0.0; 12];
-                self.running_duration_s = 0.0;
-            }
             if let Some(reason) = diverged(&self.state) {
                 self.state = before;
                 self.divergence = Some(reason);

@@ -49,8 +49,12 @@ fn beat_mean_gap(inputs: [f64; 6], beats: u64) -> (f64, [f64; 12], [f64; 12]) {
     for _ in 0..beats {
         truth.advance(&SimConfig::default(), Until::RightCycles(1), None);
         avg.advance(&averaged_cfg(), Until::RightCycles(1), None);
-        mt = truth.last_cycle_mean().expect("mean");
-        ma = avg.last_cycle_mean().expect("mean");
+        mt = truth
+            .last_cycle_mean(flapmav_core::Wing::Right)
+            .expect("mean");
+        ma = avg
+            .last_cycle_mean(flapmav_core::Wing::Right)
+            .expect("mean");
         let d =
             ((mt[0] - ma[0]).powi(2) + (mt[1] - ma[1]).powi(2) + (mt[2] - ma[2]).powi(2)).sqrt();
         worst = worst.max(d);

@@ -444,7 +444,10 @@ impl PyBatch {
             .inner
             .vehicles()
             .iter()
-            .map(|v| v.last_cycle_mean().unwrap_or([f64::NAN; 12]))
+            .map(|v| {
+                v.last_cycle_mean(flapmav_core::Wing::Right)
+                    .unwrap_or([f64::NAN; 12])
+            })
             .collect();
         array2(rows).into_pyarray(py)
     }

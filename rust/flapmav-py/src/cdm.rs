@@ -4,7 +4,7 @@ use flapmav_core::cdm;
 use flapmav_core::dynamics::STATE_NAMES;
 use flapmav_core::normal_form::{self as nform, THESIS_CASES};
 use flapmav_core::sim::{check_carrier, check_state, validate_inputs};
-use flapmav_core::{averaging, State};
+use flapmav_core::{State, averaging};
 use nalgebra::{Dim, Matrix, RawStorage};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray2};
@@ -52,7 +52,10 @@ pub fn averaging_constants(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 #[pyfunction]
 pub fn bessel_integrals(py: Python<'_>, a: f64) -> PyResult<Bound<'_, PyDict>> {
     if !(a.is_finite() && (0.0..=1.0).contains(&a)) {
-        return Err(error(Kind::InvalidInput, format!("`a` = {a}: allowed [0, 1] rad")));
+        return Err(error(
+            Kind::InvalidInput,
+            format!("`a` = {a}: allowed [0, 1] rad"),
+        ));
     }
     let d = PyDict::new(py);
     d.set_item("I1", averaging::i1(a))?;
@@ -115,7 +118,9 @@ pub fn nonlinear_cdm<'py>(
     carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
     let w = carrier(&params, carrier_rad_s)?;
-    let x: State = arrays::vector(state, "state", 12)?.try_into().unwrap_or([0.0; 12]);
+    let x: State = arrays::vector(state, "state", 12)?
+        .try_into()
+        .unwrap_or([0.0; 12]);
     check_state(0, &x).map_err(core_err)?;
     let u = inputs6(inputs)?;
     Ok(Array1::from(cdm::nonlinear_cdm(&params.0, w, &x, &u).to_vec()).into_pyarray(py))
@@ -123,7 +128,13 @@ pub fn nonlinear_cdm<'py>(
 
 fn state_index(name: &str) -> PyResult<usize> {
     STATE_NAMES.iter().position(|n| *n == name).ok_or_else(|| {
-        error(Kind::InvalidConfig, format!("unknown output {name:?}; allowed: {}", STATE_NAMES.join(", ")))
+        error(
+            Kind::InvalidConfig,
+            format!(
+                "unknown output {name:?}; allowed: {}",
+                STATE_NAMES.join(", ")
+            ),
+        )
     })
 }
 
@@ -138,9 +149,15 @@ pub fn output_selection<'py>(
     carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if outputs.len() != 4 {
-        return Err(error(Kind::InvalidConfig, format!("`outputs` must name 4 states, got {}", outputs.len())));
+        return Err(error(
+            Kind::InvalidConfig,
+            format!("`outputs` must name 4 states, got {}", outputs.len()),
+        ));
     }
-    let idx: Vec<usize> = outputs.iter().map(|n| state_index(n)).collect::<PyResult<_>>()?;
+    let idx: Vec<usize> = outputs
+        .iter()
+        .map(|n| state_index(n))
+        .collect::<PyResult<_>>()?;
     let w = carrier(&params, carrier_rad_s)?;
     let (a, b) = cdm::linear_cdm(&params.0, w);
     let sel = nform::output_selection(&a, &b, [idx[0], idx[1], idx[2], idx[3]]);
@@ -157,7 +174,10 @@ pub fn output_selection<'py>(
 /// The thesis's six output choices of Sec. 6.1 (lists of state names).
 #[pyfunction]
 pub fn thesis_output_cases() -> Vec<Vec<&'static str>> {
-    THESIS_CASES.iter().map(|c| c.iter().map(|&k| STATE_NAMES[k]).collect()).collect()
+    THESIS_CASES
+        .iter()
+        .map(|c| c.iter().map(|&k| STATE_NAMES[k]).collect())
+        .collect()
 }
 
 /// The normal form of Sec. 6.2 for outputs (x, y, z, φ): G1, G1⁺, G2, the products
