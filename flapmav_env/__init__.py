@@ -10,7 +10,9 @@ package re-exports its public objects:
 - control-design models (Ch. 3–6.2): :func:`averaging_constants`,
   :func:`bessel_integrals`, :func:`control_effectiveness`, :func:`control_jacobian`,
   :func:`linear_cdm`, :func:`nonlinear_cdm`, :func:`output_selection`,
-  :func:`thesis_output_cases`, :func:`normal_form`.
+  :func:`thesis_output_cases`, :func:`normal_form`;
+- the thesis controller (Sec. 6.3, Ch. 7): :func:`lqi_gains`, :func:`climb_stability`,
+  :func:`thesis_mission_schedule`, :func:`fly_missions` (see :mod:`flapmav_env.mission`).
 
 Frames, units and conventions: ``docs/model.md``.
 """
@@ -26,14 +28,18 @@ from flapmav_env._core import (
     __version__,
     averaging_constants,
     bessel_integrals,
+    climb_stability,
     control_effectiveness,
     control_jacobian,
     cycle_average,
+    fly_missions,
     hover_limit_cycle,
     linear_cdm,
+    lqi_gains,
     nonlinear_cdm,
     normal_form,
     output_selection,
+    thesis_mission_schedule,
     thesis_output_cases,
     wing_loads,
 )
@@ -52,15 +58,19 @@ __all__ = [
     "__version__",
     "averaging_constants",
     "bessel_integrals",
+    "climb_stability",
     "control_effectiveness",
     "control_jacobian",
     "cycle_average",
     "errors",
+    "fly_missions",
     "hover_limit_cycle",
     "linear_cdm",
+    "lqi_gains",
     "nonlinear_cdm",
     "normal_form",
     "output_selection",
+    "thesis_mission_schedule",
     "thesis_output_cases",
     "wing_loads",
 ]

@@ -14,14 +14,18 @@ __all__ = [
     "__version__",
     "averaging_constants",
     "bessel_integrals",
+    "climb_stability",
     "control_effectiveness",
     "control_jacobian",
     "cycle_average",
+    "fly_missions",
     "hover_limit_cycle",
     "linear_cdm",
+    "lqi_gains",
     "nonlinear_cdm",
     "normal_form",
     "output_selection",
+    "thesis_mission_schedule",
     "thesis_output_cases",
     "wing_loads",
 ]
@@ -209,3 +213,11 @@ def output_selection(
 ) -> dict[str, Any]: ...
 def thesis_output_cases() -> list[list[str]]: ...
 def normal_form(params: VehicleParams, carrier_rad_s: float | None = None) -> dict[str, Any]: ...
+def fly_missions(
+    flights: Sequence[dict[str, Any]], num_threads: int | None = None
+) -> list[dict[str, Any]]: ...
+def lqi_gains(params: VehicleParams | None = None) -> dict[str, Any]: ...
+def climb_stability(
+    speeds: Sequence[float], params: VehicleParams | None = None
+) -> tuple[float | None, list[float]]: ...
+def thesis_mission_schedule() -> list[tuple[float, list[float]]]: ...

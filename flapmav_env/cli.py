@@ -55,6 +55,75 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _flight_options(args: argparse.Namespace) -> dict[str, object]:
+    return {
+        "fidelity": args.fidelity,
+        "eps": args.eps,
+        "prefilter": args.prefilter,
+        "measurement": args.measurement,
+        "timing": args.timing,
+        "y_law": args.y_law,
+        "steps_per_beat": args.steps,
+        "duration_s": args.duration,
+    }
+
+
+def _mission(args: argparse.Namespace) -> int:
+    from flapmav_env.mission import fly_missions, format_table, summary
+
+    cases = ["nominal", "perturbed"] if args.case == "both" else [args.case]
+    opts = _flight_options(args)
+    t0 = time.perf_counter()
+    results = fly_missions([{**opts, "case": c, "record": False} for c in cases])
+    elapsed = time.perf_counter() - t0
+    if args.json:
+        import json
+
+        print(json.dumps({c: summary(r) for c, r in zip(cases, results, strict=True)}, indent=2))
+        return 0
+    print(
+        f"thesis mission, {args.duration:g} s: fidelity={args.fidelity}, eps={args.eps:g}, "
+        f"prefilter={args.prefilter}, measurement={args.measurement}, "
+        f"timing={args.timing}, y_law={args.y_law}"
+    )
+    print(
+        format_table(
+            [(f"{c} (carrier {r['carrier_hz']:.2f} Hz)", r) for c, r in zip(cases, results, strict=True)]
+        )
+    )
+    for c, r in zip(cases, results, strict=True):
+        lo, hi, mean = r["input_min"], r["input_max"], r["input_mean"]
+        print(
+            f"  {c}: inputs uRW [{lo[0]:.3f}, {hi[0]:.3f}] mean {mean[0]:.3f}; "
+            f"aRW1 [{lo[2]:.3f}, {hi[2]:.3f}] mean {mean[2]:.3f}; "
+            f"saturated {100 * r['saturation_fraction']:.2f} % of updates"
+        )
+    print(f"({len(cases)} flights in {elapsed:.2f} s)")
+    return 0
+
+
+def _figures(args: argparse.Namespace) -> int:
+    from flapmav_env.figures import thesis_figures
+
+    opts = _flight_options(args)
+    for path in thesis_figures(args.out, **opts):
+        print(path)
+    return 0
+
+
+def _add_flight_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fidelity", choices=["blade_element", "averaged"], default="blade_element")
+    p.add_argument("--eps", type=float, default=0.1, help="plant patch width (rad), default 0.1")
+    p.add_argument("--prefilter", choices=["gentle", "thesis"], default="gentle")
+    p.add_argument(
+        "--measurement", choices=["lag_compensated", "beat_mean", "instantaneous"], default="lag_compensated"
+    )
+    p.add_argument("--timing", choices=["right_wing", "per_wing"], default="right_wing")
+    p.add_argument("--y-law", dest="y_law", choices=["printed", "lqr"], default="printed")
+    p.add_argument("--steps", type=int, default=80, help="RK4 steps per wingbeat")
+    p.add_argument("--duration", type=float, default=120.0, help="flight time (s)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flapmav", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -63,6 +132,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seconds", type=float, default=1.0, help="open-loop flight time (s), default 1")
     demo.add_argument("--steps", type=int, default=80, help="RK4 steps per wingbeat, default 80")
     demo.set_defaults(func=_demo)
+    mission = sub.add_parser("mission", help="fly the chapter-7 mission with the thesis LQI controller")
+    mission.add_argument("--case", choices=["nominal", "perturbed", "both"], default="both")
+    _add_flight_options(mission)
+    mission.add_argument("--json", action="store_true", help="machine-readable output")
+    mission.set_defaults(func=_mission)
+    figures = sub.add_parser("figures", help="reproduce Figs. 7.1-7.13 as PNG")
+    figures.add_argument("--out", default="figures", help="output directory (default ./figures)")
+    _add_flight_options(figures)
+    figures.set_defaults(func=_figures)
     return parser
 
 

@@ -15,6 +15,7 @@ from flapmav_env import (
     control_effectiveness,
     control_jacobian,
     cycle_average,
+    errors,
     hover_limit_cycle,
     linear_cdm,
     nonlinear_cdm,
@@ -22,7 +23,6 @@ from flapmav_env import (
     output_selection,
     thesis_output_cases,
 )
-from flapmav_env import errors
 
 TRIM = np.array([0.0, 0.0, 0.5, 0.5, 0.5, 0.5])
 

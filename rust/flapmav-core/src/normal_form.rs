@@ -7,7 +7,7 @@ use crate::dynamics::STATE_NAMES;
 use crate::params::VehicleParams;
 
 /// Relative degrees, decoupling matrix and internal dynamics of four outputs
-/// y_i = x[outputs[i]] of the linear CDM (Eq. 6.1–6.4).
+/// `y_i = x[outputs[i]]` of the linear CDM (Eq. 6.1–6.4).
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputSelection {
     /// State indices of the outputs.

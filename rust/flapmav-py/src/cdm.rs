@@ -94,6 +94,9 @@ pub fn control_jacobian<'py>(
     Ok(to_numpy(py, &cdm::control_jacobian(&c, &u, w)))
 }
 
+/// Two NumPy matrices.
+type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// Linear CDM about hover (Eq. 5.21–5.25): (A (12, 12), B (12, 6)).
 #[pyfunction]
 #[pyo3(signature = (params, carrier_rad_s=None))]
@@ -101,7 +104,7 @@ pub fn linear_cdm<'py>(
     py: Python<'py>,
     params: PyVehicleParams,
     carrier_rad_s: Option<f64>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<MatrixPair<'py>> {
     let w = carrier(&params, carrier_rad_s)?;
     let (a, b) = cdm::linear_cdm(&params.0, w);
     Ok((to_numpy(py, &a), to_numpy(py, &b)))

@@ -7,6 +7,7 @@ mod batch;
 mod cdm;
 mod errors;
 mod functions;
+mod mission;
 mod params;
 
 use pyo3::prelude::*;
@@ -28,6 +29,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cdm::output_selection, m)?)?;
     m.add_function(wrap_pyfunction!(cdm::thesis_output_cases, m)?)?;
     m.add_function(wrap_pyfunction!(cdm::normal_form, m)?)?;
+    m.add_function(wrap_pyfunction!(mission::fly_missions, m)?)?;
+    m.add_function(wrap_pyfunction!(mission::lqi_gains, m)?)?;
+    m.add_function(wrap_pyfunction!(mission::climb_stability, m)?)?;
+    m.add_function(wrap_pyfunction!(mission::thesis_mission_schedule, m)?)?;
     m.add("STATE_NAMES", flapmav_core::dynamics::STATE_NAMES.to_vec())?;
     m.add(
         "INPUT_NAMES",

@@ -1,0 +1,76 @@
+"""The chapter-7 mission flown by the thesis controller (Sec. 6.3, Ch. 7).
+
+:func:`fly_mission` flies one closed-loop flight and returns its metrics and
+time histories; :func:`fly_missions` flies many in parallel in Rust. Options
+(all keyword, defaults in brackets):
+
+- ``case``: ``"nominal"`` [default] or ``"perturbed"`` (nominal plant, controller
+  designed on m − 30 %, α − 20 %: carrier 207.45 Hz, Sec. 7.2); ``plant`` and
+  ``design`` (:class:`~flapmav_env.VehicleParams`) override either model;
+- ``fidelity``: ``"blade_element"`` [truth model] or ``"averaged"``;
+- ``eps``: the plant's patch width ε (rad) [0.1];
+- ``prefilter``: ``"gentle"`` [ω_x = ω_z = 0.5] or ``"thesis"`` (Table 6.1);
+- ``measurement``: ``"lag_compensated"`` [default], ``"beat_mean"``, ``"instantaneous"``;
+- ``timing``: ``"right_wing"`` [one update per right-wing cycle] or ``"per_wing"``;
+- ``y_law``: ``"printed"`` [Λ2 = (y⁽⁴⁾_ref − Ky e_y)/g] or ``"lqr"``;
+- ``steps_per_beat`` [80], ``stroke_rule`` [``"physical"``], ``duration_s`` [120],
+  ``schedule`` (list of ``(t_s, [x_d, y_d, z_d, phi_d])``, default the thesis
+  mission), ``initial_state`` (12 floats; default the hover limit cycle),
+  ``phase_rate_max`` [0.9], ``record`` [True].
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from flapmav_env._core import fly_missions as _fly_missions
+
+AXES = ("x", "y", "z", "phi")
+THESIS_ENVELOPE = {"x": 0.1, "y": 0.05, "z": 0.15, "phi": 0.01, "theta": 0.04}
+"""Tracking envelopes of Figs. 7.4 / 7.11 (m, m, m, rad; |θ| in rad)."""
+
+
+def fly_missions(flights: Sequence[dict[str, Any]], num_threads: int | None = None) -> list[dict[str, Any]]:
+    """Fly several flights in parallel; one option dict per flight (see module doc)."""
+    return _fly_missions([dict(f) for f in flights], num_threads)
+
+
+def fly_mission(**options: Any) -> dict[str, Any]:
+    """Fly one flight (options in the module doc); returns metrics and ``log``."""
+    return fly_missions([options])[0]
+
+
+def summary(result: dict[str, Any]) -> dict[str, Any]:
+    """The machine-readable part of a result (no time histories)."""
+    return {k: v for k, v in result.items() if k != "log"}
+
+
+def format_table(rows: Sequence[tuple[str, dict[str, Any]]]) -> str:
+    """A text table of max / RMS errors per axis for labelled results."""
+    head = f"{'flight':34s} " + " ".join(f"{'max|e_' + a + '|':>10s} {'rms':>9s}" for a in AXES)
+    head += f" {'max|θ|':>8s}  outcome"
+    lines = [head, "-" * len(head)]
+    for label, r in rows:
+        cells = " ".join(f"{r['max_abs_error'][a]:10.4f} {r['rms_error'][a]:9.4f}" for a in AXES)
+        outcome = f"lost at {r['lost_at_s']:.2f} s ({r['lost_reason']})" if r["lost"] else "completed"
+        lines.append(f"{label:34s} {cells} {r['max_abs_pitch_rad']:8.4f}  {outcome}")
+    return "\n".join(lines)
+
+
+def to_json(result: dict[str, Any]) -> str:
+    """JSON of a result's summary (NaN-free)."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return clean(v.tolist())
+        return v
+
+    return json.dumps(clean(summary(result)), indent=2)

@@ -1,0 +1,373 @@
+//! The thesis controller and closed-loop missions: options parsed from Python
+//! keyword dicts, flights run in parallel with the GIL released.
+
+use flapmav_core::control::{
+    ControllerConfig, ControllerDesign, InputLimits, LqiGains, Measurement, PrefilterParams,
+    Timing, YLaw, climb_spectral_abscissa, critical_climb_speed,
+};
+use flapmav_core::mission::{
+    FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_all,
+};
+use flapmav_core::normal_form::normal_form;
+use flapmav_core::{Fidelity, SimConfig, VehicleParams};
+use numpy::IntoPyArray;
+use numpy::ndarray::{Array1, Array2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::batch::stroke_rule;
+use crate::errors::{Kind, core_err, error, guarded};
+use crate::params::PyVehicleParams;
+
+const OPTIONS: &[&str] = &[
+    "case",
+    "plant",
+    "design",
+    "fidelity",
+    "eps",
+    "prefilter",
+    "measurement",
+    "timing",
+    "y_law",
+    "steps_per_beat",
+    "stroke_rule",
+    "duration_s",
+    "schedule",
+    "initial_state",
+    "record",
+    "phase_rate_max",
+];
+
+fn bad(field: &str, msg: impl Into<String>) -> PyErr {
+    error(Kind::InvalidConfig, format!("`{field}`: {}", msg.into()))
+}
+
+/// Parse a prefilter name.
+pub fn prefilter(name: &str) -> PyResult<PrefilterParams> {
+    match name {
+        "thesis" => Ok(PrefilterParams::THESIS),
+        "gentle" => Ok(PrefilterParams::GENTLE),
+        o => Err(bad(
+            "prefilter",
+            format!("must be 'thesis' or 'gentle', got {o:?}"),
+        )),
+    }
+}
+
+/// Parse a measurement name.
+pub fn measurement(name: &str) -> PyResult<Measurement> {
+    match name {
+        "instantaneous" => Ok(Measurement::Instantaneous),
+        "beat_mean" => Ok(Measurement::BeatMean),
+        "lag_compensated" => Ok(Measurement::LagCompensated),
+        o => Err(bad(
+            "measurement",
+            format!("must be 'instantaneous', 'beat_mean' or 'lag_compensated', got {o:?}"),
+        )),
+    }
+}
+
+/// Parse a timing name.
+pub fn timing(name: &str) -> PyResult<Timing> {
+    match name {
+        "right_wing" => Ok(Timing::RightWing),
+        "per_wing" => Ok(Timing::PerWing),
+        o => Err(bad(
+            "timing",
+            format!("must be 'right_wing' or 'per_wing', got {o:?}"),
+        )),
+    }
+}
+
+/// Parse a y-law name.
+pub fn y_law(name: &str) -> PyResult<YLaw> {
+    match name {
+        "printed" => Ok(YLaw::Printed),
+        "lqr" => Ok(YLaw::LqrConsistent),
+        o => Err(bad(
+            "y_law",
+            format!("must be 'printed' or 'lqr', got {o:?}"),
+        )),
+    }
+}
+
+/// Plant and design model of a named case: 'nominal' (both nominal) or
+/// 'perturbed' (nominal plant, controller designed on m − 30 %, α − 20 %, Sec. 7.2).
+pub fn case_models(name: &str) -> PyResult<(VehicleParams, VehicleParams)> {
+    match name {
+        "nominal" => Ok((VehicleParams::nominal(), VehicleParams::nominal())),
+        "perturbed" => Ok((VehicleParams::nominal(), VehicleParams::perturbed())),
+        o => Err(bad(
+            "case",
+            format!("must be 'nominal' or 'perturbed', got {o:?}"),
+        )),
+    }
+}
+
+fn get<'py, T: pyo3::conversion::FromPyObjectOwned<'py>>(
+    d: &Bound<'py, PyDict>,
+    key: &str,
+) -> PyResult<Option<T>> {
+    match d.get_item(key)? {
+        None => Ok(None),
+        Some(v) if v.is_none() => Ok(None),
+        Some(v) => v.extract::<T>().map(Some).map_err(|_| {
+            error(
+                Kind::DType,
+                format!(
+                    "`{key}` has the wrong type ({})",
+                    v.get_type()
+                        .name()
+                        .map(|n| n.to_string())
+                        .unwrap_or_default()
+                ),
+            )
+        }),
+    }
+}
+
+/// Build a flight from an option dict (see `flapmav_env.mission.fly_mission`).
+fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
+    for (k, _) in d.iter() {
+        let k: String = k.extract()?;
+        if !OPTIONS.contains(&k.as_str()) {
+            return Err(bad(
+                &k,
+                format!("unknown option; known: {}", OPTIONS.join(", ")),
+            ));
+        }
+    }
+    let (mut plant, mut design) =
+        case_models(&get::<String>(d, "case")?.unwrap_or_else(|| "nominal".into()))?;
+    if let Some(p) = get::<PyVehicleParams>(d, "plant")? {
+        plant = p.0;
+    }
+    if let Some(p) = get::<PyVehicleParams>(d, "design")? {
+        design = p.0;
+    }
+    if let Some(eps) = get::<f64>(d, "eps")? {
+        plant = VehicleParams {
+            patch_width_rad: eps,
+            ..plant
+        };
+        plant.validate().map_err(core_err)?;
+    }
+    let fidelity = match get::<String>(d, "fidelity")?
+        .as_deref()
+        .unwrap_or("blade_element")
+    {
+        "blade_element" => Fidelity::BladeElement,
+        "averaged" => Fidelity::Averaged,
+        o => {
+            return Err(bad(
+                "fidelity",
+                format!("must be 'blade_element' or 'averaged', got {o:?}"),
+            ));
+        }
+    };
+    let limits = InputLimits {
+        phase_rate_max: get::<f64>(d, "phase_rate_max")?
+            .unwrap_or(InputLimits::default().phase_rate_max),
+        ..InputLimits::default()
+    };
+    let cfg = ControllerConfig {
+        prefilter: prefilter(
+            get::<String>(d, "prefilter")?
+                .as_deref()
+                .unwrap_or("gentle"),
+        )?,
+        measurement: measurement(
+            get::<String>(d, "measurement")?
+                .as_deref()
+                .unwrap_or("lag_compensated"),
+        )?,
+        timing: timing(
+            get::<String>(d, "timing")?
+                .as_deref()
+                .unwrap_or("right_wing"),
+        )?,
+        y_law: y_law(get::<String>(d, "y_law")?.as_deref().unwrap_or("printed"))?,
+        limits,
+    };
+    let controller =
+        ControllerDesign::new(&design, &VehicleParams::nominal(), cfg).map_err(core_err)?;
+    let steps = get::<i64>(d, "steps_per_beat")?.unwrap_or(80);
+    let sim = SimConfig {
+        steps_per_beat: u32::try_from(steps)
+            .map_err(|_| bad("steps_per_beat", "must be in [4, 65536]"))?,
+        stroke_rule: stroke_rule(
+            get::<String>(d, "stroke_rule")?
+                .as_deref()
+                .unwrap_or("physical"),
+        )?,
+        fidelity,
+    };
+    let schedule = match get::<Vec<(f64, [f64; 4])>>(d, "schedule")? {
+        None => Schedule::thesis_mission(),
+        Some(points) => Schedule::new(points).map_err(core_err)?,
+    };
+    let initial_state = match get::<Vec<f64>>(d, "initial_state")? {
+        None => None,
+        Some(v) => Some(
+            <[f64; 12]>::try_from(v)
+                .map_err(|_| error(Kind::Shape, "`initial_state` must have 12 components"))?,
+        ),
+    };
+    Ok(FlightSpec {
+        plant,
+        controller,
+        sim,
+        schedule,
+        duration_s: get::<f64>(d, "duration_s")?.unwrap_or(THESIS_MISSION_DURATION_S),
+        initial_state,
+        loss: LossCriteria::default(),
+        record: get::<bool>(d, "record")?.unwrap_or(true),
+    })
+}
+
+fn rows<const K: usize>(v: impl ExactSizeIterator<Item = [f64; K]>) -> Array2<f64> {
+    let n = v.len();
+    let flat: Vec<f64> = v.flatten().collect();
+    Array2::from_shape_vec((n, K), flat).unwrap_or_else(|_| Array2::zeros((n, K)))
+}
+
+fn result_dict<'py>(
+    py: Python<'py>,
+    spec: &FlightSpec,
+    r: &FlightResult,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let m = &r.metrics;
+    let axes = ["x", "y", "z", "phi"];
+    let max_e = PyDict::new(py);
+    let rms_e = PyDict::new(py);
+    for (k, a) in axes.iter().enumerate() {
+        max_e.set_item(a, m.max_abs_error[k])?;
+        rms_e.set_item(a, m.rms_error[k])?;
+    }
+    d.set_item("max_abs_error", max_e)?;
+    d.set_item("rms_error", rms_e)?;
+    d.set_item("max_abs_pitch_rad", m.max_abs_pitch_rad)?;
+    d.set_item("lost", m.lost_at_s.is_some())?;
+    d.set_item("lost_at_s", m.lost_at_s)?;
+    d.set_item("lost_reason", m.lost_reason)?;
+    d.set_item("input_min", m.input_min.to_vec())?;
+    d.set_item("input_max", m.input_max.to_vec())?;
+    d.set_item("input_mean", m.input_mean.to_vec())?;
+    d.set_item("saturation_fraction", m.saturation_fraction)?;
+    d.set_item("updates", m.updates)?;
+    d.set_item("flown_s", m.flown_s)?;
+    d.set_item(
+        "carrier_hz",
+        spec.controller.carrier_rad_s / std::f64::consts::TAU,
+    )?;
+    if let Some(log) = &r.log {
+        let l = PyDict::new(py);
+        l.set_item("time_s", Array1::from(log.time_s.clone()).into_pyarray(py))?;
+        l.set_item("state", rows(log.state.iter().copied()).into_pyarray(py))?;
+        l.set_item(
+            "measured",
+            rows(log.measured.iter().copied()).into_pyarray(py),
+        )?;
+        l.set_item(
+            "command",
+            rows(log.command.iter().copied()).into_pyarray(py),
+        )?;
+        l.set_item(
+            "reference",
+            rows(log.output.iter().map(|o| o.reference)).into_pyarray(py),
+        )?;
+        l.set_item(
+            "errors",
+            rows(log.output.iter().map(|o| o.errors)).into_pyarray(py),
+        )?;
+        l.set_item(
+            "inputs",
+            rows(log.output.iter().map(|o| o.inputs)).into_pyarray(py),
+        )?;
+        l.set_item(
+            "raw_inputs",
+            rows(log.output.iter().map(|o| o.raw_inputs)).into_pyarray(py),
+        )?;
+        l.set_item(
+            "virtual_inputs",
+            rows(log.output.iter().map(|o| o.virtual_inputs)).into_pyarray(py),
+        )?;
+        l.set_item(
+            "saturated",
+            Array1::from_iter(log.output.iter().map(|o| o.saturated)).into_pyarray(py),
+        )?;
+        d.set_item("log", l)?;
+    }
+    Ok(d)
+}
+
+/// Fly closed-loop flights of the thesis controller, one per option dict, in
+/// parallel (GIL released). Returns one result dict per flight.
+#[pyfunction]
+#[pyo3(signature = (flights, num_threads=None))]
+pub fn fly_missions<'py>(
+    py: Python<'py>,
+    flights: Vec<Bound<'py, PyDict>>,
+    num_threads: Option<usize>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let specs: Vec<FlightSpec> = flights.iter().map(flight_spec).collect::<PyResult<_>>()?;
+    let results = py
+        .detach(|| guarded(|| fly_all(&specs, num_threads)))?
+        .map_err(core_err)?;
+    specs
+        .iter()
+        .zip(&results)
+        .map(|(s, r)| result_dict(py, s, r))
+        .collect()
+}
+
+/// The LQI gains (Eq. 6.36, 6.49, 6.60, 6.71) for a model (default nominal):
+/// dict with Kx, Ky, Kz, Kphi, b5, g and the closed-loop eigenvalues of each loop.
+#[pyfunction]
+#[pyo3(signature = (params=None))]
+pub fn lqi_gains(py: Python<'_>, params: Option<PyVehicleParams>) -> PyResult<Bound<'_, PyDict>> {
+    let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
+    let b5 = normal_form(&p, p.omega_star_rad_s()).b5;
+    let g = p.gravity_m_s2;
+    let k = LqiGains::design(g, b5).map_err(core_err)?;
+    let d = PyDict::new(py);
+    d.set_item("Kx", k.kx.to_vec())?;
+    d.set_item("Ky", k.ky.to_vec())?;
+    d.set_item("Kz", k.kz.to_vec())?;
+    d.set_item("Kphi", k.kphi.to_vec())?;
+    d.set_item("b5", b5)?;
+    d.set_item("g", g)?;
+    d.set_item(
+        "closed_loop_eigenvalues",
+        k.closed_loop_eigenvalues(g, b5).to_vec(),
+    )?;
+    Ok(d)
+}
+
+/// Climb-speed effect on the z–θ loop (see `docs/model.md`): returns
+/// (critical climb speed in m/s or None, spectral abscissa at each of `speeds`).
+#[pyfunction]
+#[pyo3(signature = (speeds, params=None))]
+pub fn climb_stability(
+    speeds: Vec<f64>,
+    params: Option<PyVehicleParams>,
+) -> PyResult<(Option<f64>, Vec<f64>)> {
+    let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
+    let b5 = normal_form(&p, p.omega_star_rad_s()).b5;
+    let g = p.gravity_m_s2;
+    let k = LqiGains::design(g, b5).map_err(core_err)?;
+    Ok((
+        critical_climb_speed(&k.kz, b5, g),
+        speeds
+            .iter()
+            .map(|&u| climb_spectral_abscissa(&k.kz, b5, g, u))
+            .collect(),
+    ))
+}
+
+/// The reconstructed chapter-7 mission: [(t_s, [x_d, y_d, z_d, phi_d]), ...].
+#[pyfunction]
+pub fn thesis_mission_schedule() -> Vec<(f64, [f64; 4])> {
+    Schedule::thesis_mission().points().to_vec()
+}

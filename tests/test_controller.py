@@ -1,0 +1,140 @@
+"""The thesis controller and mission through the Python API and the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flapmav_env import (
+    VehicleParams,
+    climb_stability,
+    errors,
+    lqi_gains,
+    normal_form,
+    thesis_mission_schedule,
+)
+from flapmav_env.mission import THESIS_ENVELOPE, fly_mission, fly_missions
+
+PRINTED = {
+    "Kx": [246.8428, 38.6482, 141.4214],
+    "Ky": [289.8246, 269.9916, 135.0928, 32.0549, 100.0000],
+    "Kz": [-293.4974, 124.3060, -70.7107, 103.6758, 4.9139],
+    "Kphi": [18.2674, 11.6848, 10.0000],
+}
+
+
+def _error_systems(g: float, b5: float) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
+    ax = np.array([[0, 1, 0], [0, 0, 0], [1, 0, 0]], float)
+    bx = np.array([[0], [1], [0]], float)
+    ay = np.zeros((5, 5))
+    ay[0, 1] = ay[1, 2] = ay[2, 3] = ay[4, 0] = 1
+    by = np.array([[0], [0], [0], [g], [0]])
+    az = np.zeros((5, 5))
+    az[0, 1] = az[2, 0] = az[3, 4] = 1
+    az[3, 1], az[4, 3] = b5, b5 * g
+    bz = np.array([[0], [1], [0], [0], [0]], float)
+    return {
+        "Kx": (ax, bx, np.diag([50.0, 1, 20]), 0.001),
+        "Ky": (ay, by, np.diag([30.0, 1, 1, 1, 10]), 0.001),
+        "Kz": (az, bz, np.diag([5000.0, 1, 500, 1, 1]), 0.1),
+        "Kphi": (ax, bx, np.eye(3), 0.01),
+    }
+
+
+def test_gains_match_scipy_and_print() -> None:
+    k = lqi_gains()
+    assert k["g"] == 9.82 and k["b5"] == pytest.approx(77.3034, rel=1e-4)
+    for name, (a, b, q, r) in _error_systems(k["g"], k["b5"]).items():
+        p = scipy.linalg.solve_continuous_are(a, b, q, np.array([[r]]))
+        np.testing.assert_allclose(k[name], (b.T @ p / r)[0], rtol=1e-9)
+        np.testing.assert_allclose(k[name], PRINTED[name], rtol=1e-4)
+    for loop in k["closed_loop_eigenvalues"]:
+        assert all(re < 0 for re, _ in loop)
+
+
+def test_climb_speed_limit() -> None:
+    u_crit, abscissa = climb_stability([0.0, 0.18, 1 / np.e])
+    assert u_crit == pytest.approx(0.266, abs=0.005)
+    assert abscissa[0] < 0 and abscissa[1] < 0 and abscissa[2] > 0  # gentle peak stable, thesis peak not
+
+
+def test_schedule_is_the_reconstructed_mission() -> None:
+    s = thesis_mission_schedule()
+    assert [t for t, _ in s] == [0, 5, 20, 40, 60, 80, 90]
+    assert list(s[4][1]) == [1.0, 2.0, 0.5, 0.15]
+
+
+def test_truth_model_missions_meet_envelopes() -> None:
+    nominal, perturbed = fly_missions(
+        [{"case": "nominal", "record": False}, {"case": "perturbed", "record": False}]
+    )
+    for r in (nominal, perturbed):
+        assert not r["lost"]
+        e = r["max_abs_error"]
+        assert e["x"] <= 0.02 and e["y"] <= 0.05 and e["z"] <= 0.1 and e["phi"] <= 0.06
+        assert r["max_abs_pitch_rad"] <= THESIS_ENVELOPE["theta"]
+    assert perturbed["carrier_hz"] == pytest.approx(207.446, abs=1e-3)
+    # The integrators absorb the carrier mismatch with faster, larger strokes.
+    assert perturbed["input_mean"][0] == pytest.approx(0.052, abs=0.002)
+    assert perturbed["input_mean"][2] == pytest.approx(0.552, abs=0.002)
+
+
+def test_log_and_time_histories() -> None:
+    r = fly_mission(case="nominal", fidelity="averaged", duration_s=6.0)
+    log = r["log"]
+    n = len(log["time_s"])
+    assert (
+        log["state"].shape == (n, 12) and log["inputs"].shape == (n, 6) and log["reference"].shape == (n, 4)
+    )
+    # The heading command at t = 5 s enters through the phi prefilter.
+    assert log["reference"][-1, 3] < -0.05 and abs(log["reference"][0, 3]) < 1e-12
+
+
+def test_bad_options_raise() -> None:
+    with pytest.raises(errors.InvalidConfigError, match="prefilter"):
+        fly_mission(prefilter="fast")
+    with pytest.raises(errors.InvalidConfigError, match="unknown option"):
+        fly_mission(speed=3)
+    with pytest.raises(errors.InvalidConfigError, match="schedule"):
+        fly_mission(schedule=[(1.0, [0, 0, 0, 0])])
+    with pytest.raises(errors.InvalidParameterError, match="patch_width_rad"):
+        fly_mission(eps=2.0)
+    with pytest.raises(errors.DTypeError, match="plant"):
+        fly_mission(plant="heavy")
+    r = fly_mission(design=VehicleParams.perturbed(), duration_s=1.0, record=False)
+    assert r["carrier_hz"] == pytest.approx(207.446, abs=1e-3)
+    assert normal_form(VehicleParams.perturbed())["b5"] < 77.3034
+
+
+def test_cli_mission_json_and_figures(tmp_path: Path) -> None:
+    cmd = [
+        sys.executable,
+        "-m",
+        "flapmav_env.cli",
+        "mission",
+        "--case",
+        "nominal",
+        "--prefilter",
+        "thesis",
+        "--json",
+    ]
+    out = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+    assert out["nominal"]["lost"] and 20.5 < out["nominal"]["lost_at_s"] < 24.0
+    cmd = [
+        sys.executable,
+        "-m",
+        "flapmav_env.cli",
+        "figures",
+        "--out",
+        str(tmp_path),
+        "--fidelity",
+        "averaged",
+    ]
+    paths = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
+    assert len(paths) == 13 and all(Path(p).stat().st_size > 10_000 for p in paths)
