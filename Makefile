@@ -13,10 +13,15 @@ setup: $(VENV)/.deps-stamp
 	$(VENV)/bin/maturin develop --release --uv --quiet
 	@$(PY) -c "import flapmav_env, sys; print('flapmav_env', flapmav_env.__version__, 'ready in', sys.prefix)"
 
-$(VENV)/.deps-stamp: pyproject.toml
+# torch comes from PyPI (its CUDA build); triton is not needed on CPU and is
+# dropped by requirements/overrides.txt (saves ~1 GB).
+$(VENV)/.deps-stamp: pyproject.toml requirements/overrides.txt
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check uv
-	$(UV) pip install --quiet -p $(PY) "maturin>=1.9,<2" "numpy>=1.24" "matplotlib>=3.7" "pytest>=8" "scipy>=1.11" "ruff>=0.6" "mypy>=1.10"
+	$(UV) pip install --quiet -p $(PY) --override requirements/overrides.txt \
+		"maturin>=1.9,<2" "numpy>=1.24" "matplotlib>=3.7" "gymnasium>=1.1" \
+		"stable-baselines3>=2.4" "tensorboard>=2.15" "tqdm>=4.66" "rich>=13" \
+		"pytest>=8" "scipy>=1.11" "ruff>=0.6" "mypy>=1.10"
 	touch $@
 
 demo: setup

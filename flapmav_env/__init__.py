@@ -24,6 +24,8 @@ from flapmav_env._core import (
     INPUT_NAMES,
     STATE_NAMES,
     Batch,
+    ControllerBank,
+    EnvCore,
     VehicleParams,
     __version__,
     averaging_constants,
@@ -43,7 +45,12 @@ from flapmav_env._core import (
     thesis_output_cases,
     wing_loads,
 )
+from flapmav_env.envs import FlapMAVEnv, FlapMAVVectorEnv, register_envs
 from flapmav_env.errors import FlapMAVError
+from flapmav_env.policies import LQIPolicy
+from flapmav_env.randomization import Randomization
+
+register_envs()
 
 TRIM_INPUTS: tuple[float, ...] = (0.0, 0.0, 0.5, 0.5, 0.5, 0.5)
 """Hover trim inputs [uRW, uLW, aRW1, aLW1, aRW2, aLW2]."""
@@ -53,7 +60,13 @@ __all__ = [
     "STATE_NAMES",
     "TRIM_INPUTS",
     "Batch",
+    "ControllerBank",
+    "EnvCore",
+    "FlapMAVEnv",
     "FlapMAVError",
+    "FlapMAVVectorEnv",
+    "LQIPolicy",
+    "Randomization",
     "VehicleParams",
     "__version__",
     "averaging_constants",

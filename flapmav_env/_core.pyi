@@ -10,6 +10,8 @@ __all__ = [
     "INPUT_NAMES",
     "STATE_NAMES",
     "Batch",
+    "ControllerBank",
+    "EnvCore",
     "VehicleParams",
     "__version__",
     "averaging_constants",
@@ -221,3 +223,59 @@ def climb_stability(
     speeds: Sequence[float], params: VehicleParams | None = None
 ) -> tuple[float | None, list[float]]: ...
 def thesis_mission_schedule() -> list[tuple[float, list[float]]]: ...
+
+@final
+class EnvCore:
+    """The RL task over N episodes (see flapmav_env.envs)."""
+
+    def __new__(
+        cls,
+        num_envs: int,
+        *,
+        control: Literal["direct", "residual"] = "residual",
+        duration_s: float = 10.0,
+        wingbeats_per_step: int = 1,
+        residual_scale: float = 0.05,
+        prefilter: Literal["gentle", "thesis"] = "gentle",
+        measurement: Literal["lag_compensated", "beat_mean", "instantaneous"] = "lag_compensated",
+        y_law: Literal["printed", "lqr"] = "printed",
+        design: VehicleParams | None = None,
+        fidelity: Literal["blade_element", "averaged"] = "blade_element",
+        steps_per_beat: int = 80,
+        stroke_rule: Literal["physical", "thesis"] = "physical",
+        max_position_error_m: float = 1.0,
+        num_threads: int | None = None,
+    ) -> EnvCore: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def carrier_rad_s(self) -> float: ...
+    @property
+    def direct_map(self) -> tuple[_F64, _F64]: ...
+    def reset(
+        self,
+        indices: Sequence[int],
+        params: Sequence[VehicleParams],
+        initial_states: _F64,
+        schedules: Sequence[Sequence[tuple[float, Sequence[float]]]],
+    ) -> dict[str, Any]: ...
+    def step(self, action: npt.NDArray[np.float32] | _F64) -> dict[str, Any]: ...
+    def reports(self) -> dict[str, Any]: ...
+
+@final
+class ControllerBank:
+    """N thesis controllers used as a policy."""
+
+    def __new__(
+        cls,
+        num_envs: int,
+        *,
+        prefilter: Literal["gentle", "thesis"] = "gentle",
+        measurement: Literal["lag_compensated", "beat_mean", "instantaneous"] = "lag_compensated",
+        y_law: Literal["printed", "lqr"] = "printed",
+        design: VehicleParams | None = None,
+    ) -> ControllerBank: ...
+    def reset(self, index: int, first_command: Sequence[float]) -> None: ...
+    def act(self, measured: _F64, commands: _F64, times: _F64) -> _F64: ...

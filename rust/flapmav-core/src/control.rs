@@ -416,16 +416,56 @@ pub struct ControlOutput {
     pub virtual_inputs: [f64; 4],
 }
 
+/// The thesis's error coordinates at one update (Eq. 6.29, 6.42, 6.53, 6.64),
+/// with the references' highest derivatives: the tracking task's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorCoords {
+    /// [e1, e2, ∫e1] of the (x, u) loop.
+    pub ex: [f64; 3],
+    /// [e4, e5, e6, e7, ∫e4] of the (y, v, ψ̄, r̄) loop.
+    pub ey: [f64; 5],
+    /// [e9, e10, ∫e9, θ, η] of the (z, w, θ, η) loop.
+    pub ez: [f64; 5],
+    /// [e12, e13, ∫e12] of the (φ, p) loop.
+    pub ephi: [f64; 3],
+    /// [ẍ_ref, y⁽⁴⁾_ref, z̈_ref, φ̈_ref].
+    pub highest: [f64; 4],
+    /// References [x_ref, y_ref, z_ref, φ_ref].
+    pub reference: [f64; 4],
+}
+
+impl ErrorCoords {
+    /// Tracking errors [e1, e4, e9, e12] (measured − reference).
+    pub fn errors(&self) -> [f64; 4] {
+        [self.ex[0], self.ey[0], self.ez[0], self.ephi[0]]
+    }
+
+    /// All 20 values in order ex, ey, ez, ephi, highest (for observations).
+    pub fn flat(&self) -> [f64; 20] {
+        let mut out = [0.0; 20];
+        out[..3].copy_from_slice(&self.ex);
+        out[3..8].copy_from_slice(&self.ey);
+        out[8..13].copy_from_slice(&self.ez);
+        out[13..16].copy_from_slice(&self.ephi);
+        out[16..].copy_from_slice(&self.highest);
+        out
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 impl ControllerDesign {
-    /// One update at time `t_s` with measured state `x` and command `cmd`:
-    /// advance prefilters and integrators to `t_s`, then apply Eq. (6.11).
-    pub fn update(
+    /// Advance prefilters and integrators to `t_s` and return the error
+    /// coordinates for measured state `x` and command `cmd`.
+    pub fn track(
         &self,
         st: &mut ControllerState,
         x: &State,
         cmd: &Command,
         t_s: f64,
-    ) -> ControlOutput {
+    ) -> ErrorCoords {
         let cfg = &self.config;
         let dt = st.last_time_s.map_or(0.0, |t0| (t_s - t0).max(0.0));
         st.prefilter.advance(&cfg.prefilter, cmd, dt);
@@ -443,36 +483,41 @@ impl ControllerDesign {
         for (i, e) in st.integrals.iter_mut().zip(errors) {
             *i += e * dt;
         }
+        let int = st.integrals;
+        ErrorCoords {
+            // (x, u): Eq. (6.29)–(6.32).
+            ex: [errors[0], u - pf.xi[1], int[0]],
+            // (y, v, ψ, r) with ψ̄ = gψ, r̄ = g r: Eq. (6.42)–(6.45).
+            ey: [
+                errors[1],
+                v - pf.sigma[1],
+                g * psi - pf.sigma[2],
+                g * r - pf.sigma[3],
+                int[1],
+            ],
+            // (z, w, θ, η) with η = q − b5 w: Eq. (6.53)–(6.56).
+            ez: [errors[2], w - pf.beta[1], int[2], theta, q - self.b5 * w],
+            // (φ, p): Eq. (6.64)–(6.67).
+            ephi: [errors[3], p - pf.rho[1], int[3]],
+            highest,
+            reference: [pf.xi[0], pf.sigma[0], pf.beta[0], pf.rho[0]],
+        }
+    }
+
+    /// The control law for given error coordinates: Λ1…Λ4 and the allocation
+    /// u = G1⁺(−f(θ) + u1), f(θ) = [0, 0, −gθ, 0], u2 = 0 (Eq. 6.9–6.11), clipped.
+    pub fn allocate(&self, c: &ErrorCoords) -> ControlOutput {
+        let cfg = &self.config;
+        let g = self.gravity_m_s2;
         let k = &self.gains;
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        // (x, u): Eq. (6.29)–(6.32).
-        let ex = [errors[0], u - pf.xi[1], st.integrals[0]];
-        let lam1 = highest[0] - dot(&k.kx, &ex);
-        // (y, v, ψ, r) with ψ̄ = gψ, r̄ = g r: Eq. (6.42)–(6.45).
-        let ey = [
-            errors[1],
-            v - pf.sigma[1],
-            g * psi - pf.sigma[2],
-            g * r - pf.sigma[3],
-            st.integrals[1],
-        ];
+        let lam1 = c.highest[0] - dot(&k.kx, &c.ex);
         let lam2 = match cfg.y_law {
-            YLaw::Printed => (highest[1] - dot(&k.ky, &ey)) / g,
-            YLaw::LqrConsistent => highest[1] / g - dot(&k.ky, &ey),
+            YLaw::Printed => (c.highest[1] - dot(&k.ky, &c.ey)) / g,
+            YLaw::LqrConsistent => c.highest[1] / g - dot(&k.ky, &c.ey),
         };
-        // (z, w, θ, η) with η = q − b5 w: Eq. (6.53)–(6.56).
-        let ez = [
-            errors[2],
-            w - pf.beta[1],
-            st.integrals[2],
-            theta,
-            q - self.b5 * w,
-        ];
-        let lam3 = highest[2] - dot(&k.kz, &ez);
-        // (φ, p): Eq. (6.64)–(6.67).
-        let ephi = [errors[3], p - pf.rho[1], st.integrals[3]];
-        let lam4 = highest[3] - dot(&k.kphi, &ephi);
-        // Allocation u = G1⁺(−f(θ) + u1), f(θ) = [0, 0, −gθ, 0] (Eq. 6.9–6.11), u2 = 0.
+        let lam3 = c.highest[2] - dot(&k.kz, &c.ez);
+        let lam4 = c.highest[3] - dot(&k.kphi, &c.ephi);
+        let theta = c.ez[3];
         let rhs = [lam1, lam2, lam3 + g * theta, lam4];
         let du: [f64; 6] = std::array::from_fn(|i| dot(&self.g1_pinv[i], &rhs));
         let raw = [
@@ -495,10 +540,23 @@ impl ControllerDesign {
             inputs,
             raw_inputs: raw,
             saturated,
-            errors,
-            reference: [pf.xi[0], pf.sigma[0], pf.beta[0], pf.rho[0]],
+            errors: c.errors(),
+            reference: c.reference,
             virtual_inputs: [lam1, lam2, lam3, lam4],
         }
+    }
+
+    /// One update at time `t_s` with measured state `x` and command `cmd`:
+    /// [`ControllerDesign::track`] then [`ControllerDesign::allocate`].
+    pub fn update(
+        &self,
+        st: &mut ControllerState,
+        x: &State,
+        cmd: &Command,
+        t_s: f64,
+    ) -> ControlOutput {
+        let coords = self.track(st, x, cmd, t_s);
+        self.allocate(&coords)
     }
 }
 

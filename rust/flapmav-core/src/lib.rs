@@ -19,6 +19,7 @@
 //! - [`normal_form`]: output selection and normal form (Sec. 6.1–6.2);
 //! - [`limit_cycle`]: the periodic hover orbit;
 //! - [`riccati`], [`control`]: the LQI controller of Sec. 6.3; [`mission`]: closed-loop flights (Ch. 7);
+//! - [`env`](mod@env): the RL task (actions, LQI base, observation, reward, termination);
 //! - [`sim`]: segment-aligned RK4 for one vehicle; [`batch`]: many in parallel.
 
 pub mod aero;
@@ -27,6 +28,7 @@ pub mod batch;
 pub mod cdm;
 pub mod control;
 pub mod dynamics;
+pub mod env;
 pub mod error;
 pub mod limit_cycle;
 pub mod mission;

@@ -5,6 +5,7 @@
 mod arrays;
 mod batch;
 mod cdm;
+mod env;
 mod errors;
 mod functions;
 mod mission;
@@ -17,6 +18,8 @@ use pyo3::prelude::*;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<params::PyVehicleParams>()?;
     m.add_class::<batch::PyBatch>()?;
+    m.add_class::<env::PyEnvCore>()?;
+    m.add_class::<env::PyControllerBank>()?;
     m.add_function(wrap_pyfunction!(batch::py_hover_limit_cycle, m)?)?;
     m.add_function(wrap_pyfunction!(functions::wing_loads, m)?)?;
     m.add_function(wrap_pyfunction!(functions::cycle_average, m)?)?;

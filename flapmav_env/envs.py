@@ -1,0 +1,559 @@
+"""Gymnasium environments of the flapping-wing MAV.
+
+One implementation of the task (:class:`flapmav_env._core.EnvCore`, in Rust:
+action mapping, the thesis LQI controller as residual base, observation, reward,
+termination) serves the single env :class:`FlapMAVEnv`, the native vector env
+:class:`FlapMAVVectorEnv` and the SB3 adapter (:mod:`flapmav_env.sb3`), all
+through :class:`Driver`, which owns the per-env random streams, the randomised
+vehicles and the task schedules.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from flapmav_env._core import EnvCore, VehicleParams, hover_limit_cycle, thesis_mission_schedule
+from flapmav_env.errors import InvalidConfigError
+from flapmav_env.randomization import Randomization, resolve
+
+__all__ = ["OBS_NAMES", "TASKS", "Driver", "FlapMAVEnv", "FlapMAVVectorEnv", "Task"]
+
+NOMINAL_BEAT_HZ = 240.99
+"""Wingbeats per second of the nominal vehicle (used for registered step limits)."""
+
+OBS_NAMES: tuple[str, ...] = (
+    "e1 x error (m)",
+    "e2 u - xdot_ref (m/s)",
+    "e3 int e1 (m s)",
+    "e4 y error (m)",
+    "e5 v - ydot_ref (m/s)",
+    "e6 g psi - yddot_ref (m/s^2)",
+    "e7 g r - y3_ref (m/s^3)",
+    "e8 int e4 (m s)",
+    "e9 z error (m)",
+    "e10 w - zdot_ref (m/s)",
+    "e11 int e9 (m s)",
+    "theta (rad)",
+    "eta = q - b5 w (rad/s)",
+    "e12 phi error (rad)",
+    "e13 p - phidot_ref (rad/s)",
+    "e14 int e12 (rad s)",
+    "xddot_ref (m/s^2)",
+    "y4_ref (m/s^4)",
+    "zddot_ref (m/s^2)",
+    "phiddot_ref (rad/s^2)",
+    "phi (rad)",
+    "theta (rad)",
+    "psi (rad)",
+    "u (m/s)",
+    "v (m/s)",
+    "w (m/s)",
+    "p (rad/s)",
+    "q (rad/s)",
+    "r (rad/s)",
+    "uRW applied",
+    "uLW applied",
+    "aRW1 - 0.5 (rad)",
+    "aLW1 - 0.5 (rad)",
+    "aRW2 - 0.5 (rad)",
+    "aLW2 - 0.5 (rad)",
+)
+
+_OBS_BOUND = np.concatenate(
+    [
+        [
+            2,
+            20,
+            1e3,
+            2,
+            20,
+            200,
+            2e3,
+            1e3,
+            2,
+            20,
+            1e3,
+            1.2,
+            2e3,
+            3.2,
+            200,
+            1e3,
+            50,
+            50,
+            50,
+            50,
+        ],  # errors, refs
+        [3.2, 1.2, 1.2, 20, 20, 20, 100, 100, 100],  # attitude, velocity, rates
+        [1, 1, 1, 1, 1, 1],  # last inputs
+    ]
+).astype(np.float32)
+REWARD_TERMS = ("tracking", "heading", "attitude", "effort", "smoothness", "crash")
+
+
+@dataclass(frozen=True)
+class Task:
+    """A tracking task: episode length and how each episode's commands are drawn."""
+
+    name: str
+    duration_s: float
+    start_offsets: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    """Task's own initial offsets (position m, attitude rad, velocity m/s, rate rad/s)."""
+
+    def schedule(self, rng: np.random.Generator, start: np.ndarray) -> list[tuple[float, list[float]]]:
+        """Commands of one episode; `start` is the initial state's offset from the orbit."""
+        if self.name == "mission":
+            return [(t, list(c)) for t, c in thesis_mission_schedule()]
+        if self.name == "hover":
+            # The reference starts at rest at the start position and heading, and the
+            # prefilters steer it to the set-point (the origin): a step error of a few
+            # centimetres straight into the thesis gains would saturate the z-θ loop.
+            first = [float(start[0]), float(start[1]), float(start[2]), float(start[3])]
+            return [(0.0, first), (0.01, [0.0, 0.0, 0.0, 0.0])]
+        # track: a new random waypoint every 5 s after a 1 s hover.
+        points: list[tuple[float, list[float]]] = [(0.0, [0.0, 0.0, 0.0, 0.0])]
+        t = 1.0
+        while t < self.duration_s:
+            wp = rng.uniform([-0.2, -0.3, -0.3, -0.2], [0.2, 0.3, 0.3, 0.2])
+            points.append((t, [float(v) for v in wp]))
+            t += 5.0
+        return points
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Registered step limit: 2 % above the nominal beat count, so that the env's
+        own time limit (at the task duration) normally ends the episode."""
+        return math.ceil(1.02 * self.duration_s * NOMINAL_BEAT_HZ)
+
+
+TASKS: dict[str, Task] = {
+    "hover": Task("hover", 3.0, start_offsets=(0.05, 0.002, 0.001, 0.01)),
+    "track": Task("track", 20.0),
+    "mission": Task("mission", 120.0),
+}
+
+_ENV_KWARGS = (
+    "task",
+    "control",
+    "fidelity",
+    "randomize",
+    "wingbeats_per_step",
+    "render_mode",
+    "prefilter",
+    "measurement",
+    "residual_scale",
+    "steps_per_beat",
+    "duration_s",
+    "num_threads",
+)
+
+
+class Driver:
+    """N episodes of a task over one :class:`EnvCore`: seeding, draws, reset, step."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        task: str = "hover",
+        control: str = "residual",
+        fidelity: str = "blade_element",
+        randomize: Randomization | str | None = None,
+        wingbeats_per_step: int = 1,
+        prefilter: str = "gentle",
+        measurement: str = "lag_compensated",
+        residual_scale: float = 0.05,
+        steps_per_beat: int = 80,
+        duration_s: float | None = None,
+        num_threads: int | None = None,
+    ) -> None:
+        if task not in TASKS:
+            raise InvalidConfigError(f"`task` must be one of {sorted(TASKS)}, got {task!r}")
+        if not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise InvalidConfigError(f"`num_envs` must be a positive integer, got {num_envs!r}")
+        self.task = TASKS[task]
+        if duration_s is not None:
+            self.task = Task(self.task.name, float(duration_s), self.task.start_offsets)
+        self.randomization = resolve(randomize)
+        self.control = control
+        self.prefilter = prefilter
+        self.measurement = measurement
+        self.num_envs = int(num_envs)
+        self.design = self.randomization.design_params() if self.randomization.design != "true" else None
+        self.core = EnvCore(
+            self.num_envs,
+            control=control,
+            duration_s=self.task.duration_s,
+            wingbeats_per_step=wingbeats_per_step,
+            residual_scale=residual_scale,
+            prefilter=prefilter,
+            measurement=measurement,
+            design=self.design,
+            fidelity=fidelity,
+            steps_per_beat=steps_per_beat,
+            max_position_error_m=0.5 if task == "hover" else 1.0,
+            num_threads=num_threads,
+        )
+        if self.randomization.design == "true" and self.num_envs > 1:
+            raise InvalidConfigError("randomization `design='true'` needs one env per design (num_envs=1)")
+        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self.draws: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        self.first_commands = np.zeros((self.num_envs, 4))
+        self.last_report: dict[str, Any] = {}
+        self.render_mode = None
+
+    def seed(self, index: int, seed: int | None) -> None:
+        self.rngs[index], _ = seeding.np_random(seed)
+
+    def reset(self, indices: list[int]) -> dict[str, Any]:
+        """Draw and start new episodes in `indices`; returns their reports."""
+        params, x0s, schedules = [], [], []
+        for i in indices:
+            rng = self.rngs[i]
+            p, offset = self.randomization.sample(rng, VehicleParams.nominal())
+            h = self.task.start_offsets
+            offset = offset + rng.uniform(-1.0, 1.0, 12) * np.repeat(h, 3)
+            x0 = hover_limit_cycle(p) + offset
+            sched = self.task.schedule(rng, offset)
+            params.append(p)
+            x0s.append(x0)
+            schedules.append(sched)
+            self.draws[i] = {"params": p.to_dict(), "initial_offset": offset.copy()}
+            self.first_commands[i] = sched[0][1]
+        rep = self.core.reset(list(indices), params, np.asarray(x0s, dtype=np.float64), schedules)
+        return rep
+
+    def step(self, actions: np.ndarray) -> dict[str, Any]:
+        rep = self.core.step(actions)
+        self.last_report = rep
+        return rep
+
+    def info(self, rep: dict[str, Any], k: int, index: int, episode_start: bool) -> dict[str, Any]:
+        """The info dict of row `k` of a report (env `index`)."""
+        info: dict[str, Any] = {
+            f"reward_{n}": float(rep["reward_terms"][k, j]) for j, n in enumerate(REWARD_TERMS)
+        }
+        reason = rep["termination_reason"][k]
+        info.update(
+            state=rep["state"][k].copy(),
+            measured_state=rep["measured_state"][k].copy(),
+            reference=rep["reference"][k].copy(),
+            command=rep["command"][k].copy(),
+            first_command=self.first_commands[index].copy(),
+            inputs=rep["inputs"][k].copy(),
+            lqi_inputs=rep["lqi_inputs"][k].copy(),
+            saturated=bool(rep["saturated"][k]),
+            time_s=float(rep["time_s"][k]),
+            crashed=reason is not None and reason != "diverged",
+            diverged=reason == "diverged",
+            termination_reason=reason,
+            episode_start=episode_start,
+            draw=copy.deepcopy(self.draws[index]),
+        )
+        return info
+
+    def vector_info(self, rep: dict[str, Any], episode_start: np.ndarray) -> dict[str, Any]:
+        """Gymnasium vector-env info: arrays with one row per env."""
+        info: dict[str, Any] = {
+            f"reward_{n}": rep["reward_terms"][:, j].copy() for j, n in enumerate(REWARD_TERMS)
+        }
+        reasons = rep["termination_reason"]
+        info.update(
+            state=rep["state"],
+            measured_state=rep["measured_state"],
+            reference=rep["reference"],
+            command=rep["command"],
+            first_command=self.first_commands.copy(),
+            inputs=rep["inputs"],
+            lqi_inputs=rep["lqi_inputs"],
+            saturated=rep["saturated"],
+            time_s=rep["time_s"],
+            crashed=np.array([r is not None and r != "diverged" for r in reasons]),
+            diverged=np.array([r == "diverged" for r in reasons]),
+            termination_reason=np.array([r or "" for r in reasons], dtype=object),
+            episode_start=episode_start.copy(),
+        )
+        for key in list(info):
+            info["_" + key] = np.ones(self.num_envs, dtype=bool)
+        return info
+
+
+def _spaces() -> tuple[spaces.Box, spaces.Box]:
+    action = spaces.Box(-1.0, 1.0, (6,), np.float32)
+    obs = spaces.Box(-_OBS_BOUND, _OBS_BOUND, dtype=np.float32)
+    return action, obs
+
+
+def _check_kwargs(kwargs: dict[str, Any]) -> None:
+    for k in kwargs:
+        if k not in _ENV_KWARGS:
+            raise InvalidConfigError(f"unknown env argument `{k}`; allowed: {', '.join(_ENV_KWARGS)}")
+
+
+class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
+    """
+    ## Description
+
+    An insect-scale flapping-wing micro air vehicle (90 mg, two independently driven
+    triangular wings, ~241 Hz wingbeat; Vernekar 2012, Ohio State MS thesis) must
+    track a reference. Each wing follows a split-cycle wingbeat (up-stroke amplitude
+    a1, down-stroke amplitude a2, phase rate u per wing, held for one cycle); the
+    truth model integrates instantaneous blade-element loads through 6-DOF
+    rigid-body equations (body x up). The reference is the thesis prefilters'
+    response to the task's commands. Tasks: ``hover`` (hold the origin from a
+    randomised start on the hover limit cycle, 3 s), ``track`` (random waypoints
+    every 5 s, 20 s) and ``mission`` (the thesis's 5-waypoint mission, 120 s).
+
+    ## Action Space
+
+    ``Box(-1, 1, (6,), float32)`` over [uRW, uLW, aRW1, aLW1, aRW2, aLW2], held for
+    ``wingbeats_per_step`` wingbeats. ``control="direct"``: u = 0.9·a (phase rate,
+    |u| < 1), amplitude = 0.5 + 0.5·a (rad, in [0, 1]). ``control="residual"``:
+    inputs = thesis LQI inputs + ``residual_scale``·a (default 0.05 on each input),
+    clipped to |u| ≤ 0.9, a ∈ [0, 1]; zero action is exactly the thesis controller.
+    Values outside [-1, 1] are clipped; NaN/inf raise ``InvalidInputError``.
+
+    ## Observation Space
+
+    ``Box(float32, (35,))``, built from the measured state (default: wingbeat mean
+    with its half-beat lag compensated) and the thesis's error coordinates:
+
+    | index | observation | unit | bound |
+    |---|---|---|---|
+    | 0–2 | e1 = x − x_ref, e2 = u − ẋ_ref, ∫e1 | m, m/s, m·s | 2, 20, 1e3 |
+    | 3–7 | e4 = y − y_ref, e5 = v − ẏ_ref, e6 = gψ − ÿ_ref, e7 = g r − y⁽³⁾_ref, ∫e4 | m … m·s | 2, 20, 200, 2e3, 1e3 |
+    | 8–12 | e9 = z − z_ref, e10 = w − ż_ref, ∫e9, θ, η = q − b5 w | m, m/s, m·s, rad, rad/s | 2, 20, 1e3, 1.2, 2e3 |
+    | 13–15 | e12 = φ − φ_ref, e13 = p − φ̇_ref, ∫e12 | rad, rad/s, rad·s | 3.2, 200, 1e3 |
+    | 16–19 | ẍ_ref, y⁽⁴⁾_ref, z̈_ref, φ̈_ref | m/s², m/s⁴, m/s², rad/s² | 50 |
+    | 20–22 | φ, θ, ψ | rad | 3.2, 1.2, 1.2 |
+    | 23–25 | u, v, w (body velocity) | m/s | 20 |
+    | 26–28 | p, q, r (body rates) | rad/s | 100 |
+    | 29–34 | last applied inputs minus trim [0, 0, 0.5, 0.5, 0.5, 0.5] | -, rad | 1 |
+
+    Observations are clipped to these bounds.
+
+    ## Rewards
+
+    Per wingbeat on the true state, averaged over the step, plus per-step action terms
+    (each term is in ``info["reward_<name>"]``):
+
+    - ``tracking`` = exp(−(|p − p_ref| / 0.05 m)²) ∈ (0, 1]
+    - ``heading`` = 0.2·exp(−((φ − φ_ref) / 0.1 rad)²)
+    - ``attitude`` = −0.1·(θ² + ψ²) / (0.1 rad)²
+    - ``effort`` = −0.02·mean(a²), ``smoothness`` = −0.02·mean((a − a_prev)²)
+    - ``crash`` = −10 on termination
+
+    ## Starting State
+
+    On the vehicle's hover limit cycle (the periodic orbit at trim) plus offsets: the
+    task's own (hover: ±5 cm, ±0.005 rad, ±0.005 m/s, ±0.02 rad/s, uniform; the hover
+    reference starts at the start position and heading and is steered to the origin
+    by the prefilters) and those of ``randomize``. One trim wingbeat is flown during
+    reset so that the wingbeat-mean measurement exists.
+
+    ## Episode End
+
+    Terminated when |p − p_ref| > 1 m (0.5 m for hover), |θ| or |ψ| > 1 rad, a body
+    rate > 100 rad/s, or the simulation diverges (non-finite state or Euler
+    singularity; ``info["diverged"]``); ``info["crashed"]`` and
+    ``info["termination_reason"]`` say which. Truncated at the task's duration
+    by the env itself when its simulated time reaches the task duration (``hover`` 3 s,
+    ``track`` 20 s, ``mission`` 120 s); the registered ``max_episode_steps`` is 2 % above
+    the nominal beat count (1 wingbeat per step at 241 Hz) as a backstop.
+
+    ## Arguments
+
+    ``gymnasium.make("FlapMAV-Hover-v0", control="residual", fidelity="blade_element",
+    randomize=None, wingbeats_per_step=1, render_mode=None, prefilter="gentle",
+    measurement="lag_compensated", residual_scale=0.05, steps_per_beat=80,
+    duration_s=None, num_threads=None)``
+
+    - ``control``: ``"residual"`` (default) or ``"direct"``.
+    - ``fidelity``: ``"blade_element"`` (truth model, default) or ``"averaged"``.
+    - ``randomize``: ``None``, ``"default"``, ``"thesis_perturbed"`` or a
+      :class:`~flapmav_env.randomization.Randomization`; the draw is in ``info["draw"]``.
+    - ``prefilter``: ``"gentle"`` (default) or ``"thesis"`` (Table 6.1).
+    - ``measurement``: ``"lag_compensated"`` (default), ``"beat_mean"``, ``"instantaneous"``.
+
+    ## Version History
+
+    - v0: initial release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 30}  # noqa: RUF012
+
+    def __init__(self, task: str = "hover", render_mode: str | None = None, **kwargs: Any) -> None:
+        _check_kwargs({"task": task, "render_mode": render_mode, **kwargs})
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InvalidConfigError(f"`render_mode` must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.driver = Driver(1, task=task, **kwargs)
+        self.action_space, self.observation_space = _spaces()
+        self._bound = _OBS_BOUND
+        self._trail: list[np.ndarray] = []
+        self._info: dict[str, Any] = {}
+
+    def _obs(self, rep: dict[str, Any]) -> np.ndarray:
+        return np.clip(rep["obs"][0], -self._bound, self._bound).astype(np.float32)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        # The env's own seeded generator drives every draw of the episode.
+        self.driver.rngs[0] = self.np_random
+        rep = self.driver.reset([0])
+        self._trail = [rep["state"][0, :3].copy()]
+        self._info = self.driver.info(rep, 0, 0, True)
+        return self._obs(rep), self._info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action)
+        if a.shape != (6,):
+            from flapmav_env.errors import ShapeError
+
+            raise ShapeError(f"`action` must have shape (6,); got {a.shape}")
+        if a.dtype not in (np.float32, np.float64):
+            from flapmav_env.errors import DTypeError
+
+            raise DTypeError(f"`action` must be float32 or float64; got dtype {a.dtype}")
+        rep = self.driver.step(a.reshape(1, 6))
+        terminated = bool(rep["terminated"][0])
+        truncated = bool(rep["time_up"][0]) and not terminated
+        self._trail.append(rep["state"][0, :3].copy())
+        self._trail = self._trail[-600:]
+        self._info = self.driver.info(rep, 0, 0, False)
+        return self._obs(rep), float(rep["reward"][0]), terminated, truncated, self._info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from flapmav_env.render import render_frame
+
+        return render_frame(np.asarray(self._trail), self._info)
+
+
+class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """N episodes of a FlapMAV task stepped in one Rust call (no Python loop over envs).
+
+    Autoreset mode NEXT_STEP (declared in ``metadata["autoreset_mode"]``): the step
+    after an episode ends returns that env's reset observation with reward 0 and
+    ``info["episode_start"]`` set. Env ``i`` of ``reset(seed=s)`` is seeded ``s + i``,
+    so it equals a single env reset with seed ``s + i``, bit for bit.
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int,
+        task: str = "hover",
+        render_mode: str | None = None,
+        max_episode_steps: int | None = None,
+        **kwargs: Any,
+    ) -> None:
+        _check_kwargs({"task": task, **kwargs})
+        if max_episode_steps is not None and not (
+            isinstance(max_episode_steps, int) and max_episode_steps > 0
+        ):
+            raise InvalidConfigError(
+                f"`max_episode_steps` must be a positive integer, got {max_episode_steps!r}"
+            )
+        self.max_episode_steps = max_episode_steps
+        if render_mode is not None:
+            raise InvalidConfigError(
+                "the vector env does not render; use a single env with render_mode='rgb_array'"
+            )
+        self.driver = Driver(num_envs, task=task, **kwargs)
+        self.num_envs = self.driver.num_envs
+        self.single_action_space, self.single_observation_space = _spaces()
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.render_mode = None
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+
+    def _obs(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip(obs, -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs if not hasattr(self, "_seeded") else []
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            if len(seed) != self.num_envs:
+                raise InvalidConfigError(f"`seed` list must have {self.num_envs} entries, got {len(seed)}")
+            seeds = list(seed)
+        for i, s in enumerate(seeds):
+            self.driver.seed(i, s)
+        self._seeded = True
+        idx = list(range(self.num_envs))
+        rep = self.driver.reset(idx)
+        self._autoreset[:] = False
+        self._steps[:] = 0
+        return self._obs(rep["obs"]), self.driver.vector_info(rep, np.ones(self.num_envs, dtype=bool))
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs, 6):
+            from flapmav_env.errors import ShapeError
+
+            raise ShapeError(f"`actions` must have shape ({self.num_envs}, 6); got {a.shape}")
+        rep = self.driver.step(a)
+        obs = rep["obs"].copy()
+        reward = rep["reward"].copy()
+        terminated = rep["terminated"].copy()
+        self._steps += 1
+        truncated = rep["time_up"] & ~terminated
+        if self.max_episode_steps is not None:
+            truncated |= (self._steps >= self.max_episode_steps) & ~terminated
+        start = self._autoreset.copy()
+        if start.any():
+            idx = [int(i) for i in np.flatnonzero(start)]
+            r2 = self.driver.reset(idx)
+            for key in rep:
+                if isinstance(rep[key], np.ndarray):
+                    rep[key][idx] = r2[key]
+                else:
+                    for j, i in enumerate(idx):
+                        rep[key][i] = r2[key][j]
+            obs[idx] = r2["obs"]
+            self._steps[idx] = 0
+            reward[idx] = 0.0
+            terminated[idx] = False
+            truncated[idx] = False
+        self._autoreset = terminated | truncated
+        return self._obs(obs), reward, terminated, truncated, self.driver.vector_info(rep, start)
+
+
+def register_envs() -> None:
+    """Register the FlapMAV ids with Gymnasium (done on ``import flapmav_env``)."""
+    for task, env_id in (
+        ("hover", "FlapMAV-Hover-v0"),
+        ("track", "FlapMAV-Track-v0"),
+        ("mission", "FlapMAV-Mission-v0"),
+    ):
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point="flapmav_env.envs:FlapMAVEnv",
+            vector_entry_point="flapmav_env.envs:FlapMAVVectorEnv",
+            max_episode_steps=TASKS[task].max_episode_steps,
+            kwargs={"task": task},
+        )

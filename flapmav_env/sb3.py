@@ -1,0 +1,103 @@
+"""A stable-baselines3 ``VecEnv`` over the same batched task (no DummyVecEnv or
+SubprocVecEnv around single envs): all N envs step in one Rust call.
+
+SB3 semantics: ``step_wait`` resets finished envs in the same step and puts the
+last observation in ``infos[i]["terminal_observation"]``;
+``infos[i]["TimeLimit.truncated"]`` marks time-limit ends. Env ``i`` of seed ``s``
+uses seed ``s + i`` (as the Gymnasium vector env).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from flapmav_env.envs import _OBS_BOUND, Driver, _spaces
+
+
+class FlapMAVVecEnv(VecEnv):
+    """SB3 VecEnv of ``num_envs`` episodes of a FlapMAV task (kwargs as the Gymnasium envs)."""
+
+    def __init__(self, num_envs: int, task: str = "hover", seed: int | None = None, **kwargs: Any) -> None:
+        self.driver = Driver(num_envs, task=task, **kwargs)
+        action_space, observation_space = _spaces()
+        self.render_mode = None
+        super().__init__(num_envs, observation_space, action_space)
+        self._actions: np.ndarray | None = None
+        self._episode_returns = np.zeros(num_envs)
+        self._episode_lengths = np.zeros(num_envs, dtype=np.int64)
+        if seed is not None:
+            self.seed(seed)
+
+    def _infos(self, rep: dict[str, Any], start: np.ndarray) -> list[dict[str, Any]]:
+        return [self.driver.info(rep, i, i, bool(start[i])) for i in range(self.num_envs)]
+
+    def reset(self) -> VecEnvObs:
+        for i in range(self.num_envs):
+            s = self._seeds[i] if self._seeds else None
+            if s is not None or not hasattr(self, "_seeded"):
+                self.driver.seed(i, s)
+        self._seeded = True
+        self._reset_seeds()
+        self._reset_options()
+        rep = self.driver.reset(list(range(self.num_envs)))
+        self._episode_returns[:] = 0.0
+        self._episode_lengths[:] = 0
+        self.reset_infos = self._infos(rep, np.ones(self.num_envs, dtype=bool))
+        return np.clip(rep["obs"], -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 6)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_async must be called before step_wait")
+        rep = self.driver.step(self._actions)
+        obs = np.clip(rep["obs"], -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
+        reward = rep["reward"].astype(np.float32)
+        terminated = rep["terminated"]
+        truncated = rep["time_up"] & ~terminated
+        dones = terminated | truncated
+        infos = self._infos(rep, np.zeros(self.num_envs, dtype=bool))
+        self._episode_returns += rep["reward"]
+        self._episode_lengths += 1
+        done_idx = [int(i) for i in np.flatnonzero(dones)]
+        for i in done_idx:
+            infos[i]["terminal_observation"] = obs[i].copy()
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
+            infos[i]["episode"] = {"r": float(self._episode_returns[i]), "l": int(self._episode_lengths[i])}
+        if done_idx:
+            r2 = self.driver.reset(done_idx)
+            obs[done_idx] = np.clip(r2["obs"], -_OBS_BOUND, _OBS_BOUND)
+            self._episode_returns[done_idx] = 0.0
+            self._episode_lengths[done_idx] = 0
+        return obs, reward, dones, infos
+
+    def close(self) -> None:
+        return None
+
+    def _indices(self, indices: VecEnvIndices) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self.driver, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.driver, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        fn = getattr(self.driver, method_name)
+        return [fn(*method_args, **method_kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._indices(indices)]

@@ -1,0 +1,603 @@
+//! The reinforcement-learning task on top of the simulator: one implementation
+//! of action mapping, LQI base (residual mode), tracking-error observation,
+//! reward and termination, shared by the single env, the Gymnasium vector env
+//! and the SB3 VecEnv (all of which are thin Python layers over [`EnvCore`]).
+//!
+//! Each slot is one episode: a vehicle, its command schedule and the tracking
+//! task's state (the thesis prefilters and integrators, which are also the
+//! LQI controller's state, so the residual base is exactly the thesis controller).
+
+use rayon::prelude::*;
+
+use crate::cdm::TRIM_INPUTS;
+use crate::control::{
+    ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PrefilterState,
+};
+use crate::dynamics::State;
+use crate::error::{CoreError, CoreResult};
+use crate::mission::{Schedule, measure};
+use crate::params::VehicleParams;
+use crate::sim::{SimConfig, Until, Vehicle};
+use crate::wingbeat::Wing;
+
+/// Observation size: 20 error coordinates and reference derivatives, measured
+/// attitude (3), body velocity (3), body rates (3), last inputs minus trim (6).
+pub const OBS_DIM: usize = 35;
+
+/// How actions in [−1, 1]⁶ become inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlMode {
+    /// input = center + half_range ⊙ action (the whole physical range).
+    Direct,
+    /// input = LQI(thesis) + residual_scale ⊙ action, clipped to the limits.
+    Residual,
+}
+
+/// Reward weights (see `flapmav_env.envs` docs for the formula).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardWeights {
+    /// Length scale of the tracking kernel exp(−(|e_pos|/s)²) (m).
+    pub position_scale_m: f64,
+    /// Weight of the heading kernel.
+    pub heading_weight: f64,
+    /// Angle scale of the heading kernel (rad).
+    pub heading_scale_rad: f64,
+    /// Weight of the attitude penalty (θ² + ψ²)/s².
+    pub attitude_weight: f64,
+    /// Angle scale of the attitude penalty (rad).
+    pub attitude_scale_rad: f64,
+    /// Weight of the effort penalty mean(action²).
+    pub effort_weight: f64,
+    /// Weight of the smoothness penalty mean((action − previous)²).
+    pub smoothness_weight: f64,
+    /// Penalty on termination by crash or divergence.
+    pub crash_penalty: f64,
+}
+
+impl Default for RewardWeights {
+    fn default() -> Self {
+        Self {
+            position_scale_m: 0.05,
+            heading_weight: 0.2,
+            heading_scale_rad: 0.1,
+            attitude_weight: 0.1,
+            attitude_scale_rad: 0.1,
+            effort_weight: 0.02,
+            smoothness_weight: 0.02,
+            crash_penalty: 10.0,
+        }
+    }
+}
+
+/// When an episode terminates (crash bounds on the true state).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TerminationLimits {
+    /// |position − reference| (m).
+    pub max_position_error_m: f64,
+    /// |θ| and |ψ| (rad).
+    pub max_tilt_rad: f64,
+    /// |p|, |q|, |r| (rad/s).
+    pub max_rate_rad_s: f64,
+}
+
+impl Default for TerminationLimits {
+    fn default() -> Self {
+        Self {
+            max_position_error_m: 1.0,
+            max_tilt_rad: 1.0,
+            max_rate_rad_s: 100.0,
+        }
+    }
+}
+
+/// Task options shared by all slots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnvConfig {
+    /// Action semantics.
+    pub mode: ControlMode,
+    /// Direct mode: centre of each input's range.
+    pub direct_center: [f64; 6],
+    /// Direct mode: half-width of each input's range.
+    pub direct_half_range: [f64; 6],
+    /// Residual mode: correction per unit action.
+    pub residual_scale: [f64; 6],
+    /// Wingbeats (right-wing cycles) per env step.
+    pub wingbeats_per_step: u32,
+    /// Measurement the observation and the LQI base use.
+    pub measurement: Measurement,
+    /// Reward weights.
+    pub reward: RewardWeights,
+    /// Crash bounds.
+    pub limits: TerminationLimits,
+    /// Episode length (s): `time_up` is set when reached.
+    pub duration_s: f64,
+}
+
+impl EnvConfig {
+    /// Defaults for `mode`: direct ranges u ∈ [−0.9, 0.9], a ∈ [0, 1]; residual
+    /// scale 0.05 on every input.
+    pub fn new(mode: ControlMode, duration_s: f64) -> Self {
+        Self {
+            mode,
+            direct_center: TRIM_INPUTS,
+            direct_half_range: [0.9, 0.9, 0.5, 0.5, 0.5, 0.5],
+            residual_scale: [0.05; 6],
+            wingbeats_per_step: 1,
+            measurement: Measurement::LagCompensated,
+            reward: RewardWeights::default(),
+            limits: TerminationLimits::default(),
+            duration_s,
+        }
+    }
+
+    fn validate(&self) -> CoreResult<()> {
+        if !(1..=10_000).contains(&self.wingbeats_per_step) {
+            return Err(CoreError::config(
+                "wingbeats_per_step",
+                format!("must be in [1, 10000], got {}", self.wingbeats_per_step),
+            ));
+        }
+        if self
+            .residual_scale
+            .iter()
+            .any(|s| !(s.is_finite() && (0.0..=1.0).contains(s)))
+        {
+            return Err(CoreError::config(
+                "residual_scale",
+                "each entry must be in [0, 1]",
+            ));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return Err(CoreError::config(
+                "duration_s",
+                format!("must be positive, got {}", self.duration_s),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Why an episode ended early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Termination {
+    /// Non-finite state or Euler singularity (simulator divergence).
+    Diverged,
+    /// Position error beyond the limit.
+    PositionError,
+    /// |θ| or |ψ| beyond the limit.
+    Tilt,
+    /// A body rate beyond the limit.
+    Rate,
+}
+
+impl Termination {
+    /// Snake-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Termination::Diverged => "diverged",
+            Termination::PositionError => "position_error",
+            Termination::Tilt => "tilt",
+            Termination::Rate => "rate",
+        }
+    }
+}
+
+/// Everything one slot reports after a reset or step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlotReport {
+    /// Observation.
+    pub obs: [f32; OBS_DIM],
+    /// Reward of the step (0 after a reset).
+    pub reward: f64,
+    /// Reward terms [tracking, heading, attitude, effort, smoothness, crash].
+    pub reward_terms: [f64; 6],
+    /// Ended early, and why.
+    pub termination: Option<Termination>,
+    /// Episode time reached `duration_s`.
+    pub time_up: bool,
+    /// True state at the end of the step.
+    pub state: State,
+    /// Measured state (what the observation is built from).
+    pub measured: State,
+    /// Reference [x, y, z, φ] at the end of the step.
+    pub reference: [f64; 4],
+    /// Command [x_d, y_d, z_d, φ_d] in force at the end of the step.
+    pub command: [f64; 4],
+    /// Inputs applied during the last beat of the step.
+    pub inputs: [f64; 6],
+    /// The LQI base inputs of the last beat (what the thesis controller commanded).
+    pub base_inputs: [f64; 6],
+    /// Whether the applied inputs were clipped in any beat of the step.
+    pub saturated: bool,
+    /// Episode time (s).
+    pub time_s: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Slot {
+    vehicle: Vehicle,
+    schedule: Schedule,
+    ctrl: ControllerState,
+    coords: ErrorCoords,
+    measured: State,
+    last_action: [f64; 6],
+    last_inputs: [f64; 6],
+    base: ControlOutput,
+    report: SlotReport,
+}
+
+/// N episodes of the task, stepped in parallel.
+#[derive(Debug)]
+pub struct EnvCore {
+    slots: Vec<Slot>,
+    design: ControllerDesign,
+    sim: SimConfig,
+    cfg: EnvConfig,
+    pool: Option<rayon::ThreadPool>,
+}
+
+fn observation(c: &ErrorCoords, m: &State, last_inputs: &[f64; 6]) -> [f32; OBS_DIM] {
+    let mut o = [0.0f32; OBS_DIM];
+    for (dst, v) in o.iter_mut().zip(c.flat()) {
+        *dst = v as f32;
+    }
+    for k in 0..9 {
+        o[20 + k] = m[3 + k] as f32;
+    }
+    for k in 0..6 {
+        o[29 + k] = (last_inputs[k] - TRIM_INPUTS[k]) as f32;
+    }
+    o
+}
+
+impl EnvCore {
+    /// `num_envs` slots (each must be reset before stepping).
+    pub fn new(
+        num_envs: usize,
+        design: ControllerDesign,
+        sim: SimConfig,
+        cfg: EnvConfig,
+        threads: Option<usize>,
+    ) -> CoreResult<Self> {
+        sim.validate()?;
+        cfg.validate()?;
+        if !(1..=1_000_000).contains(&num_envs) {
+            return Err(CoreError::config(
+                "num_envs",
+                format!("must be in [1, 1000000], got {num_envs}"),
+            ));
+        }
+        let pool = match threads {
+            None => None,
+            Some(n) if (1..=256).contains(&n) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| CoreError::config("num_threads", e.to_string()))?,
+            ),
+            Some(n) => {
+                return Err(CoreError::config(
+                    "num_threads",
+                    format!("must be in [1, 256], got {n}"),
+                ));
+            }
+        };
+        let p = VehicleParams::nominal();
+        let x0 = [0.0; 12];
+        let schedule = Schedule::new(vec![(0.0, [0.0; 4])])?;
+        let mut template = Slot {
+            vehicle: Vehicle::new(p, x0)?,
+            schedule,
+            ctrl: ControllerState::default(),
+            coords: ErrorCoords {
+                ex: [0.0; 3],
+                ey: [0.0; 5],
+                ez: [0.0; 5],
+                ephi: [0.0; 3],
+                highest: [0.0; 4],
+                reference: [0.0; 4],
+            },
+            measured: x0,
+            last_action: [0.0; 6],
+            last_inputs: TRIM_INPUTS,
+            base: design.allocate(&ErrorCoords {
+                ex: [0.0; 3],
+                ey: [0.0; 5],
+                ez: [0.0; 5],
+                ephi: [0.0; 3],
+                highest: [0.0; 4],
+                reference: [0.0; 4],
+            }),
+            report: SlotReport {
+                obs: [0.0; OBS_DIM],
+                reward: 0.0,
+                reward_terms: [0.0; 6],
+                termination: None,
+                time_up: false,
+                state: x0,
+                measured: x0,
+                reference: [0.0; 4],
+                command: [0.0; 4],
+                inputs: TRIM_INPUTS,
+                base_inputs: TRIM_INPUTS,
+                saturated: false,
+                time_s: 0.0,
+            },
+        };
+        template.vehicle.set_carrier(design.carrier_rad_s)?;
+        Ok(Self {
+            slots: vec![template; num_envs],
+            design,
+            sim,
+            cfg,
+            pool,
+        })
+    }
+
+    /// Number of slots.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Always false.
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// The task options.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+
+    /// The controller design (the residual base and the LQI policy use it).
+    pub fn design(&self) -> &ControllerDesign {
+        &self.design
+    }
+
+    /// The latest report of every slot.
+    pub fn reports(&self) -> Vec<SlotReport> {
+        self.slots.iter().map(|s| s.report).collect()
+    }
+
+    /// Start a new episode in slot `i`: vehicle `params` at `x0`, commands
+    /// `schedule`. One trim wingbeat is flown first so that the beat-mean
+    /// measurement exists; the returned report is the first observation.
+    pub fn reset_slot(
+        &mut self,
+        i: usize,
+        params: VehicleParams,
+        x0: State,
+        schedule: Schedule,
+    ) -> CoreResult<SlotReport> {
+        let n = self.slots.len();
+        let design = self.design;
+        let sim = self.sim;
+        let cfg = self.cfg;
+        let slot = self.slots.get_mut(i).ok_or_else(|| {
+            CoreError::config("index", format!("env index {i} out of range [0, {n})"))
+        })?;
+        slot.vehicle.set_params(params)?;
+        slot.vehicle.reset(x0)?;
+        slot.vehicle.set_carrier(design.carrier_rad_s)?;
+        slot.vehicle.set_inputs(&TRIM_INPUTS)?;
+        slot.vehicle.advance(&sim, Until::RightCycles(1), None);
+        slot.schedule = schedule;
+        let cmd0 = slot.schedule.command_at(0.0);
+        slot.ctrl = ControllerState {
+            prefilter: PrefilterState::at_rest(&cmd0),
+            ..ControllerState::default()
+        };
+        slot.last_action = [0.0; 6];
+        slot.last_inputs = TRIM_INPUTS;
+        let t = slot.vehicle.time_s();
+        let measured =
+            measure(&slot.vehicle, Wing::Right, cfg.measurement).unwrap_or(*slot.vehicle.state());
+        let cmd = slot.schedule.command_at(t);
+        slot.coords = design.track(&mut slot.ctrl, &measured, &cmd, t);
+        slot.measured = measured;
+        slot.base = design.allocate(&slot.coords);
+        let state = *slot.vehicle.state();
+        let termination = slot.vehicle.divergence().map(|_| Termination::Diverged);
+        slot.report = SlotReport {
+            obs: observation(&slot.coords, &measured, &slot.last_inputs),
+            reward: 0.0,
+            reward_terms: [0.0; 6],
+            termination,
+            time_up: false,
+            state,
+            measured,
+            reference: slot.coords.reference,
+            command: cmd,
+            inputs: TRIM_INPUTS,
+            base_inputs: slot.base.inputs,
+            saturated: false,
+            time_s: t,
+        };
+        Ok(slot.report)
+    }
+
+    /// Step every slot with its action (each component in [−1, 1]; callers
+    /// validate). Slots whose episode ended are stepped too (callers reset them).
+    pub fn step(&mut self, actions: &[[f64; 6]]) -> CoreResult<()> {
+        if actions.len() != self.slots.len() {
+            return Err(CoreError::config(
+                "actions",
+                format!("expected {} rows, got {}", self.slots.len(), actions.len()),
+            ));
+        }
+        let (design, sim, cfg) = (self.design, self.sim, self.cfg);
+        let slots = &mut self.slots;
+        let mut work = move || {
+            slots
+                .par_iter_mut()
+                .zip(actions.par_iter())
+                .with_min_len(4)
+                .for_each(|(s, a)| step_slot(s, a, &design, &sim, &cfg));
+        };
+        match &self.pool {
+            Some(p) => p.install(work),
+            None => work(),
+        }
+        Ok(())
+    }
+}
+
+fn step_slot(
+    s: &mut Slot,
+    a: &[f64; 6],
+    design: &ControllerDesign,
+    sim: &SimConfig,
+    cfg: &EnvConfig,
+) {
+    let w = &cfg.reward;
+    let mut terms = [0.0; 6];
+    let mut termination = None;
+    let mut saturated = false;
+    let mut beats = 0u32;
+    let mut inputs = s.last_inputs;
+    for _ in 0..cfg.wingbeats_per_step {
+        let mut u = match cfg.mode {
+            ControlMode::Residual => {
+                std::array::from_fn(|k| s.base.inputs[k] + cfg.residual_scale[k] * a[k])
+            }
+            ControlMode::Direct => {
+                std::array::from_fn(|k| cfg.direct_center[k] + cfg.direct_half_range[k] * a[k])
+            }
+        };
+        saturated |= design.config.limits.clip(&mut u) | s.base.saturated;
+        inputs = u;
+        if s.vehicle.set_inputs(&u).is_err() {
+            termination = Some(Termination::Diverged);
+            break;
+        }
+        s.vehicle.advance(sim, Until::RightCycles(1), None);
+        beats += 1;
+        if s.vehicle.divergence().is_some() {
+            termination = Some(Termination::Diverged);
+            break;
+        }
+        let t = s.vehicle.time_s();
+        let cmd = s.schedule.command_at(t);
+        let measured =
+            measure(&s.vehicle, Wing::Right, cfg.measurement).unwrap_or(*s.vehicle.state());
+        s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
+        s.measured = measured;
+        s.base = design.allocate(&s.coords);
+        // Reward terms of this beat on the true state.
+        let x = s.vehicle.state();
+        let r = s.coords.reference;
+        let e = [x[0] - r[0], x[1] - r[1], x[2] - r[2]];
+        let e_pos = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+        let e_phi = x[3] - r[3];
+        terms[0] += (-(e_pos / w.position_scale_m).powi(2)).exp();
+        terms[1] += w.heading_weight * (-(e_phi / w.heading_scale_rad).powi(2)).exp();
+        terms[2] -= w.attitude_weight * (x[4] * x[4] + x[5] * x[5])
+            / (w.attitude_scale_rad * w.attitude_scale_rad);
+        let lim = &cfg.limits;
+        termination = if !x.iter().all(|v| v.is_finite()) {
+            Some(Termination::Diverged)
+        } else if e_pos > lim.max_position_error_m {
+            Some(Termination::PositionError)
+        } else if x[4].abs() > lim.max_tilt_rad || x[5].abs() > lim.max_tilt_rad {
+            Some(Termination::Tilt)
+        } else if x[9..].iter().any(|v| v.abs() > lim.max_rate_rad_s) {
+            Some(Termination::Rate)
+        } else {
+            None
+        };
+        if termination.is_some() {
+            break;
+        }
+    }
+    let nb = f64::from(beats.max(1));
+    for t in &mut terms[..3] {
+        *t /= nb;
+    }
+    terms[3] = -w.effort_weight * a.iter().map(|v| v * v).sum::<f64>() / 6.0;
+    terms[4] = -w.smoothness_weight
+        * a.iter()
+            .zip(&s.last_action)
+            .map(|(x, y)| (x - y) * (x - y))
+            .sum::<f64>()
+        / 6.0;
+    terms[5] = if termination.is_some() {
+        -w.crash_penalty
+    } else {
+        0.0
+    };
+    s.last_action = *a;
+    s.last_inputs = inputs;
+    let t = s.vehicle.time_s();
+    s.report = SlotReport {
+        obs: observation(&s.coords, &s.measured, &s.last_inputs),
+        reward: terms.iter().sum(),
+        reward_terms: terms,
+        termination,
+        time_up: t >= cfg.duration_s - 1e-9,
+        state: *s.vehicle.state(),
+        measured: s.measured,
+        reference: s.coords.reference,
+        command: s.schedule.command_at(t),
+        inputs,
+        base_inputs: s.base.inputs,
+        saturated,
+        time_s: t,
+    };
+}
+
+/// N independent thesis controllers (prefilters, integrators) for use as a
+/// policy outside the env: fed with the same measurement, command and time as
+/// the env's residual base, they compute bit-identical inputs.
+#[derive(Debug, Clone)]
+pub struct ControllerBank {
+    design: ControllerDesign,
+    states: Vec<ControllerState>,
+}
+
+impl ControllerBank {
+    /// `n` controllers of one design.
+    pub fn new(design: ControllerDesign, n: usize) -> Self {
+        Self {
+            design,
+            states: vec![ControllerState::default(); n],
+        }
+    }
+
+    /// Number of controllers.
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Always false for n ≥ 1.
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    /// Restart controller `i` at rest at the first command of its episode.
+    pub fn reset(&mut self, i: usize, first_command: &[f64; 4]) -> CoreResult<()> {
+        let n = self.states.len();
+        let st = self.states.get_mut(i).ok_or_else(|| {
+            CoreError::config("index", format!("index {i} out of range [0, {n})"))
+        })?;
+        *st = ControllerState {
+            prefilter: PrefilterState::at_rest(first_command),
+            ..ControllerState::default()
+        };
+        Ok(())
+    }
+
+    /// One update of every controller.
+    pub fn act(
+        &mut self,
+        measured: &[State],
+        commands: &[[f64; 4]],
+        times: &[f64],
+    ) -> Vec<ControlOutput> {
+        let design = self.design;
+        self.states
+            .iter_mut()
+            .zip(measured.iter().zip(commands.iter().zip(times)))
+            .map(|(st, (x, (c, t)))| design.update(st, x, c, *t))
+            .collect()
+    }
+}

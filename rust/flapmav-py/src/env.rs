@@ -1,0 +1,355 @@
+//! `EnvCore` and `ControllerBank`: the RL task and the thesis controller as a
+//! policy, batched, with NumPy in and out and the GIL released while stepping.
+
+use flapmav_core::control::{ControllerConfig, ControllerDesign, InputLimits};
+use flapmav_core::env::{ControlMode, ControllerBank, EnvConfig, EnvCore, OBS_DIM, SlotReport};
+use flapmav_core::mission::Schedule;
+use flapmav_core::{Fidelity, SimConfig, State, VehicleParams};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{
+    IntoPyArray, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays;
+use crate::batch::stroke_rule;
+use crate::errors::{Kind, core_err, error, guarded};
+use crate::mission::{measurement, prefilter, y_law};
+use crate::params::PyVehicleParams;
+
+fn mat<const K: usize>(rows: impl ExactSizeIterator<Item = [f64; K]>) -> Array2<f64> {
+    let n = rows.len();
+    let flat: Vec<f64> = rows.flatten().collect();
+    Array2::from_shape_vec((n, K), flat).unwrap_or_else(|_| Array2::zeros((n, K)))
+}
+
+/// Reports as a dict of arrays (one row per env).
+fn reports_dict<'py>(py: Python<'py>, r: &[SlotReport]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let n = r.len();
+    let obs: Vec<f32> = r.iter().flat_map(|s| s.obs).collect();
+    let obs =
+        Array2::from_shape_vec((n, OBS_DIM), obs).unwrap_or_else(|_| Array2::zeros((n, OBS_DIM)));
+    d.set_item("obs", obs.into_pyarray(py))?;
+    d.set_item(
+        "reward",
+        Array1::from_iter(r.iter().map(|s| s.reward)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "reward_terms",
+        mat(r.iter().map(|s| s.reward_terms)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "terminated",
+        Array1::from_iter(r.iter().map(|s| s.termination.is_some())).into_pyarray(py),
+    )?;
+    let reasons: Vec<Option<&'static str>> =
+        r.iter().map(|s| s.termination.map(|t| t.name())).collect();
+    d.set_item("termination_reason", reasons)?;
+    d.set_item(
+        "time_up",
+        Array1::from_iter(r.iter().map(|s| s.time_up)).into_pyarray(py),
+    )?;
+    d.set_item("state", mat(r.iter().map(|s| s.state)).into_pyarray(py))?;
+    d.set_item(
+        "measured_state",
+        mat(r.iter().map(|s| s.measured)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "reference",
+        mat(r.iter().map(|s| s.reference)).into_pyarray(py),
+    )?;
+    d.set_item("command", mat(r.iter().map(|s| s.command)).into_pyarray(py))?;
+    d.set_item("inputs", mat(r.iter().map(|s| s.inputs)).into_pyarray(py))?;
+    d.set_item(
+        "lqi_inputs",
+        mat(r.iter().map(|s| s.base_inputs)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "saturated",
+        Array1::from_iter(r.iter().map(|s| s.saturated)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "time_s",
+        Array1::from_iter(r.iter().map(|s| s.time_s)).into_pyarray(py),
+    )?;
+    Ok(d)
+}
+
+fn design_from(
+    design: Option<PyVehicleParams>,
+    prefilter_name: &str,
+    measurement_name: &str,
+    y_law_name: &str,
+) -> PyResult<ControllerDesign> {
+    let design = design.map_or_else(VehicleParams::nominal, |p| p.0);
+    let cfg = ControllerConfig {
+        prefilter: prefilter(prefilter_name)?,
+        measurement: measurement(measurement_name)?,
+        y_law: y_law(y_law_name)?,
+        limits: InputLimits::default(),
+        ..ControllerConfig::default()
+    };
+    ControllerDesign::new(&design, &VehicleParams::nominal(), cfg).map_err(core_err)
+}
+
+/// Extract actions (N, 6) as float64 or float32; NaN/inf rejected, values clipped to [−1, 1].
+fn actions(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 6]>> {
+    let rows: Vec<[f64; 6]> = if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
+        let ro = a.readonly();
+        let v = ro.as_array();
+        if v.shape() != [n, 6] {
+            return Err(error(
+                Kind::Shape,
+                format!("`action` must have shape ({n}, 6); got {:?}", v.shape()),
+            ));
+        }
+        v.outer_iter()
+            .map(|r| std::array::from_fn(|k| f64::from(r[k])))
+            .collect()
+    } else if obj.cast::<PyArrayDyn<f64>>().is_ok() {
+        arrays::rows::<6>(obj, "action", n)?
+    } else {
+        let what = obj
+            .cast::<PyUntypedArray>()
+            .map(|a| format!("array of dtype {}", a.dtype()))
+            .unwrap_or_else(|_| "a non-array object".to_string());
+        return Err(error(
+            Kind::DType,
+            format!("`action` must be a float32 or float64 array of shape ({n}, 6); got {what}"),
+        ));
+    };
+    let mut out = rows;
+    for (i, r) in out.iter_mut().enumerate() {
+        for (k, v) in r.iter_mut().enumerate() {
+            if !v.is_finite() {
+                return Err(error(
+                    Kind::InvalidInput,
+                    format!("`action`[{i}, {k}] = {v}: must be finite (in [-1, 1])"),
+                ));
+            }
+            *v = v.clamp(-1.0, 1.0);
+        }
+    }
+    Ok(out)
+}
+
+/// The RL task over N episodes (see `flapmav_env.envs`).
+#[pyclass(name = "EnvCore", module = "flapmav_env._core")]
+pub struct PyEnvCore {
+    inner: EnvCore,
+}
+
+#[pymethods]
+impl PyEnvCore {
+    #[new]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=0.05, prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=80, stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        num_envs: usize,
+        control: &str,
+        duration_s: f64,
+        wingbeats_per_step: i64,
+        residual_scale: f64,
+        prefilter: &str,
+        measurement: &str,
+        y_law: &str,
+        design: Option<PyVehicleParams>,
+        fidelity: &str,
+        steps_per_beat: i64,
+        stroke_rule: &str,
+        max_position_error_m: f64,
+        num_threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let mode = match control {
+            "direct" => ControlMode::Direct,
+            "residual" => ControlMode::Residual,
+            o => {
+                return Err(error(
+                    Kind::InvalidConfig,
+                    format!("`control` must be 'direct' or 'residual', got {o:?}"),
+                ));
+            }
+        };
+        let fid = match fidelity {
+            "blade_element" => Fidelity::BladeElement,
+            "averaged" => Fidelity::Averaged,
+            o => {
+                return Err(error(
+                    Kind::InvalidConfig,
+                    format!("`fidelity` must be 'blade_element' or 'averaged', got {o:?}"),
+                ));
+            }
+        };
+        let design = design_from(design, prefilter, measurement, y_law)?;
+        let mut cfg = EnvConfig::new(mode, duration_s);
+        cfg.wingbeats_per_step = u32::try_from(wingbeats_per_step).map_err(|_| {
+            error(
+                Kind::InvalidConfig,
+                format!("`wingbeats_per_step` must be in [1, 10000], got {wingbeats_per_step}"),
+            )
+        })?;
+        if !(residual_scale.is_finite() && (0.0..=1.0).contains(&residual_scale)) {
+            return Err(error(
+                Kind::InvalidConfig,
+                format!("`residual_scale` must be in [0, 1], got {residual_scale}"),
+            ));
+        }
+        cfg.residual_scale = [residual_scale; 6];
+        cfg.measurement = design.config.measurement;
+        if !(max_position_error_m.is_finite() && max_position_error_m > 0.0) {
+            return Err(error(
+                Kind::InvalidConfig,
+                format!("`max_position_error_m` must be positive, got {max_position_error_m}"),
+            ));
+        }
+        cfg.limits.max_position_error_m = max_position_error_m;
+        let sim = SimConfig {
+            steps_per_beat: u32::try_from(steps_per_beat).map_err(|_| {
+                error(
+                    Kind::InvalidConfig,
+                    format!("`steps_per_beat` must be in [4, 65536], got {steps_per_beat}"),
+                )
+            })?,
+            stroke_rule: self::stroke_rule(stroke_rule)?,
+            fidelity: fid,
+        };
+        let inner = EnvCore::new(num_envs, design, sim, cfg, num_threads).map_err(core_err)?;
+        Ok(Self { inner })
+    }
+
+    /// Number of episodes (envs).
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Observation size.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        OBS_DIM
+    }
+
+    /// Controller carrier ω0 (rad/s).
+    #[getter]
+    fn carrier_rad_s(&self) -> f64 {
+        self.inner.design().carrier_rad_s
+    }
+
+    /// Direct-mode centre and half-range of each input (6,), (6,).
+    #[getter]
+    fn direct_map<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Bound<'py, numpy::PyArray1<f64>>,
+        Bound<'py, numpy::PyArray1<f64>>,
+    ) {
+        let c = self.inner.config();
+        (
+            Array1::from(c.direct_center.to_vec()).into_pyarray(py),
+            Array1::from(c.direct_half_range.to_vec()).into_pyarray(py),
+        )
+    }
+
+    /// Start new episodes in slots `indices` (vehicle params, initial states
+    /// (M, 12), schedules); returns the reports of those slots.
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+        params: Vec<PyVehicleParams>,
+        initial_states: &Bound<'py, PyAny>,
+        schedules: Vec<Vec<(f64, [f64; 4])>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let m = indices.len();
+        if params.len() != m || schedules.len() != m {
+            return Err(error(
+                Kind::Shape,
+                format!("reset needs one params and schedule per index ({m})"),
+            ));
+        }
+        let x0 = arrays::rows::<12>(initial_states, "initial_states", m)?;
+        let scheds: Vec<Schedule> = schedules
+            .into_iter()
+            .map(|s| Schedule::new(s).map_err(core_err))
+            .collect::<PyResult<_>>()?;
+        let mut reps = Vec::with_capacity(m);
+        for (k, ((i, p), s)) in indices.into_iter().zip(params).zip(scheds).enumerate() {
+            flapmav_core::sim::check_state(i, &x0[k]).map_err(core_err)?;
+            let inner = &mut self.inner;
+            let x: State = x0[k];
+            reps.push(guarded(|| inner.reset_slot(i, p.0, x, s))?.map_err(core_err)?);
+        }
+        reports_dict(py, &reps)
+    }
+
+    /// Step every env with actions (N, 6) in [−1, 1] (float32 or float64);
+    /// returns the reports of all envs.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let a = actions(action, self.inner.len())?;
+        let inner = &mut self.inner;
+        py.detach(|| guarded(|| inner.step(&a)))?
+            .map_err(core_err)?;
+        reports_dict(py, &self.inner.reports())
+    }
+
+    /// Latest reports of all envs.
+    fn reports<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        reports_dict(py, &self.inner.reports())
+    }
+}
+
+/// N thesis controllers used as a policy (see `flapmav_env.policies.LQIPolicy`).
+#[pyclass(name = "ControllerBank", module = "flapmav_env._core")]
+pub struct PyControllerBank {
+    inner: ControllerBank,
+}
+
+#[pymethods]
+impl PyControllerBank {
+    #[new]
+    #[pyo3(signature = (num_envs, *, prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None))]
+    fn new(
+        num_envs: usize,
+        prefilter: &str,
+        measurement: &str,
+        y_law: &str,
+        design: Option<PyVehicleParams>,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(error(Kind::InvalidConfig, "`num_envs` must be at least 1"));
+        }
+        let d = design_from(design, prefilter, measurement, y_law)?;
+        Ok(Self {
+            inner: ControllerBank::new(d, num_envs),
+        })
+    }
+
+    /// Restart controller `index` at rest at the episode's first command (x_d, y_d, z_d, φ_d).
+    fn reset(&mut self, index: usize, first_command: [f64; 4]) -> PyResult<()> {
+        self.inner.reset(index, &first_command).map_err(core_err)
+    }
+
+    /// One update of every controller: measured states (N, 12), commands (N, 4),
+    /// times (N,) → inputs (N, 6) [uRW uLW aRW1 aLW1 aRW2 aLW2].
+    fn act<'py>(
+        &mut self,
+        py: Python<'py>,
+        measured: &Bound<'py, PyAny>,
+        commands: &Bound<'py, PyAny>,
+        times: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.len();
+        let x = arrays::rows::<12>(measured, "measured", n)?;
+        let c = arrays::rows::<4>(commands, "commands", n)?;
+        let t = arrays::vector(times, "times", n)?;
+        let out = self.inner.act(&x, &c, &t);
+        Ok(mat(out.iter().map(|o| o.inputs)).into_pyarray(py))
+    }
+}

@@ -1,0 +1,224 @@
+"""Gymnasium API: registered ids, checkers, seeding, vector env, SB3 adapter,
+residual/LQI equivalence, randomisation, rendering, bad input."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import flapmav_env  # noqa: F401  (registers the ids)
+from flapmav_env import LQIPolicy, Randomization, errors
+from flapmav_env.envs import FlapMAVEnv
+from flapmav_env.render import plot_episode
+
+IDS = ["FlapMAV-Hover-v0", "FlapMAV-Track-v0", "FlapMAV-Mission-v0"]
+
+
+def rollout(
+    env: gym.Env, seed: int, steps: int, action: np.ndarray | None = None
+) -> tuple[np.ndarray, list[float]]:
+    obs, _ = env.reset(seed=seed)
+    out, rewards = [obs], []
+    a = np.zeros(6, np.float32) if action is None else action
+    for _ in range(steps):
+        obs, r, term, trunc, _ = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), rewards
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("control", ["residual", "direct"])
+def test_checkers_pass(env_id: str, control: str) -> None:
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # any checker warning fails the test
+        gym_check_env(gym.make(env_id, control=control).unwrapped)
+    sb3_check_env(FlapMAVEnv(task=env_id.split("-")[1].lower(), control=control), warn=True)
+
+
+def test_seeding_is_reproducible_and_seeds_differ() -> None:
+    env = gym.make("FlapMAV-Hover-v0", randomize="default")
+    a, ra = rollout(env, 7, 100)
+    b, rb = rollout(env, 7, 100)
+    c, _ = rollout(env, 8, 100)
+    assert np.array_equal(a, b) and ra == rb
+    assert not np.array_equal(a[0], c[0])
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_vector_env_equals_single_envs(threads: int) -> None:
+    n, steps = 4, 60
+    venv = gym.make_vec(
+        "FlapMAV-Hover-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        randomize="default",
+        num_threads=threads,
+    )
+    assert isinstance(venv.unwrapped, gym.vector.VectorEnv)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, n, 6)).astype(np.float32) * 0.2
+    obs, _ = venv.reset(seed=100)
+    vec, ends = [obs], np.full(n, steps)
+    for t in range(steps):
+        obs, _, term, trunc, _ = venv.step(actions[t])
+        vec.append(obs)
+        for i in np.flatnonzero((term | trunc) & (ends == steps)):
+            ends[i] = t + 1
+    for i in range(n):
+        env = gym.make("FlapMAV-Hover-v0", randomize="default")
+        o, _ = env.reset(seed=100 + i)
+        single = [o]
+        for t in range(ends[i]):
+            o, *_ = env.step(actions[t, i])
+            single.append(o)
+        # Up to the end of each env's first episode (the vector env then autoresets).
+        assert np.array_equal(np.array(single), np.array(vec)[: ends[i] + 1, i]), f"env {i}"
+
+
+def test_autoreset_next_step_and_isolation() -> None:
+    venv = gym.make_vec(
+        "FlapMAV-Hover-v0", num_envs=3, vectorization_mode="vector_entry_point", duration_s=0.02
+    )
+    venv.reset(seed=1)
+    steps = 0
+    while True:
+        _, _, term, trunc, info = venv.step(np.zeros((3, 6), np.float32))
+        steps += 1
+        if (term | trunc).any():
+            break
+    assert trunc.all() and steps == 4  # 0.02 s at 241 Hz after the warm-up beat
+    obs, reward, term, trunc, info = venv.step(np.zeros((3, 6), np.float32))
+    assert info["episode_start"].all() and np.all(reward == 0) and not (term | trunc).any()
+    # A diverging env terminates without disturbing the others.
+    venv = gym.make_vec(
+        "FlapMAV-Hover-v0", num_envs=2, vectorization_mode="vector_entry_point", control="direct"
+    )
+    ref = gym.make("FlapMAV-Hover-v0", control="direct")
+    venv.reset(seed=5)
+    ref.reset(seed=5)
+    a = np.zeros((2, 6), np.float32)
+    a[1] = [1, -1, 1, -1, -1, 1]  # violent asymmetric flapping in env 1
+    for _ in range(30):
+        obs, _, term, _, info = venv.step(a)
+        r_obs, *_ = ref.step(a[0])
+        assert np.array_equal(obs[0], r_obs)
+        if term[1]:
+            break
+    assert term[1] and info["termination_reason"][1] in ("tilt", "rate", "diverged", "position_error")
+
+
+def test_residual_zero_is_the_thesis_controller_and_lqi_policy_matches() -> None:
+    res = gym.make("FlapMAV-Mission-v0", control="residual", duration_s=3.0)
+    direct = gym.make("FlapMAV-Mission-v0", control="direct", duration_s=3.0)
+    policy = LQIPolicy(direct)
+    _, ri = res.reset(seed=0)
+    obs, di = direct.reset(seed=0)
+    for _ in range(400):
+        # The residual base is the LQI policy's output, bit for bit.
+        assert np.array_equal(policy.inputs(di)[0], ri["lqi_inputs"])
+        base = ri["lqi_inputs"]
+        _, _, t1, u1, ri = res.step(np.zeros(6, np.float32))
+        obs, _, _, _, di = direct.step(policy(obs, di))
+        # Zero residual applies exactly the base the step started from.
+        assert np.array_equal(ri["inputs"], base)
+        np.testing.assert_allclose(di["state"], ri["state"], rtol=0, atol=1e-9)
+        if t1 or u1:
+            break
+
+
+def test_mission_env_meets_lqi_envelopes() -> None:
+    for randomize in (None, "thesis_perturbed"):
+        env = gym.make("FlapMAV-Mission-v0", randomize=randomize)
+        env.reset(seed=0)
+        worst = np.zeros(4)
+        theta = 0.0
+        while True:
+            _, _, term, trunc, info = env.step(np.zeros(6, np.float32))
+            err = np.abs(info["state"][:4] - info["reference"])
+            worst = np.maximum(worst, err)
+            theta = max(theta, abs(info["state"][4]))
+            if term or trunc:
+                break
+        assert trunc and not term, info["termination_reason"]
+        assert info["time_s"] >= 120.0 - 1e-6
+        assert (
+            worst[0] <= 0.02 and worst[1] <= 0.05 and worst[2] <= 0.1 and worst[3] <= 0.06 and theta <= 0.04
+        )
+
+
+def test_randomization_draws_are_reported_and_validated() -> None:
+    env = gym.make("FlapMAV-Hover-v0", randomize="default")
+    _, info = env.reset(seed=3)
+    p = info["draw"]["params"]
+    assert 0.7 * 9e-5 <= p["mass_kg"] <= 1.3 * 9e-5 and 0.05 <= p["patch_width_rad"] <= 0.15
+    with pytest.raises(errors.InvalidConfigError, match="mass_rel"):
+        Randomization(mass_rel=2.0)
+    with pytest.raises(errors.InvalidConfigError, match="eps_range_rad"):
+        Randomization(eps_range_rad=(0.2, 0.1))
+    with pytest.raises(errors.InvalidConfigError, match="randomize"):
+        gym.make("FlapMAV-Hover-v0", randomize="extreme")
+
+
+def test_bad_actions_and_kwargs() -> None:
+    env = gym.make("FlapMAV-Hover-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(errors.ShapeError):
+        env.step(np.zeros(5, np.float32))
+    with pytest.raises(errors.DTypeError):
+        env.step(np.zeros(6, dtype=np.int64))
+    with pytest.raises(errors.InvalidInputError, match="finite"):
+        env.step(np.array([np.nan, 0, 0, 0, 0, 0], np.float32))
+    with pytest.raises(errors.InvalidConfigError, match="unknown env argument"):
+        gym.make("FlapMAV-Hover-v0", colour="red")
+    with pytest.raises(errors.InvalidConfigError, match="control"):
+        gym.make("FlapMAV-Hover-v0", control="joystick")
+    with pytest.raises(errors.InvalidConfigError, match="wingbeats_per_step"):
+        gym.make("FlapMAV-Hover-v0", wingbeats_per_step=0)
+    venv = gym.make_vec("FlapMAV-Hover-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    with pytest.raises(errors.ShapeError):
+        venv.step(np.zeros((3, 6), np.float32))
+
+
+def test_render_and_plot(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    env = gym.make("FlapMAV-Hover-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    infos = []
+    for _ in range(20):
+        *_, info = env.step(np.zeros(6, np.float32))
+        infos.append(info)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    plot_episode(infos, tmp_path / "episode.png")
+    assert (tmp_path / "episode.png").stat().st_size > 10_000
+
+
+def test_wingbeats_per_step() -> None:
+    env = gym.make("FlapMAV-Hover-v0", wingbeats_per_step=4)
+    _, info0 = env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(6, np.float32))
+    assert info["time_s"] - info0["time_s"] == pytest.approx(4 * 2 * np.pi / 1514.19, rel=1e-3)
+
+
+def test_sb3_vecenv_and_ppo_smoke() -> None:
+    from stable_baselines3 import PPO
+
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    venv = FlapMAVVecEnv(4, task="hover", randomize="default", seed=0)
+    obs = venv.reset()
+    assert obs.shape == (4, 35) and obs.dtype == np.float32
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=1, seed=0, device="cpu", verbose=0)
+    model.learn(total_timesteps=2048)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (4, 6)
