@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -111,6 +112,47 @@ def _figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    import json as _json
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from train.run import TrainConfig, train
+
+    overrides: dict[str, object] = {}
+    if args.config:
+        overrides.update(_json.loads(Path(args.config).read_text()))
+    for key in ("algo", "task", "control", "randomize", "num_envs", "total_timesteps", "seed"):
+        v = getattr(args, key)
+        if v is not None:
+            overrides[key] = v
+    cfg = TrainConfig.from_dict(overrides)
+    t0 = time.perf_counter()
+    out = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
+    print(
+        f"trained {cfg.algo} ({cfg.control}, {cfg.task}) for {cfg.total_timesteps} steps in "
+        f"{time.perf_counter() - t0:.0f} s -> {out}"
+    )
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from baselines.report import ReportConfig, write_report
+
+    cfg = ReportConfig(
+        held_out_draws=args.draws,
+        grid_points=args.grid,
+        mission_draws=args.mission_draws,
+        quick=args.quick,
+    )
+    t0 = time.perf_counter()
+    paths = write_report(args.policy, args.out, cfg, direct_policy=args.direct_policy)
+    print(f"report written in {time.perf_counter() - t0:.0f} s:")
+    for p in paths:
+        print(f"  {p}")
+    return 0
+
+
 def _add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", choices=["blade_element", "averaged"], default="blade_element")
     p.add_argument("--eps", type=float, default=0.1, help="plant patch width (rad), default 0.1")
@@ -141,6 +183,30 @@ def build_parser() -> argparse.ArgumentParser:
     figures.add_argument("--out", default="figures", help="output directory (default ./figures)")
     _add_flight_options(figures)
     figures.set_defaults(func=_figures)
+    tr = sub.add_parser("train", help="train a residual (or direct) policy with stable-baselines3")
+    tr.add_argument("--out", required=True, help="run directory")
+    tr.add_argument("--config", help="JSON file of TrainConfig fields")
+    tr.add_argument("--algo", choices=["ppo", "sac"])
+    tr.add_argument("--task", choices=["hover", "track", "mission"])
+    tr.add_argument("--control", choices=["residual", "direct"])
+    tr.add_argument("--randomize", choices=["none", "default", "thesis_perturbed"])
+    tr.add_argument("--num-envs", dest="num_envs", type=int)
+    tr.add_argument("--total-timesteps", dest="total_timesteps", type=int)
+    tr.add_argument("--seed", type=int)
+    tr.add_argument("--resume", help="checkpoint .zip to continue from")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_train)
+    rep = sub.add_parser("report", help="LQI-vs-learned benchmark report (Markdown + HTML + PNG)")
+    rep.add_argument("--policy", default="models/residual_ppo_track", help="run dir of the residual policy")
+    rep.add_argument("--direct-policy", default=None, help="run dir of a direct policy (optional)")
+    rep.add_argument("--out", default="report", help="output directory")
+    rep.add_argument("--draws", type=int, default=200, help="held-out uncertainty draws")
+    rep.add_argument("--grid", type=int, default=7, help="robustness grid points per axis")
+    rep.add_argument(
+        "--mission-draws", dest="mission_draws", type=int, default=16, help="draws per mission sweep"
+    )
+    rep.add_argument("--quick", action="store_true", help="short episodes (for smoke tests)")
+    rep.set_defaults(func=_report)
     return parser
 
 

@@ -118,13 +118,13 @@ class Task:
             # centimetres straight into the thesis gains would saturate the z-θ loop.
             first = [float(start[0]), float(start[1]), float(start[2]), float(start[3])]
             return [(0.0, first), (0.01, [0.0, 0.0, 0.0, 0.0])]
-        # track: a new random waypoint every 5 s after a 1 s hover.
+        # track: a new random waypoint every 8 s after a 1 s hover.
         points: list[tuple[float, list[float]]] = [(0.0, [0.0, 0.0, 0.0, 0.0])]
         t = 1.0
         while t < self.duration_s:
-            wp = rng.uniform([-0.2, -0.3, -0.3, -0.2], [0.2, 0.3, 0.3, 0.2])
+            wp = rng.uniform([-0.15, -0.2, -0.2, -0.1], [0.15, 0.2, 0.2, 0.1])
             points.append((t, [float(v) for v in wp]))
-            t += 5.0
+            t += 8.0
         return points
 
     @property

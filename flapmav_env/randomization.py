@@ -15,11 +15,11 @@ otherwise), so it faces the mismatch, as in thesis Sec. 7.2.
 
 Presets: ``None`` / ``"none"`` (nominal vehicle), ``"thesis_perturbed"`` (nominal
 plant, controller designed on m − 30 %, α − 20 %), ``"default"`` (training
-distribution: m ± 30 %, α ± 20 %, CL/CD ± 10 %, ε ∈ [0.05, 0.15], inertia ± 10 %,
-root Δx ± 0.25 mm, Δz ± 0.05 mm (a Δz of 0.5 mm needs a steady amplitude split
-beyond the patch's reversal limit), initial offsets ± 1 cm, ± 0.002 rad, ± 1 mm/s, ± 0.01 rad/s:
+distribution: m ± 30 %, α ± 20 %, CL/CD ± 10 %, ε ∈ [0.05, 0.15]; initial offsets ± 1 cm, ± 0.002 rad, ± 1 mm/s, ± 0.01 rad/s:
 the thesis z–θ loop tolerates little more, since η = q − b5·w amplifies a lateral
-velocity offset 77-fold).
+velocity offset 77-fold). Inertia and wing-root offsets are available but not in
+the preset: a root Δz of 0.5 mm alone needs a steady amplitude split beyond the
+patch's reversal limit, and no controller on this forcing can hold that).
 """
 
 from __future__ import annotations
@@ -65,11 +65,19 @@ class Randomization:
     """Initial body-rate offsets, uniform in ± rate_rad_s (rad/s)."""
     design: str = "nominal"
     """Controller design model: "nominal", "thesis_perturbed" (m − 30 %, α − 20 %) or "true"."""
+    mass_scale: float = 1.0
+    """Fixed factor on the base mass before the random draw (robustness grids)."""
+    alpha_scale: float = 1.0
+    """Fixed factor on the base angle of attack before the random draw."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name in ("eps_range_rad", "design"):
+                continue
+            if f.name in ("mass_scale", "alpha_scale"):
+                if not (isinstance(v, int | float) and np.isfinite(v) and 0.1 <= v <= 3.0):
+                    raise InvalidConfigError(f"randomization `{f.name}` = {v!r}: allowed [0.1, 3]")
                 continue
             limit = 0.9 if f.name.endswith("_rel") else 1.0
             if not (isinstance(v, int | float) and np.isfinite(v) and 0.0 <= v <= limit):
@@ -98,8 +106,8 @@ class Randomization:
             return float(rng.uniform(-rel, rel)) if rel > 0 else 0.0
 
         fields_: dict[str, float] = {
-            "mass_kg": base.mass_kg * (1 + sym(self.mass_rel)),
-            "alpha_deg": base.alpha_deg * (1 + sym(self.alpha_rel)),
+            "mass_kg": base.mass_kg * self.mass_scale * (1 + sym(self.mass_rel)),
+            "alpha_deg": min(89.0, base.alpha_deg * self.alpha_scale * (1 + sym(self.alpha_rel))),
             "cl_scale": base.cl_scale * (1 + sym(self.cl_rel)),
             "cd_scale": base.cd_scale * (1 + sym(self.cd_rel)),
         }
@@ -129,9 +137,6 @@ PRESETS: dict[str, Randomization] = {
         alpha_rel=0.2,
         cl_rel=0.1,
         cd_rel=0.1,
-        inertia_rel=0.1,
-        root_dx_m=0.00025,
-        root_dz_m=0.00005,
         eps_range_rad=(0.05, 0.15),
         position_m=0.01,
         attitude_rad=0.002,

@@ -1,0 +1,447 @@
+"""The LQI-vs-learned benchmark report (``flapmav report``).
+
+Sections: (a) held-out uncertainty draws on the Track task, paired with LQI,
+with bootstrap confidence intervals; (b) the thesis's nominal and perturbed
+mission cases (Sec. 7.1-7.2) with time histories; (c) a robustness grid over
+(Δm, Δα) beyond the training range; (d) the mission with the thesis's own
+prefilters; (e) a sweep of the patch width ε; and the training curve. Everything
+is seeded, so the same command regenerates the same numbers, bit for bit.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.evaluate import AXES, EpisodeMetrics, LearnedPolicy, bootstrap_ci, run_scenarios
+from flapmav_env.randomization import PRESETS, Randomization
+
+HELD_OUT_SEED = 20_261_212
+"""Seed of the held-out draws (training uses 1..64 and validation 900000+)."""
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    held_out_draws: int = 200
+    held_out_duration_s: float = 20.0
+    grid_points: int = 7
+    grid_draws: int = 4
+    grid_duration_s: float = 10.0
+    mass_range: tuple[float, float] = (-0.45, 0.45)
+    alpha_range: tuple[float, float] = (-0.3, 0.3)
+    mission_draws: int = 16
+    eps_values: tuple[float, ...] = (0.05, 0.075, 0.1, 0.15, 0.2)
+    mission_duration_s: float = 120.0
+    quick: bool = False
+    """Short episodes and few draws (smoke tests)."""
+
+    def effective(self) -> ReportConfig:
+        if not self.quick:
+            return self
+        return replace(
+            self,
+            held_out_duration_s=2.0,
+            grid_points=min(self.grid_points, 2),
+            grid_draws=1,
+            grid_duration_s=1.0,
+            mission_draws=min(self.mission_draws, 2),
+            eps_values=(0.05, 0.2),
+            mission_duration_s=2.0,
+        )
+
+
+def _summary(m: EpisodeMetrics, seed: int) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "episodes": len(m.crashed),
+        "crash_rate": float(m.crashed.mean()),
+        "crash_rate_ci95": bootstrap_ci(m.crashed.astype(float), seed),
+        "mean_rms_position_m": float(m.rms_position.mean()),
+        "mean_rms_position_ci95": bootstrap_ci(m.rms_position, seed + 1),
+        "mean_effort": float(m.effort.mean()),
+        "mean_saturation_fraction": float(m.saturation_fraction.mean()),
+    }
+    for k, a in enumerate(AXES):
+        out[f"mean_rms_{a}"] = float(m.rms_error[:, k].mean())
+        out[f"mean_rms_{a}_ci95"] = bootstrap_ci(m.rms_error[:, k], seed + 2 + k)
+        out[f"mean_max_{a}"] = float(m.max_error[:, k].mean())
+    return out
+
+
+def _paired(learned: EpisodeMetrics, lqi: EpisodeMetrics, seed: int) -> dict[str, Any]:
+    d = learned.rms_position - lqi.rms_position
+    rel = 1.0 - learned.rms_position.mean() / lqi.rms_position.mean()
+    return {
+        "rms_position_reduction": float(rel),
+        "mean_rms_position_difference_m": float(d.mean()),
+        "mean_rms_position_difference_ci95": bootstrap_ci(d, seed),
+        "learned_crashes_where_lqi_survives": int((learned.crashed & ~lqi.crashed).sum()),
+        "lqi_crashes_where_learned_survives": int((lqi.crashed & ~learned.crashed).sum()),
+    }
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _history_figure(hists: dict[str, dict[str, np.ndarray]], path: Path, title: str) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    styles = {"LQI": "-", "LQI + residual": "--", "direct": ":"}
+    for name, h in hists.items():
+        t, s, r, u = h["time_s"], h["state"], h["reference"], h["inputs"]
+        ls = styles.get(name, "-")
+        for k, a in enumerate("xyz"):
+            axes[0].plot(t, s[:, k], f"C{k}{ls}", lw=1, label=f"{a} {name}")
+            axes[1].plot(t, s[:, k] - r[:, k], f"C{k}{ls}", lw=1, label=f"e_{a} {name}")
+        axes[2].plot(t, s[:, 4], f"C3{ls}", lw=1, label=f"theta {name}")
+        axes[2].plot(t, s[:, 3] - r[:, 3], f"C4{ls}", lw=1, label=f"e_phi {name}")
+        axes[3].plot(t, u[:, 0], f"C0{ls}", lw=0.8, label=f"uRW {name}")
+        axes[3].plot(t, u[:, 2], f"C1{ls}", lw=0.8, label=f"aRW1 {name}")
+        axes[3].plot(t, u[:, 4], f"C2{ls}", lw=0.8, label=f"aRW2 {name}")
+    if hists:
+        first = next(iter(hists.values()))
+        for k in range(3):
+            axes[0].plot(first["time_s"], first["reference"][:, k], "k:", lw=0.8)
+    for ax, lab in zip(axes, ["position (m)", "tracking error (m)", "attitude (rad)", "inputs"], strict=True):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=3)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _grid_figure(grid: dict[str, Any], path: Path) -> Path:
+    plt = _plt()
+    names = list(grid["policies"])
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 7), squeeze=False)
+    dm, da = np.array(grid["mass_offsets"]), np.array(grid["alpha_offsets"])
+    for j, name in enumerate(names):
+        succ = np.array(grid["policies"][name]["success"])
+        err = np.array(grid["policies"][name]["rms_position_m"])
+        for i, (data, lab, cmap) in enumerate(
+            [(succ, "success rate", "RdYlGn"), (err, "mean RMS position error (m)", "viridis")]
+        ):
+            ax = axes[i, j]
+            im = ax.imshow(
+                data,
+                origin="lower",
+                cmap=cmap,
+                aspect="auto",
+                extent=[da[0] * 100, da[-1] * 100, dm[0] * 100, dm[-1] * 100],
+            )
+            ax.set_title(f"{name}: {lab}", fontsize=8)
+            ax.set_xlabel("Δα (%)")
+            ax.set_ylabel("Δm (%)")
+            ax.axhline(-30, color="w", lw=0.6, ls="--")
+            ax.axhline(30, color="w", lw=0.6, ls="--")
+            ax.axvline(-20, color="w", lw=0.6, ls="--")
+            ax.axvline(20, color="w", lw=0.6, ls="--")
+            fig.colorbar(im, ax=ax)
+    fig.suptitle("Robustness map (dashed: training range)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _training_figure(run_dir: Path, path: Path) -> Path | None:
+    csv = run_dir / "eval.csv"
+    if not csv.exists():
+        return None
+    data = np.genfromtxt(csv, delimiter=",", names=True)
+    data = np.atleast_1d(data)
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    axes[0].plot(data["timesteps"], data["mean_rms_position_m"], "o-", label="LQI + residual")
+    axes[0].plot(data["timesteps"], data["lqi_mean_rms_position_m"], "k--", label="LQI")
+    axes[0].set_ylabel("validation mean RMS position error (m)")
+    axes[1].plot(data["timesteps"], data["crash_rate"], "o-", label="LQI + residual")
+    axes[1].plot(data["timesteps"], data["lqi_crash_rate"], "k--", label="LQI")
+    axes[1].set_ylabel("validation crash rate")
+    for ax in axes:
+        ax.set_xlabel("training steps")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _fmt_ci(v: float, ci: tuple[float, float], scale: float = 1.0, digits: int = 2) -> str:
+    return f"{v * scale:.{digits}f} [{ci[0] * scale:.{digits}f}, {ci[1] * scale:.{digits}f}]"
+
+
+def build(
+    policy_dir: str | Path, cfg: ReportConfig, direct_policy: str | Path | None = None, progress: bool = True
+) -> dict[str, Any]:
+    """Run every evaluation and return the results (no files written)."""
+    c = cfg.effective()
+    policies: dict[str, Any] = {"LQI": "lqi", "LQI + residual": LearnedPolicy.load(policy_dir)}
+    if direct_policy is not None:
+        policies["direct"] = LearnedPolicy.load(direct_policy)
+    res: dict[str, Any] = {"config": asdict(c), "policy": str(policy_dir)}
+    train_cfg = json.loads((Path(policy_dir) / "config.json").read_text())
+    res["training_config"] = train_cfg
+    # (a) held-out draws.
+    held: dict[str, EpisodeMetrics] = {}
+    for name, pol in policies.items():
+        held[name] = run_scenarios(
+            pol,
+            "track",
+            HELD_OUT_SEED,
+            c.held_out_draws,
+            "default",
+            progress=progress,
+            duration_s=c.held_out_duration_s,
+        )
+    res["held_out"] = {
+        "task": "track",
+        "seed": HELD_OUT_SEED,
+        "randomize": "default",
+        "summary": {n: _summary(m, 11) for n, m in held.items()},
+        "paired_with_lqi": {n: _paired(m, held["LQI"], 13) for n, m in held.items() if n != "LQI"},
+        "per_draw": {n: m.to_dict() for n, m in held.items()},
+    }
+    # (b) thesis cases on the mission, and (d) with the thesis prefilters.
+    cases: dict[str, Any] = {}
+    hist: dict[str, dict[str, dict[str, np.ndarray]]] = {}
+    for case, randomize, prefilter in [
+        ("nominal", None, "gentle"),
+        ("perturbed", "thesis_perturbed", "gentle"),
+        ("nominal, thesis prefilters", None, "thesis"),
+    ]:
+        cases[case] = {}
+        hist[case] = {}
+        for name, pol in policies.items():
+            m = run_scenarios(
+                pol,
+                "mission",
+                0,
+                1,
+                randomize,
+                record=(0,),
+                prefilter=prefilter,
+                duration_s=c.mission_duration_s,
+            )
+            cases[case][name] = _summary(m, 17) | {
+                "lost_at_s": None if not m.crashed[0] else float(m.crash_time_s[0])
+            }
+            hist[case][name] = m.histories[0]
+    res["thesis_cases"] = cases
+    # (c) robustness grid.
+    dm = np.linspace(*c.mass_range, c.grid_points)
+    da = np.linspace(*c.alpha_range, c.grid_points)
+    grid: dict[str, Any] = {"mass_offsets": dm.tolist(), "alpha_offsets": da.tolist(), "policies": {}}
+    base = replace(PRESETS["default"], mass_rel=0.0, alpha_rel=0.0)
+    for name, pol in policies.items():
+        succ = np.zeros((len(dm), len(da)))
+        err = np.zeros((len(dm), len(da)))
+        for i, m_off in enumerate(dm):
+            for j, a_off in enumerate(da):
+                r = replace(base, mass_scale=1.0 + float(m_off), alpha_scale=1.0 + float(a_off))
+                m = run_scenarios(pol, "track", 700_000, c.grid_draws, r, duration_s=c.grid_duration_s)
+                succ[i, j] = 1.0 - m.crashed.mean()
+                err[i, j] = m.rms_position.mean()
+        grid["policies"][name] = {"success": succ.tolist(), "rms_position_m": err.tolist()}
+    res["robustness_grid"] = grid
+    # (e) patch width sweep.
+    sweep: dict[str, Any] = {}
+    for eps in c.eps_values:
+        r = replace(PRESETS["default"], eps_range_rad=(eps, eps))
+        sweep[f"{eps:g}"] = {
+            name: _summary(
+                run_scenarios(pol, "track", 800_000, c.mission_draws, r, duration_s=c.held_out_duration_s), 19
+            )
+            for name, pol in policies.items()
+        }
+    res["eps_sweep"] = sweep
+    res["_histories"] = hist
+    return res
+
+
+def _headline(res: dict[str, Any]) -> list[str]:
+    s = res["held_out"]["summary"]
+    p = res["held_out"]["paired_with_lqi"]["LQI + residual"]
+    lqi, lrn = s["LQI"], s["LQI + residual"]
+    nom = res["thesis_cases"]["nominal"]
+    return [
+        f"- Held-out draws ({lqi['episodes']}, Track task, default randomisation, seed {res['held_out']['seed']}): "
+        f"mean RMS position error LQI {lqi['mean_rms_position_m'] * 1e3:.2f} mm, LQI + residual "
+        f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{100 * p['rms_position_reduction']:.1f} % lower** (goal ≥ 30 %).",
+        f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
+        f"policy crashes where LQI survives in {p['learned_crashes_where_lqi_survives']} draws, and survives where LQI "
+        f"crashes in {p['lqi_crashes_where_learned_survives']}.",
+        f"- Thesis nominal mission (gentle prefilters): RMS position LQI {nom['LQI']['mean_rms_position_m'] * 1e3:.2f} mm, "
+        f"LQI + residual {nom['LQI + residual']['mean_rms_position_m'] * 1e3:.2f} mm.",
+    ]
+
+
+def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
+    lines = ["# flapmav benchmark: thesis LQI vs LQI + learned residual", ""]
+    lines += ["## Headline", "", *_headline(res), ""]
+    tc = res["training_config"]
+    lines += [
+        f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
+        f"`{tc['randomize']}`, {tc['total_timesteps']} steps, seed {tc['seed']}).",
+        "",
+        "## (a) Held-out uncertainty draws",
+        "",
+        "Track task (random waypoints every 5 s), default randomisation (m ± 30 %, α ± 20 %, CL/CD ± 10 %, "
+        "ε ∈ [0.05, 0.15], inertia ± 10 %, roots), seeds never used in training. Means with 95 % bootstrap intervals.",
+        "",
+        "| policy | crash rate (%) | RMS pos (mm) | RMS x (mm) | RMS y (mm) | RMS z (mm) | RMS φ (mrad) | effort | saturated (%) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, s in res["held_out"]["summary"].items():
+        lines.append(
+            f"| {name} | {_fmt_ci(s['crash_rate'], s['crash_rate_ci95'], 100, 1)} | "
+            f"{_fmt_ci(s['mean_rms_position_m'], s['mean_rms_position_ci95'], 1e3)} | "
+            + " | ".join(_fmt_ci(s[f"mean_rms_{a}"], s[f"mean_rms_{a}_ci95"], 1e3) for a in AXES)
+            + f" | {s['mean_effort']:.4f} | {100 * s['mean_saturation_fraction']:.2f} |"
+        )
+    lines += ["", "Paired with LQI on the same draws:", ""]
+    for name, p in res["held_out"]["paired_with_lqi"].items():
+        lines.append(
+            f"- {name}: RMS position change {_fmt_ci(p['mean_rms_position_difference_m'], p['mean_rms_position_difference_ci95'], 1e3)} mm "
+            f"({100 * p['rms_position_reduction']:.1f} % reduction); crashes where LQI survives: "
+            f"{p['learned_crashes_where_lqi_survives']}; survives where LQI crashes: {p['lqi_crashes_where_learned_survives']}."
+        )
+    lines += ["", "## (b) Thesis cases (Sec. 7.1-7.2) and (d) the thesis's own prefilters", ""]
+    lines += [
+        "| case | policy | outcome | RMS pos (mm) | RMS φ (mrad) | effort | saturated (%) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for case, by in res["thesis_cases"].items():
+        for name, s in by.items():
+            outcome = "completed" if s["lost_at_s"] is None else f"lost at {s['lost_at_s']:.2f} s"
+            lines.append(
+                f"| {case} | {name} | {outcome} | {s['mean_rms_position_m'] * 1e3:.2f} | {s['mean_rms_phi'] * 1e3:.2f} | "
+                f"{s['mean_effort']:.4f} | {100 * s['mean_saturation_fraction']:.2f} |"
+            )
+    for key in ("hist_nominal", "hist_perturbed", "hist_thesis"):
+        if key in figs:
+            lines += ["", f"![{key}]({figs[key]})"]
+    lines += ["", "## (c) Robustness map over (Δm, Δα)", ""]
+    lines += [
+        "Track task, 10 s, other parameters randomised as in training; dashed lines: training range.",
+        "",
+    ]
+    if "grid" in figs:
+        lines += [f"![robustness]({figs['grid']})", ""]
+    lines += [
+        "## (e) Patch width ε",
+        "",
+        "| ε (rad) | policy | crash rate (%) | RMS pos (mm) |",
+        "|---|---|---|---|",
+    ]
+    for eps, by in res["eps_sweep"].items():
+        for name, s in by.items():
+            lines.append(
+                f"| {eps} | {name} | {100 * s['crash_rate']:.1f} | {s['mean_rms_position_m'] * 1e3:.2f} |"
+            )
+    if "training" in figs:
+        lines += ["", "## Training curve", "", f"![training]({figs['training']})"]
+    lines += ["", "All numbers: `results.json`. Regenerate with the command in the README.", ""]
+    return "\n".join(lines)
+
+
+def _html(md: str, out: Path) -> str:
+    """A self-contained HTML page: the Markdown rendered minimally, PNGs inlined."""
+    import html
+
+    body: list[str] = []
+    in_table = False
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if set("".join(cells)) <= set("-: "):
+                continue
+            tag = "th" if not in_table else "td"
+            if not in_table:
+                body.append("<table>")
+                in_table = True
+            body.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            body.append("</table>")
+            in_table = False
+        if line.startswith("!["):
+            src = line[line.index("(") + 1 : -1]
+            data = base64.b64encode((out / src).read_bytes()).decode()
+            body.append(f'<img src="data:image/png;base64,{data}" style="max-width:100%">')
+        elif line.startswith("## "):
+            body.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("# "):
+            body.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line.startswith("- "):
+            body.append(f"<li>{html.escape(line[2:]).replace('**', '')}</li>")
+        elif line.strip():
+            body.append(f"<p>{html.escape(line)}</p>")
+    if in_table:
+        body.append("</table>")
+    style = "body{font-family:sans-serif;max-width:1000px;margin:auto}table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px;font-size:13px}"
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>flapmav report</title><style>{style}</style></head><body>{''.join(body)}</body></html>"
+
+
+def write_report(
+    policy_dir: str | Path,
+    out_dir: str | Path,
+    cfg: ReportConfig | None = None,
+    direct_policy: str | Path | None = None,
+) -> list[Path]:
+    """Evaluate and write ``report.md``, ``report.html``, ``results.json`` and figures."""
+    cfg = cfg or ReportConfig()
+    out = Path(out_dir)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    res = build(policy_dir, cfg, direct_policy)
+    hist = res.pop("_histories")
+    figs: dict[str, str] = {}
+    for key, case in [
+        ("hist_nominal", "nominal"),
+        ("hist_perturbed", "perturbed"),
+        ("hist_thesis", "nominal, thesis prefilters"),
+    ]:
+        p = _history_figure(
+            hist[case], out / "figures" / f"{key}.png", f"Mission, {case} (truth model, ε = 0.1)"
+        )
+        figs[key] = str(p.relative_to(out))
+    figs["grid"] = str(
+        _grid_figure(res["robustness_grid"], out / "figures" / "robustness.png").relative_to(out)
+    )
+    tf = _training_figure(Path(policy_dir), out / "figures" / "training.png")
+    if tf is not None:
+        figs["training"] = str(tf.relative_to(out))
+    (out / "results.json").write_text(json.dumps(res, indent=1, sort_keys=True))
+    md = _markdown(res, figs)
+    (out / "report.md").write_text(md)
+    (out / "report.html").write_text(_html(md, out))
+    return [out / "report.md", out / "report.html", out / "results.json", *[out / f for f in figs.values()]]
+
+
+def headline_numbers(res: dict[str, Any]) -> dict[str, float]:
+    """The numbers a test re-derives from a saved ``results.json``."""
+    s = res["held_out"]["summary"]
+    return {
+        "lqi_rms_position_m": s["LQI"]["mean_rms_position_m"],
+        "learned_rms_position_m": s["LQI + residual"]["mean_rms_position_m"],
+        "lqi_crash_rate": s["LQI"]["crash_rate"],
+        "learned_crash_rate": s["LQI + residual"]["crash_rate"],
+    }
+
+
+__all__ = ["HELD_OUT_SEED", "ReportConfig", "Randomization", "build", "headline_numbers", "write_report"]

@@ -1,0 +1,240 @@
+"""stable-baselines3 training of residual (or direct) policies under randomised
+parametric uncertainty, on the native SB3 VecEnv (all envs in one Rust call).
+
+Each run directory holds ``config.json`` (the typed config), ``model.zip`` (last),
+``best/`` (best on the validation draws: ``model.zip``, ``obs_norm.npz``,
+``config.json``), ``checkpoints/``, ``eval.csv`` (validation curve), TensorBoard logs
+in ``tb/`` and ``obs_norm.npz``. ``resume`` continues from a checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flapmav_env.errors import InvalidConfigError
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Typed training configuration (saved as ``config.json`` next to each run)."""
+
+    algo: str = "ppo"
+    """"ppo" or "sac"."""
+    task: str = "track"
+    control: str = "residual"
+    randomize: str = "default"
+    num_envs: int = 64
+    total_timesteps: int = 2_000_000
+    seed: int = 1
+    learning_rate: float = 3e-4
+    n_steps: int = 256
+    batch_size: int = 4096
+    n_epochs: int = 5
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    log_std_init: float = -1.0
+    net_arch: tuple[int, ...] = (64, 64)
+    normalize_obs: bool = True
+    normalize_reward: bool = True
+    eval_every_steps: int = 200_000
+    eval_episodes: int = 32
+    eval_seed: int = 900_000
+    """Validation draws: seeds eval_seed .. eval_seed + eval_episodes − 1 (never the report's)."""
+    eval_duration_s: float = 10.0
+    residual_scale: float = 0.05
+    checkpoint_every_steps: int = 500_000
+    torch_threads: int = 1
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ("ppo", "sac"):
+            raise InvalidConfigError(f"`algo` must be 'ppo' or 'sac', got {self.algo!r}")
+        if self.control not in ("residual", "direct"):
+            raise InvalidConfigError(f"`control` must be 'residual' or 'direct', got {self.control!r}")
+        if self.task not in ("hover", "track", "mission"):
+            raise InvalidConfigError(f"`task` must be hover, track or mission, got {self.task!r}")
+        for name in ("num_envs", "total_timesteps", "n_steps", "batch_size", "n_epochs", "eval_episodes"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v > 0):
+                raise InvalidConfigError(f"`{name}` must be a positive integer, got {v!r}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise InvalidConfigError(f"unknown training options: {sorted(unknown)}")
+        d = dict(d)
+        if "net_arch" in d:
+            d["net_arch"] = tuple(d["net_arch"])
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+
+def _obs_stats(vec: Any) -> tuple[np.ndarray, np.ndarray, float]:
+    return vec.obs_rms.mean.copy(), vec.obs_rms.var.copy(), float(vec.clip_obs)
+
+
+def _save_norm(path: Path, vec: Any) -> None:
+    if hasattr(vec, "obs_rms"):
+        mean, var, clip = _obs_stats(vec)
+        np.savez(path, mean=mean, var=var, clip_obs=clip)
+
+
+def train(
+    cfg: TrainConfig, out_dir: str | Path, resume: str | Path | None = None, progress: bool = True
+) -> Path:
+    """Train per `cfg` into `out_dir`; returns the run directory."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from baselines.evaluate import LearnedPolicy, run_scenarios
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    torch.set_num_threads(cfg.torch_threads)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    env = FlapMAVVecEnv(
+        cfg.num_envs,
+        task=cfg.task,
+        control=cfg.control,
+        randomize=cfg.randomize,
+        residual_scale=cfg.residual_scale,
+        seed=cfg.seed,
+    )
+    venv: Any = VecMonitor(env)
+    if cfg.normalize_obs or cfg.normalize_reward:
+        venv = VecNormalize(
+            venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=cfg.gamma
+        )
+    policy_kwargs = {"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init}
+    if resume is not None:
+        algo_cls = PPO if cfg.algo == "ppo" else SAC
+        model = algo_cls.load(resume, env=venv, device="cpu")
+        norm = Path(resume).with_name(Path(resume).stem + "_vecnormalize.pkl")
+        if norm.exists() and isinstance(venv, VecNormalize):
+            venv = VecNormalize.load(str(norm), VecMonitor(env))
+            model.set_env(venv)
+    elif cfg.algo == "ppo":
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            learning_rate=cfg.learning_rate,
+            n_steps=cfg.n_steps,
+            batch_size=cfg.batch_size,
+            n_epochs=cfg.n_epochs,
+            gamma=cfg.gamma,
+            gae_lambda=cfg.gae_lambda,
+            clip_range=cfg.clip_range,
+            ent_coef=cfg.ent_coef,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=str(out / "tb"),
+            seed=cfg.seed,
+            device="cpu",
+            verbose=0,
+        )
+    else:
+        model = SAC(
+            "MlpPolicy",
+            venv,
+            learning_rate=cfg.learning_rate,
+            batch_size=min(cfg.batch_size, 1024),
+            gamma=cfg.gamma,
+            train_freq=1,
+            gradient_steps=max(1, cfg.num_envs // 16),
+            learning_starts=10_000,
+            policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
+            tensorboard_log=str(out / "tb"),
+            seed=cfg.seed,
+            device="cpu",
+            verbose=0,
+        )
+    ckpt_dir = out / "checkpoints"
+    ckpt_dir.mkdir(exist_ok=True)
+    eval_csv = out / "eval.csv"
+    if not eval_csv.exists():
+        eval_csv.write_text(
+            "timesteps,wall_s,mean_rms_position_m,crash_rate,lqi_mean_rms_position_m,lqi_crash_rate\n"
+        )
+    lqi = run_scenarios(
+        "lqi", cfg.task, cfg.eval_seed, cfg.eval_episodes, cfg.randomize, duration_s=cfg.eval_duration_s
+    )
+    lqi_rms, lqi_crash = float(lqi.rms_position.mean()), float(lqi.crashed.mean())
+    t0 = time.perf_counter()
+
+    class Periodic(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.best = np.inf
+            self.next_eval = cfg.eval_every_steps
+            self.next_ckpt = cfg.checkpoint_every_steps
+
+        def _evaluate(self) -> None:
+            (out / "tmp").mkdir(exist_ok=True)
+            self.model.save(out / "tmp" / "model.zip")
+            _save_norm(out / "tmp" / "obs_norm.npz", self.model.get_env())
+            shutil.copy(out / "config.json", out / "tmp" / "config.json")
+            pol = LearnedPolicy.load(out / "tmp")
+            m = run_scenarios(
+                pol, cfg.task, cfg.eval_seed, cfg.eval_episodes, cfg.randomize, duration_s=cfg.eval_duration_s
+            )
+            rms, crash = float(m.rms_position.mean()), float(m.crashed.mean())
+            with eval_csv.open("a", newline="") as f:
+                csv.writer(f).writerow(
+                    [self.num_timesteps, round(time.perf_counter() - t0, 1), rms, crash, lqi_rms, lqi_crash]
+                )
+            self.logger.record("eval/mean_rms_position_m", rms)
+            self.logger.record("eval/crash_rate", crash)
+            score = rms + crash  # a crash costs as much as a metre of RMS error
+            if score < self.best:
+                self.best = score
+                if (out / "best").exists():
+                    shutil.rmtree(out / "best")
+                shutil.copytree(out / "tmp", out / "best")
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += cfg.eval_every_steps
+                self._evaluate()
+            if self.num_timesteps >= self.next_ckpt:
+                self.next_ckpt += cfg.checkpoint_every_steps
+                self.model.save(ckpt_dir / f"step_{self.num_timesteps}.zip")
+                if isinstance(self.model.get_env(), VecNormalize):
+                    self.model.get_env().save(str(ckpt_dir / f"step_{self.num_timesteps}_vecnormalize.pkl"))
+            return True
+
+        def _on_training_end(self) -> None:
+            self._evaluate()
+
+    model.learn(
+        total_timesteps=cfg.total_timesteps,
+        callback=Periodic(),
+        progress_bar=progress,
+        reset_num_timesteps=resume is None,
+        tb_log_name=f"{cfg.algo}_{cfg.control}",
+    )
+    model.save(out / "model.zip")
+    _save_norm(out / "obs_norm.npz", model.get_env())
+    if isinstance(model.get_env(), VecNormalize):
+        model.get_env().save(str(out / "vecnormalize.pkl"))
+    shutil.rmtree(out / "tmp", ignore_errors=True)
+    return out
