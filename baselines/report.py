@@ -444,4 +444,4 @@ def headline_numbers(res: dict[str, Any]) -> dict[str, float]:
     }
 
 
-__all__ = ["HELD_OUT_SEED", "ReportConfig", "Randomization", "build", "headline_numbers", "write_report"]
+__all__ = ["HELD_OUT_SEED", "Randomization", "ReportConfig", "build", "headline_numbers", "write_report"]
