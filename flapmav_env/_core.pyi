@@ -235,7 +235,7 @@ class EnvCore:
         control: Literal["direct", "residual"] = "residual",
         duration_s: float = 10.0,
         wingbeats_per_step: int = 1,
-        residual_scale: float = 0.05,
+        residual_scale: Sequence[float] = ...,
         prefilter: Literal["gentle", "thesis"] = "gentle",
         measurement: Literal["lag_compensated", "beat_mean", "instantaneous"] = "lag_compensated",
         y_law: Literal["printed", "lqr"] = "printed",

@@ -169,7 +169,7 @@ class Driver:
         wingbeats_per_step: int = 1,
         prefilter: str = "gentle",
         measurement: str = "lag_compensated",
-        residual_scale: float = 0.05,
+        residual_scale: float | tuple[float, ...] = (0.005, 0.005, 0.02, 0.02, 0.02, 0.02),
         steps_per_beat: int = 80,
         duration_s: float | None = None,
         num_threads: int | None = None,
@@ -192,7 +192,7 @@ class Driver:
             control=control,
             duration_s=self.task.duration_s,
             wingbeats_per_step=wingbeats_per_step,
-            residual_scale=residual_scale,
+            residual_scale=[float(residual_scale)] if isinstance(residual_scale, int | float) else list(residual_scale),
             prefilter=prefilter,
             measurement=measurement,
             design=self.design,
@@ -316,8 +316,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     ``Box(-1, 1, (6,), float32)`` over [uRW, uLW, aRW1, aLW1, aRW2, aLW2], held for
     ``wingbeats_per_step`` wingbeats. ``control="direct"``: u = 0.9·a (phase rate,
     |u| < 1), amplitude = 0.5 + 0.5·a (rad, in [0, 1]). ``control="residual"``:
-    inputs = thesis LQI inputs + ``residual_scale``·a (default 0.05 on each input),
-    clipped to |u| ≤ 0.9, a ∈ [0, 1]; zero action is exactly the thesis controller.
+    inputs = thesis LQI inputs + ``residual_scale``·a (default 0.005 on the phase
+    rates, 0.02 rad on the amplitudes: a phase-rate difference between the wings makes
+    their cycles drift apart, which this vehicle feels within a few wingbeats), clipped to |u| ≤ 0.9, a ∈ [0, 1]; zero action is exactly the thesis controller.
     Values outside [-1, 1] are clipped; NaN/inf raise ``InvalidInputError``.
 
     ## Observation Space
@@ -372,7 +373,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``gymnasium.make("FlapMAV-Hover-v0", control="residual", fidelity="blade_element",
     randomize=None, wingbeats_per_step=1, render_mode=None, prefilter="gentle",
-    measurement="lag_compensated", residual_scale=0.05, steps_per_beat=80,
+    measurement="lag_compensated", residual_scale=(0.005, 0.005, 0.02, 0.02, 0.02, 0.02), steps_per_beat=80,
     duration_s=None, num_threads=None)``
 
     - ``control``: ``"residual"`` (default) or ``"direct"``.

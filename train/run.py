@@ -52,7 +52,7 @@ class TrainConfig:
     eval_seed: int = 900_000
     """Validation draws: seeds eval_seed .. eval_seed + eval_episodes − 1 (never the report's)."""
     eval_duration_s: float = 10.0
-    residual_scale: float = 0.05
+    residual_scale: tuple[float, ...] = (0.005, 0.005, 0.02, 0.02, 0.02, 0.02)
     checkpoint_every_steps: int = 500_000
     torch_threads: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
@@ -76,13 +76,15 @@ class TrainConfig:
         if unknown:
             raise InvalidConfigError(f"unknown training options: {sorted(unknown)}")
         d = dict(d)
-        if "net_arch" in d:
-            d["net_arch"] = tuple(d["net_arch"])
+        for key in ("net_arch", "residual_scale"):
+            if key in d:
+                d[key] = tuple(d[key])
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
+        d["residual_scale"] = list(self.residual_scale)
         return d
 
 

@@ -65,10 +65,21 @@ pub fn euler_rate_matrix(theta: f64, psi: f64) -> [[f64; 3]; 3] {
 /// ṗ = R^T v, Φ̇ = E ω, v̇ = −ω × v + F/m + R [−g 0 0]ᵀ, ω̇ = J⁻¹ (M − ω × Jω).
 #[inline]
 pub fn state_derivative(body: &RigidBody, x: &State, loads: &Loads) -> State {
-    let [_, _, _, phi, theta, psi, u, v, w, p, q, r] = *x;
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
+    state_derivative_with(body, x, loads, &attitude_sin_cos(x))
+}
+
+/// (sin, cos) of φ, θ, ψ of a state.
+#[inline]
+pub fn attitude_sin_cos(x: &State) -> [(f64, f64); 3] {
+    [x[3].sin_cos(), x[4].sin_cos(), x[5].sin_cos()]
+}
+
+/// [`state_derivative`] with the attitude's (sin, cos) supplied by the caller
+/// (the integrator derives the RK stages' from the step's by angle addition).
+#[inline]
+pub fn state_derivative_with(body: &RigidBody, x: &State, loads: &Loads, sc: &[(f64, f64); 3]) -> State {
+    let [_, _, _, _, _, _, u, v, w, p, q, r] = *x;
+    let [(sf, cf), (st, ct), (sp, cp)] = *sc;
     // Rows of R = R_I^B (Eq. 5.2).
     let r00 = cp * ct;
     let r01 = sp * cf + cp * st * sf;

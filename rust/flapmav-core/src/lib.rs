@@ -37,6 +37,7 @@ pub mod params;
 pub mod quadrature;
 pub mod riccati;
 pub mod sim;
+pub mod trig;
 pub mod wingbeat;
 
 pub use batch::Batch;

@@ -11,12 +11,13 @@
 
 use std::f64::consts::TAU;
 
-use crate::aero::{AeroCoeffs, Loads, wing_loads_at};
+use crate::aero::{AeroCoeffs, Loads, wing_loads_sc};
 use crate::averaging::cycle_average_closed_form;
-use crate::dynamics::{RigidBody, State, state_derivative};
+use crate::dynamics::{RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with};
+use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
 use crate::error::{CoreError, CoreResult};
 use crate::params::VehicleParams;
-use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
+use crate::wingbeat::{CycleShape, Stroke, StrokeRule, Wing, WingInputs};
 
 /// Which load model drives the flight equations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -439,37 +440,6 @@ impl Vehicle {
         record
     }
 
-    /// Loads on the vehicle at offset `tau` (s) into the current interval.
-    #[inline]
-    fn loads_at(&self, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], tau: f64) -> Loads {
-        match cfg.fidelity {
-            Fidelity::Averaged => {
-                let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
-                std::array::from_fn(|k| a[k] + b[k])
-            }
-            Fidelity::BladeElement => {
-                let mut total = [0.0; 6];
-                for w in 0..2 {
-                    let ws = &self.wings[w];
-                    let lambda = ws.phase_rad + omega[w] * tau;
-                    let l = wing_loads_at(
-                        &self.coeffs,
-                        Wing::BOTH[w],
-                        &ws.shape,
-                        seg[w],
-                        lambda,
-                        omega[w],
-                        cfg.stroke_rule,
-                    );
-                    for k in 0..6 {
-                        total[k] += l[k];
-                    }
-                }
-                total
-            }
-        }
-    }
-
     /// `n` RK4 steps over an interval of length `dt` inside which no wing
     /// crosses a segment boundary. Returns ∫ state dt over the interval
     /// (integrated as 12 extra ODE components, so it is exact for the RK4
@@ -490,18 +460,28 @@ impl Vehicle {
         let h = dt / f64::from(n);
         let mut x = self.state;
         let mut integral = [0.0; 12];
-        let mut loads_start = self.loads_at(cfg, seg, omega, 0.0);
+        // Loads at the 2n + 1 nodes τ = j·h/2. For the blade-element model each
+        // wing's phase advances linearly inside the interval, so sin/cos of
+        // (λ − shift) follow by rotation (trig::Rotor), and sin/cos μ by the
+        // small-argument series (|μ| ≤ 1).
+        let mut node = NodeLoads::new(self, cfg, seg, omega, h);
+        let mut loads_start = node.next(self);
         for i in 0..n {
             let t0 = f64::from(i) * h;
-            let loads_mid = self.loads_at(cfg, seg, omega, t0 + 0.5 * h);
-            let loads_end = self.loads_at(cfg, seg, omega, if i + 1 == n { dt } else { t0 + h });
-            let k1 = state_derivative(&self.body, &x, &loads_start);
+            let loads_mid = node.next(self);
+            let loads_end = node.next(self);
+            // Attitude trig once per step; the stages' by angle addition.
+            let sc = attitude_sin_cos(&x);
+            let stage_sc = |xs: &State| -> [(f64, f64); 3] {
+                std::array::from_fn(|k| sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k]))
+            };
+            let k1 = state_derivative_with(&self.body, &x, &loads_start, &sc);
             let x2: State = std::array::from_fn(|j| x[j] + 0.5 * h * k1[j]);
-            let k2 = state_derivative(&self.body, &x2, &loads_mid);
+            let k2 = state_derivative_with(&self.body, &x2, &loads_mid, &stage_sc(&x2));
             let x3: State = std::array::from_fn(|j| x[j] + 0.5 * h * k2[j]);
-            let k3 = state_derivative(&self.body, &x3, &loads_mid);
+            let k3 = state_derivative_with(&self.body, &x3, &loads_mid, &stage_sc(&x3));
             let x4: State = std::array::from_fn(|j| x[j] + h * k3[j]);
-            let k4 = state_derivative(&self.body, &x4, &loads_end);
+            let k4 = state_derivative_with(&self.body, &x4, &loads_end, &stage_sc(&x4));
             let x_old = x;
             for j in 0..12 {
                 // RK4 for the augmented component ∫x: its stage derivatives are the stage states.
@@ -526,6 +506,64 @@ impl Vehicle {
         }
         self.state = x;
         (integral, samples)
+    }
+}
+
+/// Generator of the summed loads at successive half-step nodes of an interval.
+struct NodeLoads {
+    averaged: Option<Loads>,
+    wings: [Option<WingNode>; 2],
+}
+
+struct WingNode {
+    wing: Wing,
+    stroke: Stroke,
+    offset: f64,
+    amp_omega: f64,
+    amp: f64,
+    rotor: Rotor,
+}
+
+impl NodeLoads {
+    fn new(v: &Vehicle, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], h: f64) -> Self {
+        if cfg.fidelity == Fidelity::Averaged {
+            let (a, b) = (&v.wings[0].averaged, &v.wings[1].averaged);
+            return Self { averaged: Some(std::array::from_fn(|k| a[k] + b[k])), wings: [None, None] };
+        }
+        let wings = std::array::from_fn(|w| {
+            let ws = &v.wings[w];
+            let stroke = ws.shape.stroke_in(seg[w], cfg.stroke_rule)?;
+            let (offset, amp, shift) = ws.shape.segment_coeffs(seg[w]);
+            Some(WingNode {
+                wing: Wing::BOTH[w],
+                stroke,
+                offset,
+                amp_omega: amp * omega[w],
+                amp,
+                rotor: Rotor::new(ws.phase_rad - shift, 0.5 * h * omega[w]),
+            })
+        });
+        Self { averaged: None, wings }
+    }
+
+    /// Loads at the current node, then step to the next.
+    #[inline]
+    fn next(&mut self, v: &Vehicle) -> Loads {
+        if let Some(l) = self.averaged {
+            return l;
+        }
+        let mut total = [0.0; 6];
+        for wn in self.wings.iter_mut().flatten() {
+            let mu = wn.offset + wn.amp * wn.rotor.sin;
+            let mu_dot = wn.amp_omega * wn.rotor.cos;
+            let (s, c) = sin_cos_small(mu);
+            let l = wing_loads_sc(&v.coeffs, wn.wing, wn.stroke, s, c, mu_dot);
+            for k in 0..6 {
+                total[k] += l[k];
+            }
+            wn.rotor.advance();
+        }
+        total
     }
 }
 

@@ -159,6 +159,13 @@ impl CycleShape {
         (self.offset[seg] + self.amp[seg] * s, self.amp[seg] * c)
     }
 
+    /// Coefficients (offset, amplitude, shift) of segment `seg`:
+    /// μ = offset + amplitude·sin(λ − shift).
+    #[inline]
+    pub fn segment_coeffs(&self, seg: usize) -> (f64, f64, f64) {
+        (self.offset[seg], self.amp[seg], self.shift[seg])
+    }
+
     /// μ(λ) in the segment containing λ.
     pub fn mu(&self, lambda: f64) -> f64 {
         self.mu_in(self.segment_of(lambda), lambda)

@@ -144,14 +144,14 @@ pub struct PyEnvCore {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=0.05, prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=80, stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=vec![0.005, 0.005, 0.02, 0.02, 0.02, 0.02], prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=80, stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         num_envs: usize,
         control: &str,
         duration_s: f64,
         wingbeats_per_step: i64,
-        residual_scale: f64,
+        residual_scale: Vec<f64>,
         prefilter: &str,
         measurement: &str,
         y_law: &str,
@@ -190,13 +190,23 @@ impl PyEnvCore {
                 format!("`wingbeats_per_step` must be in [1, 10000], got {wingbeats_per_step}"),
             )
         })?;
-        if !(residual_scale.is_finite() && (0.0..=1.0).contains(&residual_scale)) {
+        let scale: [f64; 6] = match residual_scale.len() {
+            1 => [residual_scale[0]; 6],
+            6 => std::array::from_fn(|k| residual_scale[k]),
+            n => {
+                return Err(error(
+                    Kind::InvalidConfig,
+                    format!("`residual_scale` must be a number or 6 numbers, got {n}"),
+                ));
+            }
+        };
+        if scale.iter().any(|v| !(v.is_finite() && (0.0..=1.0).contains(v))) {
             return Err(error(
                 Kind::InvalidConfig,
-                format!("`residual_scale` must be in [0, 1], got {residual_scale}"),
+                format!("`residual_scale` entries must be in [0, 1], got {scale:?}"),
             ));
         }
-        cfg.residual_scale = [residual_scale; 6];
+        cfg.residual_scale = scale;
         cfg.measurement = design.config.measurement;
         if !(max_position_error_m.is_finite() && max_position_error_m > 0.0) {
             return Err(error(
