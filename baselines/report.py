@@ -28,10 +28,11 @@ HELD_OUT_SEED = 20_261_212
 @dataclass(frozen=True)
 class ReportConfig:
     held_out_draws: int = 200
-    held_out_duration_s: float = 20.0
+    held_out_duration_s: float | None = None
+    """Episode length of the held-out draws; None = the task's own."""
     grid_points: int = 7
     grid_draws: int = 4
-    grid_duration_s: float = 10.0
+    grid_duration_s: float | None = None
     mass_range: tuple[float, float] = (-0.45, 0.45)
     alpha_range: tuple[float, float] = (-0.3, 0.3)
     mission_draws: int = 16
@@ -45,10 +46,10 @@ class ReportConfig:
             return self
         return replace(
             self,
-            held_out_duration_s=2.0,
+            held_out_duration_s=1.0,
             grid_points=min(self.grid_points, 2),
             grid_draws=1,
-            grid_duration_s=1.0,
+            grid_duration_s=0.5,
             mission_draws=min(self.mission_draws, 2),
             eps_values=(0.05, 0.2),
             mission_duration_s=2.0,
@@ -197,12 +198,13 @@ def build(
     res: dict[str, Any] = {"config": asdict(c), "policy": str(policy_dir)}
     train_cfg = json.loads((Path(policy_dir) / "config.json").read_text())
     res["training_config"] = train_cfg
-    # (a) held-out draws.
+    task = train_cfg["task"]
+    # (a) held-out draws on the task the policy was trained for.
     held: dict[str, EpisodeMetrics] = {}
     for name, pol in policies.items():
         held[name] = run_scenarios(
             pol,
-            "track",
+            task,
             HELD_OUT_SEED,
             c.held_out_draws,
             "default",
@@ -210,7 +212,7 @@ def build(
             duration_s=c.held_out_duration_s,
         )
     res["held_out"] = {
-        "task": "track",
+        "task": task,
         "seed": HELD_OUT_SEED,
         "randomize": "default",
         "summary": {n: _summary(m, 11) for n, m in held.items()},
@@ -254,7 +256,7 @@ def build(
         for i, m_off in enumerate(dm):
             for j, a_off in enumerate(da):
                 r = replace(base, mass_scale=1.0 + float(m_off), alpha_scale=1.0 + float(a_off))
-                m = run_scenarios(pol, "track", 700_000, c.grid_draws, r, duration_s=c.grid_duration_s)
+                m = run_scenarios(pol, task, 700_000, c.grid_draws, r, duration_s=c.grid_duration_s)
                 succ[i, j] = 1.0 - m.crashed.mean()
                 err[i, j] = m.rms_position.mean()
         grid["policies"][name] = {"success": succ.tolist(), "rms_position_m": err.tolist()}
@@ -265,7 +267,7 @@ def build(
         r = replace(PRESETS["default"], eps_range_rad=(eps, eps))
         sweep[f"{eps:g}"] = {
             name: _summary(
-                run_scenarios(pol, "track", 800_000, c.mission_draws, r, duration_s=c.held_out_duration_s), 19
+                run_scenarios(pol, task, 800_000, c.mission_draws, r, duration_s=c.held_out_duration_s), 19
             )
             for name, pol in policies.items()
         }
@@ -280,7 +282,7 @@ def _headline(res: dict[str, Any]) -> list[str]:
     lqi, lrn = s["LQI"], s["LQI + residual"]
     nom = res["thesis_cases"]["nominal"]
     return [
-        f"- Held-out draws ({lqi['episodes']}, Track task, default randomisation, seed {res['held_out']['seed']}): "
+        f"- Held-out draws ({lqi['episodes']}, {res['held_out']['task']} task, default randomisation, seed {res['held_out']['seed']}): "
         f"mean RMS position error LQI {lqi['mean_rms_position_m'] * 1e3:.2f} mm, LQI + residual "
         f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{100 * p['rms_position_reduction']:.1f} % lower** (goal ≥ 30 %).",
         f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
@@ -289,6 +291,10 @@ def _headline(res: dict[str, Any]) -> list[str]:
         f"- Thesis nominal mission (gentle prefilters): RMS position LQI {nom['LQI']['mean_rms_position_m'] * 1e3:.2f} mm, "
         f"LQI + residual {nom['LQI + residual']['mean_rms_position_m'] * 1e3:.2f} mm.",
     ]
+
+
+def c_grid_draws(res: dict[str, Any]) -> int:
+    return int(res["config"]["grid_draws"])
 
 
 def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
@@ -301,8 +307,9 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         "",
         "## (a) Held-out uncertainty draws",
         "",
-        "Track task (random waypoints every 5 s), default randomisation (m ± 30 %, α ± 20 %, CL/CD ± 10 %, "
-        "ε ∈ [0.05, 0.15], inertia ± 10 %, roots), seeds never used in training. Means with 95 % bootstrap intervals.",
+        f"Task `{res['held_out']['task']}` (the policy's training task), default randomisation (m ± 30 %, α ± 20 %, "
+        "CL/CD ± 10 %, ε ∈ [0.05, 0.15], small initial offsets), seeds never used in training. Means with 95 % "
+        "bootstrap intervals.",
         "",
         "| policy | crash rate (%) | RMS pos (mm) | RMS x (mm) | RMS y (mm) | RMS z (mm) | RMS φ (mrad) | effort | saturated (%) |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -338,7 +345,7 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
             lines += ["", f"![{key}]({figs[key]})"]
     lines += ["", "## (c) Robustness map over (Δm, Δα)", ""]
     lines += [
-        "Track task, 10 s, other parameters randomised as in training; dashed lines: training range.",
+        f"Task `{res['held_out']['task']}`, {c_grid_draws(res)} draws per cell, other parameters randomised as in training; dashed lines: training range.",
         "",
     ]
     if "grid" in figs:

@@ -43,6 +43,7 @@ from flapmav_env._core import (
     output_selection,
     thesis_mission_schedule,
     thesis_output_cases,
+    vehicle_size_bytes,
     wing_loads,
 )
 from flapmav_env.envs import FlapMAVEnv, FlapMAVVectorEnv, register_envs
@@ -85,5 +86,6 @@ __all__ = [
     "output_selection",
     "thesis_mission_schedule",
     "thesis_output_cases",
+    "vehicle_size_bytes",
     "wing_loads",
 ]

@@ -153,6 +153,12 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from flapmav_env.bench import main as bench_main
+
+    return bench_main(quick=args.quick)
+
+
 def _add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", choices=["blade_element", "averaged"], default="blade_element")
     p.add_argument("--eps", type=float, default=0.1, help="plant patch width (rad), default 0.1")
@@ -207,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--quick", action="store_true", help="short episodes (for smoke tests)")
     rep.set_defaults(func=_report)
+    bench = sub.add_parser("bench", help="throughput benchmarks (simulator, envs, mission)")
+    bench.add_argument("--quick", action="store_true", help="smaller sizes, shorter timings")
+    bench.set_defaults(func=_bench)
     return parser
 
 

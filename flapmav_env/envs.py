@@ -169,7 +169,7 @@ class Driver:
         wingbeats_per_step: int = 1,
         prefilter: str = "gentle",
         measurement: str = "lag_compensated",
-        residual_scale: float | tuple[float, ...] = (0.005, 0.005, 0.02, 0.02, 0.02, 0.02),
+        residual_scale: float | tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005),
         steps_per_beat: int = 80,
         duration_s: float | None = None,
         num_threads: int | None = None,
@@ -316,9 +316,12 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     ``Box(-1, 1, (6,), float32)`` over [uRW, uLW, aRW1, aLW1, aRW2, aLW2], held for
     ``wingbeats_per_step`` wingbeats. ``control="direct"``: u = 0.9·a (phase rate,
     |u| < 1), amplitude = 0.5 + 0.5·a (rad, in [0, 1]). ``control="residual"``:
-    inputs = thesis LQI inputs + ``residual_scale``·a (default 0.005 on the phase
-    rates, 0.02 rad on the amplitudes: a phase-rate difference between the wings makes
-    their cycles drift apart, which this vehicle feels within a few wingbeats), clipped to |u| ≤ 0.9, a ∈ [0, 1]; zero action is exactly the thesis controller.
+    inputs = thesis LQI inputs + G1⁺·(s_v ⊙ a[0:4]) + G2·(s_n ⊙ a[4:6]): the residual
+    corrects the thesis's four virtual inputs (ΔΛ1 = ẍ, ΔΛ2 = ṙ, ΔΛ3 = ẇ, ΔΛ4 = ṗ
+    corrections, ``residual_scale`` default 0.5 m/s², 2 rad/s², 0.5 m/s², 2 rad/s²) and
+    adds the two null-space inputs (G2, default 0.005 each), all through the thesis
+    allocation (Eq. 6.11); a raw per-input residual is badly conditioned on this
+    vehicle (a 2e-4 rad left/right amplitude asymmetry turns the heading by 0.5 rad). Clipped to |u| ≤ 0.9, a ∈ [0, 1]; zero action is exactly the thesis controller.
     Values outside [-1, 1] are clipped; NaN/inf raise ``InvalidInputError``.
 
     ## Observation Space
@@ -373,7 +376,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``gymnasium.make("FlapMAV-Hover-v0", control="residual", fidelity="blade_element",
     randomize=None, wingbeats_per_step=1, render_mode=None, prefilter="gentle",
-    measurement="lag_compensated", residual_scale=(0.005, 0.005, 0.02, 0.02, 0.02, 0.02), steps_per_beat=80,
+    measurement="lag_compensated", residual_scale=(0.5, 2.0, 0.5, 2.0, 0.005, 0.005), steps_per_beat=80,
     duration_s=None, num_threads=None)``
 
     - ``control``: ``"residual"`` (default) or ``"direct"``.

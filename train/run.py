@@ -52,7 +52,7 @@ class TrainConfig:
     eval_seed: int = 900_000
     """Validation draws: seeds eval_seed .. eval_seed + eval_episodes − 1 (never the report's)."""
     eval_duration_s: float = 10.0
-    residual_scale: tuple[float, ...] = (0.005, 0.005, 0.02, 0.02, 0.02, 0.02)
+    residual_scale: tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005)
     checkpoint_every_steps: int = 500_000
     torch_threads: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
@@ -170,6 +170,13 @@ def train(
             device="cpu",
             verbose=0,
         )
+    if resume is None and cfg.control == "residual":
+        # Start from exactly the thesis controller: a zero action head gives a zero
+        # residual for every observation (the default small random init does not,
+        # and a constant bias of a few 1e-3 on uRW − uLW alone drifts the heading).
+        net = model.policy.action_net if cfg.algo == "ppo" else model.policy.actor.mu
+        torch.nn.init.zeros_(net.weight)
+        torch.nn.init.zeros_(net.bias)
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(exist_ok=True)
     eval_csv = out / "eval.csv"
@@ -212,6 +219,12 @@ def train(
                 if (out / "best").exists():
                     shutil.rmtree(out / "best")
                 shutil.copytree(out / "tmp", out / "best")
+
+        def _on_training_start(self) -> None:
+            # The untrained residual (near-zero output) is a candidate too, so the
+            # kept "best" is never worse on the validation draws than where we started.
+            if self.model.num_timesteps == 0:
+                self._evaluate()
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_eval:

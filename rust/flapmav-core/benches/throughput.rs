@@ -11,7 +11,14 @@ fn inputs(n: usize, k: usize) -> Vec<[f64; 6]> {
     (0..n)
         .map(|i| {
             let s = ((i * 7 + k * 3) as f64 * 0.37).sin();
-            [0.01 * s, -0.01 * s, 0.5 + 0.01 * s, 0.5 - 0.01 * s, 0.5, 0.5]
+            [
+                0.01 * s,
+                -0.01 * s,
+                0.5 + 0.01 * s,
+                0.5 - 0.01 * s,
+                0.5,
+                0.5,
+            ]
         })
         .collect()
 }
@@ -25,7 +32,8 @@ fn one_wingbeat(c: &mut Criterion) {
     g.throughput(Throughput::Elements(1));
     g.bench_function("one_wingbeat", |b| {
         b.iter(|| {
-            v.set_inputs(&[0.0, 0.0, 0.5, 0.5, 0.5, 0.5]).expect("inputs");
+            v.set_inputs(&[0.0, 0.0, 0.5, 0.5, 0.5, 0.5])
+                .expect("inputs");
             v.advance(&cfg, Until::RightCycles(1), None);
             if v.time_s() > 1.0 {
                 v.reset(x0).expect("reset");
@@ -70,7 +78,9 @@ fn mission(c: &mut Criterion) {
     };
     let mut g = c.benchmark_group("mission");
     g.sample_size(10);
-    g.bench_function("thesis_mission_120s", |b| b.iter(|| fly(&spec).expect("flight")));
+    g.bench_function("thesis_mission_120s", |b| {
+        b.iter(|| fly(&spec).expect("flight"))
+    });
     g.finish();
 }
 

@@ -248,6 +248,8 @@ pub struct ControllerDesign {
     pub gains: LqiGains,
     /// G1⁺ of the design model (6×4, row-major).
     pub g1_pinv: [[f64; 4]; 6],
+    /// G2 of the design model (6×2, orthonormal null space of G1, row-major).
+    pub g2: [[f64; 2]; 6],
     /// b5 of the design model (η = q − b5 w, Eq. 6.16).
     pub b5: f64,
     /// Gravity of the design model.
@@ -276,9 +278,11 @@ impl ControllerDesign {
         let carrier = design.omega_star_rad_s();
         let nf = normal_form(design, carrier);
         let g1_pinv = std::array::from_fn(|i| std::array::from_fn(|j| nf.g1_pinv[(i, j)]));
+        let g2 = std::array::from_fn(|i| std::array::from_fn(|j| nf.g2[(i, j)]));
         Ok(Self {
             gains,
             g1_pinv,
+            g2,
             b5: nf.b5,
             gravity_m_s2: design.gravity_m_s2,
             carrier_rad_s: carrier,
@@ -544,6 +548,12 @@ impl ControllerDesign {
             reference: c.reference,
             virtual_inputs: [lam1, lam2, lam3, lam4],
         }
+    }
+
+    /// The input correction G1⁺ v + G2 n for virtual-input corrections
+    /// v = [ΔΛ1 ΔΛ2 ΔΛ3 ΔΛ4] and null-space inputs n (Eq. 6.11).
+    pub fn input_correction(&self, v: &[f64; 4], n: &[f64; 2]) -> [f64; 6] {
+        std::array::from_fn(|i| dot(&self.g1_pinv[i], v) + dot(&self.g2[i], n))
     }
 
     /// One update at time `t_s` with measured state `x` and command `cmd`:

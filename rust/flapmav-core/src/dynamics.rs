@@ -77,7 +77,12 @@ pub fn attitude_sin_cos(x: &State) -> [(f64, f64); 3] {
 /// [`state_derivative`] with the attitude's (sin, cos) supplied by the caller
 /// (the integrator derives the RK stages' from the step's by angle addition).
 #[inline]
-pub fn state_derivative_with(body: &RigidBody, x: &State, loads: &Loads, sc: &[(f64, f64); 3]) -> State {
+pub fn state_derivative_with(
+    body: &RigidBody,
+    x: &State,
+    loads: &Loads,
+    sc: &[(f64, f64); 3],
+) -> State {
     let [_, _, _, _, _, _, u, v, w, p, q, r] = *x;
     let [(sf, cf), (st, ct), (sp, cp)] = *sc;
     // Rows of R = R_I^B (Eq. 5.2).

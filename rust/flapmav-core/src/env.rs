@@ -24,12 +24,17 @@ use crate::wingbeat::Wing;
 /// attitude (3), body velocity (3), body rates (3), last inputs minus trim (6).
 pub const OBS_DIM: usize = 35;
 
+/// Default residual scales (see [`EnvConfig::residual_scale`]).
+pub const DEFAULT_RESIDUAL_SCALE: [f64; 6] = [0.5, 2.0, 0.5, 2.0, 0.005, 0.005];
+
 /// How actions in [−1, 1]⁶ become inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControlMode {
     /// input = center + half_range ⊙ action (the whole physical range).
     Direct,
-    /// input = LQI(thesis) + residual_scale ⊙ action, clipped to the limits.
+    /// input = LQI(thesis) + G1⁺ (s_v ⊙ a[0..4]) + G2 (s_n ⊙ a[4..6]), clipped:
+    /// the residual acts through the thesis allocation as corrections of the four
+    /// virtual inputs Λ1…Λ4 and the two null-space inputs (Eq. 6.11).
     Residual,
 }
 
@@ -99,7 +104,8 @@ pub struct EnvConfig {
     pub direct_center: [f64; 6],
     /// Direct mode: half-width of each input's range.
     pub direct_half_range: [f64; 6],
-    /// Residual mode: correction per unit action.
+    /// Residual mode: per unit action, [ΔΛ1 (m/s²), ΔΛ2 (rad/s²), ΔΛ3 (m/s²),
+    /// ΔΛ4 (rad/s²), null-space 1, null-space 2 (input units)].
     pub residual_scale: [f64; 6],
     /// Wingbeats (right-wing cycles) per env step.
     pub wingbeats_per_step: u32,
@@ -115,13 +121,13 @@ pub struct EnvConfig {
 
 impl EnvConfig {
     /// Defaults for `mode`: direct ranges u ∈ [−0.9, 0.9], a ∈ [0, 1]; residual
-    /// scale 0.05 on every input.
+    /// scales [0.5 m/s², 2 rad/s², 0.5 m/s², 2 rad/s², 0.005, 0.005].
     pub fn new(mode: ControlMode, duration_s: f64) -> Self {
         Self {
             mode,
             direct_center: TRIM_INPUTS,
             direct_half_range: [0.9, 0.9, 0.5, 0.5, 0.5, 0.5],
-            residual_scale: [0.05; 6],
+            residual_scale: DEFAULT_RESIDUAL_SCALE,
             wingbeats_per_step: 1,
             measurement: Measurement::LagCompensated,
             reward: RewardWeights::default(),
@@ -140,11 +146,11 @@ impl EnvConfig {
         if self
             .residual_scale
             .iter()
-            .any(|s| !(s.is_finite() && (0.0..=1.0).contains(s)))
+            .any(|s| !(s.is_finite() && (0.0..=100.0).contains(s)))
         {
             return Err(CoreError::config(
                 "residual_scale",
-                "each entry must be in [0, 1]",
+                "each entry must be in [0, 100]",
             ));
         }
         if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
@@ -458,7 +464,10 @@ fn step_slot(
     for _ in 0..cfg.wingbeats_per_step {
         let mut u = match cfg.mode {
             ControlMode::Residual => {
-                std::array::from_fn(|k| s.base.inputs[k] + cfg.residual_scale[k] * a[k])
+                let sc = &cfg.residual_scale;
+                let v = [sc[0] * a[0], sc[1] * a[1], sc[2] * a[2], sc[3] * a[3]];
+                let du = design.input_correction(&v, &[sc[4] * a[4], sc[5] * a[5]]);
+                std::array::from_fn(|k| s.base.inputs[k] + du[k])
             }
             ControlMode::Direct => {
                 std::array::from_fn(|k| cfg.direct_center[k] + cfg.direct_half_range[k] * a[k])

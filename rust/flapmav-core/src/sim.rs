@@ -13,10 +13,12 @@ use std::f64::consts::TAU;
 
 use crate::aero::{AeroCoeffs, Loads, wing_loads_sc};
 use crate::averaging::cycle_average_closed_form;
-use crate::dynamics::{RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with};
-use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
+use crate::dynamics::{
+    RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with,
+};
 use crate::error::{CoreError, CoreResult};
 use crate::params::VehicleParams;
+use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
 use crate::wingbeat::{CycleShape, Stroke, StrokeRule, Wing, WingInputs};
 
 /// Which load model drives the flight equations.
@@ -466,14 +468,17 @@ impl Vehicle {
         // small-argument series (|μ| ≤ 1).
         let mut node = NodeLoads::new(self, cfg, seg, omega, h);
         let mut loads_start = node.next(self);
+        // Attitude trig exactly at the interval start, then carried from node to
+        // node by angle addition (the attitude moves ~1e-5 rad per step).
+        let mut sc = attitude_sin_cos(&x);
         for i in 0..n {
             let t0 = f64::from(i) * h;
             let loads_mid = node.next(self);
             let loads_end = node.next(self);
-            // Attitude trig once per step; the stages' by angle addition.
-            let sc = attitude_sin_cos(&x);
             let stage_sc = |xs: &State| -> [(f64, f64); 3] {
-                std::array::from_fn(|k| sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k]))
+                std::array::from_fn(|k| {
+                    sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k])
+                })
             };
             let k1 = state_derivative_with(&self.body, &x, &loads_start, &sc);
             let x2: State = std::array::from_fn(|j| x[j] + 0.5 * h * k1[j]);
@@ -488,6 +493,9 @@ impl Vehicle {
                 integral[j] += h / 6.0 * (x[j] + 2.0 * x2[j] + 2.0 * x3[j] + x4[j]);
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
+            sc = std::array::from_fn(|k| {
+                sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k])
+            });
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
                 let f1 = state_derivative(&self.body, &x, &loads_end);
@@ -528,7 +536,10 @@ impl NodeLoads {
     fn new(v: &Vehicle, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], h: f64) -> Self {
         if cfg.fidelity == Fidelity::Averaged {
             let (a, b) = (&v.wings[0].averaged, &v.wings[1].averaged);
-            return Self { averaged: Some(std::array::from_fn(|k| a[k] + b[k])), wings: [None, None] };
+            return Self {
+                averaged: Some(std::array::from_fn(|k| a[k] + b[k])),
+                wings: [None, None],
+            };
         }
         let wings = std::array::from_fn(|w| {
             let ws = &v.wings[w];
@@ -543,7 +554,10 @@ impl NodeLoads {
                 rotor: Rotor::new(ws.phase_rad - shift, 0.5 * h * omega[w]),
             })
         });
-        Self { averaged: None, wings }
+        Self {
+            averaged: None,
+            wings,
+        }
     }
 
     /// Loads at the current node, then step to the next.

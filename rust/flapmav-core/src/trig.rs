@@ -74,7 +74,12 @@ impl Rotor {
     pub fn new(a: f64, d: f64) -> Self {
         let (sin, cos) = a.sin_cos();
         let (step_sin, step_cos) = d.sin_cos();
-        Self { sin, cos, step_sin, step_cos }
+        Self {
+            sin,
+            cos,
+            step_sin,
+            step_cos,
+        }
     }
 
     /// Advance by one increment.
@@ -126,12 +131,18 @@ mod tests {
         for k in 1..=100 {
             r.advance();
             let x = a + f64::from(k) * d;
-            assert!((r.sin - x.sin()).abs() < 1e-14 && (r.cos - x.cos()).abs() < 1e-14, "step {k}");
+            assert!(
+                (r.sin - x.sin()).abs() < 1e-14 && (r.cos - x.cos()).abs() < 1e-14,
+                "step {k}"
+            );
         }
         let (sa, ca) = a.sin_cos();
         for delta in [-0.01, -1e-5, 0.0, 3e-6, 0.0099] {
             let (s, c) = sin_cos_near(sa, ca, a, delta);
-            assert!((s - (a + delta).sin()).abs() < 3e-16 && (c - (a + delta).cos()).abs() < 3e-16, "{delta}");
+            assert!(
+                (s - (a + delta).sin()).abs() < 3e-16 && (c - (a + delta).cos()).abs() < 3e-16,
+                "{delta}"
+            );
         }
     }
 }

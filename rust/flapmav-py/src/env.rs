@@ -144,7 +144,7 @@ pub struct PyEnvCore {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=vec![0.005, 0.005, 0.02, 0.02, 0.02, 0.02], prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=80, stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=80, stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         num_envs: usize,
@@ -200,10 +200,13 @@ impl PyEnvCore {
                 ));
             }
         };
-        if scale.iter().any(|v| !(v.is_finite() && (0.0..=1.0).contains(v))) {
+        if scale
+            .iter()
+            .any(|v| !(v.is_finite() && (0.0..=100.0).contains(v)))
+        {
             return Err(error(
                 Kind::InvalidConfig,
-                format!("`residual_scale` entries must be in [0, 1], got {scale:?}"),
+                format!("`residual_scale` entries must be in [0, 100], got {scale:?}"),
             ));
         }
         cfg.residual_scale = scale;

@@ -13,6 +13,12 @@ mod params;
 
 use pyo3::prelude::*;
 
+/// Bytes of simulator state per vehicle (one `Vehicle`, heap-free).
+#[pyfunction]
+fn vehicle_size_bytes() -> usize {
+    std::mem::size_of::<flapmav_core::Vehicle>()
+}
+
 /// Native core of flapmav_env (private: import from `flapmav_env`).
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -36,6 +42,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mission::lqi_gains, m)?)?;
     m.add_function(wrap_pyfunction!(mission::climb_stability, m)?)?;
     m.add_function(wrap_pyfunction!(mission::thesis_mission_schedule, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle_size_bytes, m)?)?;
     m.add("STATE_NAMES", flapmav_core::dynamics::STATE_NAMES.to_vec())?;
     m.add(
         "INPUT_NAMES",

@@ -1,0 +1,112 @@
+"""``flapmav bench``: throughput of the simulator, the envs and the mission, with
+thread scaling and the ratio against a plain NumPy step (``benchmarks/numpy_step.py``
+of the source tree). Prints a table; speed belongs here, not in timed tests."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flapmav_env import Batch, VehicleParams, hover_limit_cycle, vehicle_size_bytes
+
+
+def _rate(fn: Any, work: float, min_time_s: float = 0.5) -> float:
+    fn()  # warm-up
+    reps, t0 = 0, time.perf_counter()
+    while True:
+        fn()
+        reps += 1
+        dt = time.perf_counter() - t0
+        if dt >= min_time_s:
+            return work * reps / dt
+
+
+def batch_rate(n: int, threads: int, min_time_s: float = 0.5) -> float:
+    p = VehicleParams()
+    b = Batch(p, num_vehicles=n, initial_state=hover_limit_cycle(p), num_threads=threads)
+    rng = np.random.default_rng(0)
+    us = [np.column_stack([np.zeros((n, 2)), 0.5 + 0.01 * rng.standard_normal((n, 4))]) for _ in range(4)]
+    k = [0]
+    beats = max(1, 2048 // n)
+
+    def step() -> None:
+        for _ in range(beats):
+            b.set_inputs(us[k[0] % 4])
+            b.step(1)
+            k[0] += 1
+
+    return _rate(step, n * beats, min_time_s)
+
+
+def numpy_rate(n: int) -> float | None:
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "numpy_step.py"
+    if not path.exists():
+        return None
+    spec = importlib.util.spec_from_file_location("numpy_step", path)
+    if spec is None or spec.loader is None:
+        return None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    p = VehicleParams()
+    nb = mod.NumpyBatch(n, p, hover_limit_cycle(p))
+    a = 0.5 + 0.01 * np.random.default_rng(0).standard_normal(n)
+    return _rate(lambda: nb.step(a, a), n, 1.0)
+
+
+def env_rates(num_envs: int) -> tuple[float, float]:
+    import gymnasium as gym
+
+    from flapmav_env.envs import FlapMAVVectorEnv
+
+    venv = FlapMAVVectorEnv(num_envs, task="mission", control="residual")
+    venv.reset(seed=0)
+    a = np.zeros((num_envs, 6), np.float32)
+    vec = _rate(lambda: venv.step(a), num_envs, 1.0)
+    env = gym.make("FlapMAV-Mission-v0").unwrapped
+    env.reset(seed=0)
+    z = np.zeros(6, np.float32)
+
+    def single() -> None:
+        for _ in range(200):
+            env.step(z)
+
+    return vec, _rate(single, 200, 1.0)
+
+
+def mission_time() -> float:
+    from flapmav_env.mission import fly_missions
+
+    t0 = time.perf_counter()
+    fly_missions([{"record": False}], num_threads=1)
+    return time.perf_counter() - t0
+
+
+def main(quick: bool = False) -> int:
+    t = 0.2 if quick else 0.6
+    sizes = [1, 64, 1024] if quick else [1, 64, 1024, 16384]
+    print(f"flapmav bench on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"default accuracy (80 RK4 steps/beat)")
+    print(f"memory: {vehicle_size_bytes()} bytes per vehicle "
+          f"({vehicle_size_bytes() * 16384 / 2**20:.1f} MiB for 16384 vehicles)")
+    print(f"{'batch size':>10s} {'1 thread (beats/s)':>20s} {'2 threads (beats/s)':>20s} {'scaling':>8s}")
+    rates = {}
+    for n in sizes:
+        r1, r2 = batch_rate(n, 1, t), batch_rate(n, 2, t)
+        rates[n] = r2
+        print(f"{n:10d} {r1:20,.0f} {r2:20,.0f} {r2 / r1:8.2f}")
+    npr = numpy_rate(1024 if not quick else 64)
+    if npr is not None:
+        n_ref = 1024 if not quick else 64
+        print(f"numpy reference (N={n_ref}, same step): {npr:,.0f} beats/s -> Rust (2 threads) is "
+              f"{rates[n_ref] / npr:.0f}x faster")
+    vec, single = env_rates(1024 if not quick else 64)
+    print(f"vector env (residual, LQI base in Rust, {1024 if not quick else 64} envs): {vec:,.0f} env-steps/s")
+    print(f"single env step(): {single:,.0f} steps/s")
+    print(f"120-s thesis mission, LQI, 1 thread: {mission_time():.2f} s")
+    return 0

@@ -1,0 +1,112 @@
+"""Training smoke, report smoke, and the shipped policy reproducing its report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.evaluate import LearnedPolicy, bootstrap_ci, run_scenarios
+from baselines.report import HELD_OUT_SEED, ReportConfig, write_report
+from flapmav_env.errors import InvalidConfigError
+from train.run import TrainConfig, train
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "models" / "residual_ppo_hover"
+SHIPPED_REPORT = ROOT / "report" / "results.json"
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    cfg = TrainConfig(
+        task="hover",
+        num_envs=8,
+        total_timesteps=2048,
+        n_steps=128,
+        batch_size=512,
+        n_epochs=1,
+        eval_every_steps=1024,
+        eval_episodes=4,
+        eval_duration_s=0.5,
+        checkpoint_every_steps=1024,
+    )
+    return train(cfg, tmp_path_factory.mktemp("run"), progress=False)
+
+
+def test_training_smoke_writes_a_complete_run(smoke_run: Path) -> None:
+    for name in (
+        "config.json",
+        "model.zip",
+        "obs_norm.npz",
+        "eval.csv",
+        "best/model.zip",
+        "best/config.json",
+    ):
+        assert (smoke_run / name).exists(), name
+    assert any((smoke_run / "checkpoints").glob("step_*.zip"))
+    assert any((smoke_run / "tb").rglob("events*"))
+    cfg = json.loads((smoke_run / "config.json").read_text())
+    assert cfg["algo"] == "ppo" and cfg["total_timesteps"] == 2048
+    rows = (smoke_run / "eval.csv").read_text().splitlines()
+    assert rows[1].startswith("0,")  # the untrained residual is evaluated too
+    # The untrained residual head is zero: exactly the thesis controller.
+    first = [float(v) for v in rows[1].split(",")]
+    assert first[2] == first[4] and first[3] == first[5]
+
+
+def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
+    ckpt = sorted((smoke_run / "checkpoints").glob("step_*.zip"))[0]
+    cfg = TrainConfig.from_dict(
+        {**json.loads((smoke_run / "config.json").read_text()), "total_timesteps": 1024}
+    )
+    out = train(cfg, tmp_path / "resumed", resume=ckpt, progress=False)
+    assert (out / "model.zip").exists()
+
+
+def test_config_validation() -> None:
+    with pytest.raises(InvalidConfigError, match="algo"):
+        TrainConfig(algo="dqn")
+    with pytest.raises(InvalidConfigError, match="unknown training options"):
+        TrainConfig.from_dict({"learning_rat": 1e-3})
+
+
+def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
+    paths = write_report(smoke_run / "best", tmp_path, ReportConfig(held_out_draws=3, quick=True))
+    md = (tmp_path / "report.md").read_text()
+    assert "## (a) Held-out uncertainty draws" in md and "## (e) Patch width" in md
+    html = (tmp_path / "report.html").read_text()
+    assert html.startswith("<!doctype html>") and "data:image/png;base64," in html
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert (
+        res["held_out"]["seed"] == HELD_OUT_SEED and len(res["held_out"]["per_draw"]["LQI"]["crashed"]) == 3
+    )
+    assert all(p.exists() for p in paths)
+    # Same command, same numbers.
+    write_report(smoke_run / "best", tmp_path / "again", ReportConfig(held_out_draws=3, quick=True))
+    assert (tmp_path / "again" / "results.json").read_text() == (tmp_path / "results.json").read_text()
+
+
+def test_bootstrap_is_seeded() -> None:
+    x = np.arange(10.0)
+    assert bootstrap_ci(x, 3) == bootstrap_ci(x, 3)
+    lo, hi = bootstrap_ci(x, 3)
+    assert lo < 4.5 < hi
+
+
+@pytest.mark.skipif(not SHIPPED.exists() or not SHIPPED_REPORT.exists(), reason="no shipped policy")
+def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
+    res = json.loads(SHIPPED_REPORT.read_text())
+    held = res["held_out"]
+    k = 4
+    lqi = run_scenarios("lqi", held["task"], held["seed"], k, "default")
+    learned = run_scenarios(LearnedPolicy.load(SHIPPED), held["task"], held["seed"], k, "default")
+    # The vector env seeds env i with seed + i, so the first k draws of the report's
+    # 200 are these k: per-draw numbers must match exactly.
+    want_lqi = np.array(held["per_draw"]["LQI"]["rms_position"][:k])
+    want_learned = np.array(held["per_draw"]["LQI + residual"]["rms_position"][:k])
+    np.testing.assert_array_equal(lqi.rms_position, want_lqi)
+    np.testing.assert_array_equal(learned.rms_position, want_learned)
+    assert lqi.crashed.tolist() == held["per_draw"]["LQI"]["crashed"][:k]
+    assert learned.crashed.tolist() == held["per_draw"]["LQI + residual"]["crashed"][:k]
