@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 UV := $(VENV)/bin/uv
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: setup demo test check lint rust-test py-test clean
+.PHONY: setup demo report train bench test check lint rust-test py-test clean
 
 # Create the venv with uv (from PyPI) and build the native module in release mode.
 setup: $(VENV)/.deps-stamp
@@ -26,6 +26,17 @@ $(VENV)/.deps-stamp: pyproject.toml requirements/overrides.txt
 
 demo: setup
 	$(VENV)/bin/flapmav demo
+
+# The main job: the LQI-vs-learned report with the shipped residual policy.
+report: setup
+	$(VENV)/bin/flapmav report --policy models/residual_ppo_hover --out report
+
+# Train a residual policy from scratch (the shipped one's config).
+train: setup
+	$(VENV)/bin/flapmav train --config train/configs_residual_ppo_hover.json --out runs/residual_ppo_hover
+
+bench: setup
+	$(VENV)/bin/flapmav bench
 
 lint: setup
 	cargo fmt --all -- --check

@@ -76,8 +76,22 @@ def _summary(m: EpisodeMetrics, seed: int) -> dict[str, Any]:
 def _paired(learned: EpisodeMetrics, lqi: EpisodeMetrics, seed: int) -> dict[str, Any]:
     d = learned.rms_position - lqi.rms_position
     rel = 1.0 - learned.rms_position.mean() / lqi.rms_position.mean()
+    both = ~learned.crashed & ~lqi.crashed
+    rel_both = (
+        1.0 - learned.rms_position[both].mean() / lqi.rms_position[both].mean()
+        if both.any()
+        else float("nan")
+    )
     return {
         "rms_position_reduction": float(rel),
+        "both_survive": int(both.sum()),
+        "rms_position_reduction_both_survive": float(rel_both),
+        "lqi_rms_position_both_survive_m": float(lqi.rms_position[both].mean())
+        if both.any()
+        else float("nan"),
+        "learned_rms_position_both_survive_m": float(learned.rms_position[both].mean())
+        if both.any()
+        else float("nan"),
         "mean_rms_position_difference_m": float(d.mean()),
         "mean_rms_position_difference_ci95": bootstrap_ci(d, seed),
         "learned_crashes_where_lqi_survives": int((learned.crashed & ~lqi.crashed).sum()),
@@ -285,6 +299,9 @@ def _headline(res: dict[str, Any]) -> list[str]:
         f"- Held-out draws ({lqi['episodes']}, {res['held_out']['task']} task, default randomisation, seed {res['held_out']['seed']}): "
         f"mean RMS position error LQI {lqi['mean_rms_position_m'] * 1e3:.2f} mm, LQI + residual "
         f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{100 * p['rms_position_reduction']:.1f} % lower** (goal ≥ 30 %).",
+        f"- On the {p['both_survive']} draws both survive: LQI {p['lqi_rms_position_both_survive_m'] * 1e3:.2f} mm, "
+        f"LQI + residual {p['learned_rms_position_both_survive_m'] * 1e3:.2f} mm "
+        f"({100 * p['rms_position_reduction_both_survive']:.1f} % lower).",
         f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
         f"policy crashes where LQI survives in {p['learned_crashes_where_lqi_survives']} draws, and survives where LQI "
         f"crashes in {p['lqi_crashes_where_learned_survives']}.",

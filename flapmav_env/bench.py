@@ -90,10 +90,14 @@ def mission_time() -> float:
 def main(quick: bool = False) -> int:
     t = 0.2 if quick else 0.6
     sizes = [1, 64, 1024] if quick else [1, 64, 1024, 16384]
-    print(f"flapmav bench on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"default accuracy (80 RK4 steps/beat)")
-    print(f"memory: {vehicle_size_bytes()} bytes per vehicle "
-          f"({vehicle_size_bytes() * 16384 / 2**20:.1f} MiB for 16384 vehicles)")
+    print(
+        f"flapmav bench on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"default accuracy (80 RK4 steps/beat)"
+    )
+    print(
+        f"memory: {vehicle_size_bytes()} bytes per vehicle "
+        f"({vehicle_size_bytes() * 16384 / 2**20:.1f} MiB for 16384 vehicles)"
+    )
     print(f"{'batch size':>10s} {'1 thread (beats/s)':>20s} {'2 threads (beats/s)':>20s} {'scaling':>8s}")
     rates = {}
     for n in sizes:
@@ -103,10 +107,14 @@ def main(quick: bool = False) -> int:
     npr = numpy_rate(1024 if not quick else 64)
     if npr is not None:
         n_ref = 1024 if not quick else 64
-        print(f"numpy reference (N={n_ref}, same step): {npr:,.0f} beats/s -> Rust (2 threads) is "
-              f"{rates[n_ref] / npr:.0f}x faster")
+        print(
+            f"numpy reference (N={n_ref}, same step): {npr:,.0f} beats/s -> Rust (2 threads) is "
+            f"{rates[n_ref] / npr:.0f}x faster"
+        )
     vec, single = env_rates(1024 if not quick else 64)
-    print(f"vector env (residual, LQI base in Rust, {1024 if not quick else 64} envs): {vec:,.0f} env-steps/s")
+    print(
+        f"vector env (residual, LQI base in Rust, {1024 if not quick else 64} envs): {vec:,.0f} env-steps/s"
+    )
     print(f"single env step(): {single:,.0f} steps/s")
     print(f"120-s thesis mission, LQI, 1 thread: {mission_time():.2f} s")
     return 0

@@ -192,7 +192,9 @@ class Driver:
             control=control,
             duration_s=self.task.duration_s,
             wingbeats_per_step=wingbeats_per_step,
-            residual_scale=[float(residual_scale)] if isinstance(residual_scale, int | float) else list(residual_scale),
+            residual_scale=[float(residual_scale)]
+            if isinstance(residual_scale, int | float)
+            else list(residual_scale),
             prefilter=prefilter,
             measurement=measurement,
             design=self.design,
@@ -348,8 +350,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     Per wingbeat on the true state, averaged over the step, plus per-step action terms
     (each term is in ``info["reward_<name>"]``):
 
-    - ``tracking`` = exp(−(|p − p_ref| / 0.05 m)²) ∈ (0, 1]
-    - ``heading`` = 0.2·exp(−((φ − φ_ref) / 0.1 rad)²)
+    - ``tracking`` = exp(−(|p − p_ref| / 0.01 m)²) ∈ (0, 1]
+    - ``heading`` = 0.2·exp(−((φ − φ_ref) / 0.05 rad)²)
     - ``attitude`` = −0.1·(θ² + ψ²) / (0.1 rad)²
     - ``effort`` = −0.02·mean(a²), ``smoothness`` = −0.02·mean((a − a_prev)²)
     - ``crash`` = −10 on termination

@@ -110,3 +110,21 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     np.testing.assert_array_equal(learned.rms_position, want_learned)
     assert lqi.crashed.tolist() == held["per_draw"]["LQI"]["crashed"][:k]
     assert learned.crashed.tolist() == held["per_draw"]["LQI + residual"]["crashed"][:k]
+
+
+def test_sac_smoke(tmp_path: Path) -> None:
+    cfg = TrainConfig(
+        algo="sac",
+        task="hover",
+        num_envs=4,
+        total_timesteps=600,
+        batch_size=64,
+        eval_every_steps=10_000,
+        eval_episodes=2,
+        eval_duration_s=0.2,
+        normalize_reward=False,
+    )
+    out = train(cfg, tmp_path / "sac", progress=False)
+    pol = LearnedPolicy.load(out / "best")
+    m = run_scenarios(pol, "hover", 5, 2, "default", duration_s=0.2)
+    assert m.rms_position.shape == (2,)

@@ -163,7 +163,7 @@ def train(
             gamma=cfg.gamma,
             train_freq=1,
             gradient_steps=max(1, cfg.num_envs // 16),
-            learning_starts=10_000,
+            learning_starts=min(10_000, cfg.total_timesteps // 4),
             policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init},
             tensorboard_log=str(out / "tb"),
             seed=cfg.seed,

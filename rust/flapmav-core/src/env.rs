@@ -62,9 +62,9 @@ pub struct RewardWeights {
 impl Default for RewardWeights {
     fn default() -> Self {
         Self {
-            position_scale_m: 0.05,
+            position_scale_m: 0.01,
             heading_weight: 0.2,
-            heading_scale_rad: 0.1,
+            heading_scale_rad: 0.05,
             attitude_weight: 0.1,
             attitude_scale_rad: 0.1,
             effort_weight: 0.02,
