@@ -29,7 +29,7 @@ demo: setup
 
 # The main job: the LQI-vs-learned report with the shipped residual policy.
 report: setup
-	$(VENV)/bin/flapmav report --policy models/residual_ppo_hover --out report
+	$(VENV)/bin/flapmav report --policy models/residual_ppo_hover --direct-policy models/direct_ppo_hover --out report
 
 # Train a residual policy from scratch (the shipped one's config).
 train: setup

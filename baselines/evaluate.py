@@ -37,6 +37,8 @@ class LearnedPolicy:
     model: Any = field(repr=False)
     obs_mean: np.ndarray | None = None
     obs_var: np.ndarray | None = None
+    residual_scale: tuple[float, ...] | None = None
+    """The residual scales the policy was trained with (its env must use them)."""
     clip_obs: float = 10.0
     epsilon: float = 1e-8
 
@@ -57,7 +59,8 @@ class LearnedPolicy:
         if norm.exists():
             d = np.load(norm)
             mean, var, clip = d["mean"], d["var"], float(d["clip_obs"])
-        return cls(p, cfg["control"], model, mean, var, clip)
+        scale = tuple(cfg["residual_scale"]) if "residual_scale" in cfg else None
+        return cls(p, cfg["control"], model, mean, var, clip, residual_scale=scale)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_mean is not None and self.obs_var is not None:
@@ -111,6 +114,8 @@ def run_scenarios(
     """Fly `num_episodes` episodes (seeds ``seed .. seed + n − 1``) with `policy`, all
     in one vector env; each env is stopped at the end of its first episode."""
     control = "residual" if policy == "lqi" else policy.control  # type: ignore[union-attr]
+    if isinstance(policy, LearnedPolicy) and policy.residual_scale is not None and control == "residual":
+        env_kwargs.setdefault("residual_scale", policy.residual_scale)
     venv = FlapMAVVectorEnv(num_episodes, task=task, control=control, randomize=randomize, **env_kwargs)
     obs, info = venv.reset(seed=seed)
     n = num_episodes
