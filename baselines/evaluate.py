@@ -60,7 +60,7 @@ class LearnedPolicy:
             d = np.load(norm)
             mean, var, clip = d["mean"], d["var"], float(d["clip_obs"])
         scale = tuple(cfg["residual_scale"]) if "residual_scale" in cfg else None
-        return cls(p, cfg["control"], model, mean, var, clip, residual_scale=scale)
+        return cls(p, cfg["control"], model, obs_mean=mean, obs_var=var, clip_obs=clip, residual_scale=scale)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_mean is not None and self.obs_var is not None:

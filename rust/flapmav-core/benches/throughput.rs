@@ -58,6 +58,13 @@ fn batch_step(c: &mut Criterion) {
                 b.set_inputs(&us[k % 4]).expect("inputs");
                 b.step(1);
                 k += 1;
+                // Open-loop flight drifts off hover: restart on the orbit before any
+                // vehicle can diverge (a diverged vehicle is no longer stepped).
+                if k % 120 == 0 {
+                    for i in 0..n {
+                        b.reset_vehicle(i, x0).expect("reset");
+                    }
+                }
             });
         });
     }

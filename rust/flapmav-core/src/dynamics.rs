@@ -24,15 +24,21 @@ pub struct RigidBody {
     pub gravity_m_s2: f64,
     /// Diagonal inertia [J_xx, J_yy, J_zz] (kg·m²).
     pub inertia_kg_m2: [f64; 3],
+    /// 1/m and 1/J (divisions hoisted out of the hot loop).
+    inv_mass: f64,
+    inv_inertia: [f64; 3],
 }
 
 impl RigidBody {
     /// Mass properties of `p`.
     pub fn new(p: &VehicleParams) -> Self {
+        let j = p.inertia_diag();
         Self {
             mass_kg: p.mass_kg,
             gravity_m_s2: p.gravity_m_s2,
-            inertia_kg_m2: p.inertia_diag(),
+            inertia_kg_m2: j,
+            inv_mass: 1.0 / p.mass_kg,
+            inv_inertia: j.map(|v| 1.0 / v),
         }
     }
 }
@@ -105,16 +111,17 @@ pub fn state_derivative_with(
     let thetad = sp * p + cp * q;
     let psid = (-cp * p + sp * q) * st * inv_ct + r;
     // Translational dynamics; gravity R [-g, 0, 0] uses the first column of R.
-    let inv_m = 1.0 / body.mass_kg;
+    let inv_m = body.inv_mass;
     let g = body.gravity_m_s2;
     let ud = r * v - q * w + loads[0] * inv_m - g * r00;
     let vd = p * w - r * u + loads[1] * inv_m - g * r10;
     let wd = q * u - p * v + loads[2] * inv_m - g * r20;
     // Rotational dynamics with diagonal J.
     let [jx, jy, jz] = body.inertia_kg_m2;
-    let pd = (loads[3] - (q * r * jz - r * q * jy)) / jx;
-    let qd = (loads[4] - (r * p * jx - p * r * jz)) / jy;
-    let rd = (loads[5] - (p * q * jy - q * p * jx)) / jz;
+    let [ix, iy, iz] = body.inv_inertia;
+    let pd = (loads[3] - (q * r * jz - r * q * jy)) * ix;
+    let qd = (loads[4] - (r * p * jx - p * r * jz)) * iy;
+    let rd = (loads[5] - (p * q * jy - q * p * jx)) * iz;
     [xd, yd, zd, phid, thetad, psid, ud, vd, wd, pd, qd, rd]
 }
 
