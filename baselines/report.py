@@ -290,6 +290,11 @@ def build(
     return res
 
 
+def _change(rel: float) -> str:
+    """'12.3 % lower' / '4.5 % higher' for a relative reduction."""
+    return f"{100 * rel:.1f} % lower" if rel >= 0 else f"{-100 * rel:.1f} % higher"
+
+
 def _headline(res: dict[str, Any]) -> list[str]:
     s = res["held_out"]["summary"]
     p = res["held_out"]["paired_with_lqi"]["LQI + residual"]
@@ -298,10 +303,10 @@ def _headline(res: dict[str, Any]) -> list[str]:
     return [
         f"- Held-out draws ({lqi['episodes']}, {res['held_out']['task']} task, default randomisation, seed {res['held_out']['seed']}): "
         f"mean RMS position error LQI {lqi['mean_rms_position_m'] * 1e3:.2f} mm, LQI + residual "
-        f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{100 * p['rms_position_reduction']:.1f} % lower** (goal ≥ 30 %).",
+        f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{_change(p['rms_position_reduction'])}** (goal: ≥ 30 % lower).",
         f"- On the {p['both_survive']} draws both survive: LQI {p['lqi_rms_position_both_survive_m'] * 1e3:.2f} mm, "
         f"LQI + residual {p['learned_rms_position_both_survive_m'] * 1e3:.2f} mm "
-        f"({100 * p['rms_position_reduction_both_survive']:.1f} % lower).",
+        f"({_change(p['rms_position_reduction_both_survive'])}).",
         f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
         f"policy crashes where LQI survives in {p['learned_crashes_where_lqi_survives']} draws, and survives where LQI "
         f"crashes in {p['lqi_crashes_where_learned_survives']}.",
@@ -342,7 +347,7 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     for name, p in res["held_out"]["paired_with_lqi"].items():
         lines.append(
             f"- {name}: RMS position change {_fmt_ci(p['mean_rms_position_difference_m'], p['mean_rms_position_difference_ci95'], 1e3)} mm "
-            f"({100 * p['rms_position_reduction']:.1f} % reduction); crashes where LQI survives: "
+            f"({_change(p['rms_position_reduction'])}); crashes where LQI survives: "
             f"{p['learned_crashes_where_lqi_survives']}; survives where LQI crashes: {p['lqi_crashes_where_learned_survives']}."
         )
     lines += ["", "## (b) Thesis cases (Sec. 7.1-7.2) and (d) the thesis's own prefilters", ""]
