@@ -16,6 +16,22 @@ use crate::sim::{
 /// to balance two cores on small batches.
 const CHUNK: usize = 8;
 
+/// A private rayon pool of `threads` threads (1–256), or `None` for the global pool.
+pub fn thread_pool(threads: Option<usize>) -> CoreResult<Option<rayon::ThreadPool>> {
+    match threads {
+        None => Ok(None),
+        Some(n) if (1..=256).contains(&n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map(Some)
+            .map_err(|e| CoreError::config("num_threads", e.to_string())),
+        Some(n) => Err(CoreError::config(
+            "num_threads",
+            format!("must be in [1, 256], got {n}"),
+        )),
+    }
+}
+
 /// Many vehicles, each with its own parameters, inputs, carrier and state.
 #[derive(Debug)]
 pub struct Batch {
@@ -44,21 +60,7 @@ impl Batch {
             .iter()
             .map(|p| Vehicle::new(*p, initial))
             .collect::<CoreResult<Vec<_>>>()?;
-        let pool = match threads {
-            None => None,
-            Some(n) if (1..=256).contains(&n) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .map_err(|e| CoreError::config("num_threads", e.to_string()))?,
-            ),
-            Some(n) => {
-                return Err(CoreError::config(
-                    "num_threads",
-                    format!("must be in [1, 256], got {n}"),
-                ));
-            }
-        };
+        let pool = thread_pool(threads)?;
         Ok(Self {
             vehicles,
             cfg,

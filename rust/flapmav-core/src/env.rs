@@ -273,21 +273,7 @@ impl EnvCore {
                 format!("must be in [1, 1000000], got {num_envs}"),
             ));
         }
-        let pool = match threads {
-            None => None,
-            Some(n) if (1..=256).contains(&n) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .map_err(|e| CoreError::config("num_threads", e.to_string()))?,
-            ),
-            Some(n) => {
-                return Err(CoreError::config(
-                    "num_threads",
-                    format!("must be in [1, 256], got {n}"),
-                ));
-            }
-        };
+        let pool = crate::batch::thread_pool(threads)?;
         let p = VehicleParams::nominal();
         let x0 = [0.0; 12];
         let schedule = Schedule::new(vec![(0.0, [0.0; 4])])?;

@@ -286,13 +286,9 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
 /// Fly many flights in parallel (rayon; `threads` = `None` for the global pool).
 pub fn fly_all(specs: &[FlightSpec], threads: Option<usize>) -> CoreResult<Vec<FlightResult>> {
     let work = || specs.par_iter().map(fly).collect::<CoreResult<Vec<_>>>();
-    match threads {
+    match crate::batch::thread_pool(threads)? {
         None => work(),
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n.clamp(1, 256))
-            .build()
-            .map_err(|e| CoreError::config("num_threads", e.to_string()))?
-            .install(work),
+        Some(pool) => pool.install(work),
     }
 }
 

@@ -1,6 +1,7 @@
 //! Strict extraction of NumPy arguments: float64 arrays of an exact shape,
 //! with errors that name the argument, the expected and the received shape/dtype.
 
+use numpy::ndarray::Array2;
 use numpy::{
     PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
@@ -75,4 +76,11 @@ pub fn vector(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<f64
         ));
     }
     Ok(view.iter().copied().collect())
+}
+
+/// Stack fixed-size rows into an (N, K) array (one copy).
+pub fn matrix<T: Copy + Default, const K: usize>(rows: impl Iterator<Item = [T; K]>) -> Array2<T> {
+    let flat: Vec<T> = rows.flatten().collect();
+    let n = flat.len() / K;
+    Array2::from_shape_vec((n, K), flat).unwrap_or_else(|_| Array2::from_elem((0, K), T::default()))
 }

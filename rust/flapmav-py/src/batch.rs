@@ -102,12 +102,6 @@ fn param_list(
     Ok(out)
 }
 
-fn array2(rows: Vec<[f64; 12]>) -> Array2<f64> {
-    let n = rows.len();
-    let flat: Vec<f64> = rows.into_iter().flatten().collect();
-    Array2::from_shape_vec((n, 12), flat).unwrap_or_else(|_| Array2::zeros((n, 12)))
-}
-
 /// Sample times (N, M) and states (N, M, 12) of a recorded step.
 type Recording<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>);
 
@@ -211,31 +205,13 @@ impl PyBatch {
     /// The latest inputs set (N, 6).
     #[getter]
     fn inputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let flat: Vec<f64> = self
-            .inner
-            .vehicles()
-            .iter()
-            .flat_map(|v| v.pending_inputs())
-            .collect();
-        let n = self.inner.len();
-        Array2::from_shape_vec((n, 6), flat)
-            .unwrap_or_else(|_| Array2::zeros((n, 6)))
-            .into_pyarray(py)
+        arrays::matrix(self.inner.vehicles().iter().map(|v| v.pending_inputs())).into_pyarray(py)
     }
 
     /// Inputs of each wing's current cycle (N, 6).
     #[getter]
     fn active_inputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let flat: Vec<f64> = self
-            .inner
-            .vehicles()
-            .iter()
-            .flat_map(|v| v.active_inputs())
-            .collect();
-        let n = self.inner.len();
-        Array2::from_shape_vec((n, 6), flat)
-            .unwrap_or_else(|_| Array2::zeros((n, 6)))
-            .into_pyarray(py)
+        arrays::matrix(self.inner.vehicles().iter().map(|v| v.active_inputs())).into_pyarray(py)
     }
 
     /// Set the carrier frequencies ω0 (N,) in rad/s.
@@ -386,31 +362,13 @@ impl PyBatch {
     /// Wing phases λ (N, 2) [right, left] in rad.
     #[getter]
     fn wing_phases_rad<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let flat: Vec<f64> = self
-            .inner
-            .vehicles()
-            .iter()
-            .flat_map(|v| v.wing_phases_rad())
-            .collect();
-        let n = self.inner.len();
-        Array2::from_shape_vec((n, 2), flat)
-            .unwrap_or_else(|_| Array2::zeros((n, 2)))
-            .into_pyarray(py)
+        arrays::matrix(self.inner.vehicles().iter().map(|v| v.wing_phases_rad())).into_pyarray(py)
     }
 
     /// Completed cycles (N, 2) [right, left] since the last reset.
     #[getter]
     fn wing_cycles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u64>> {
-        let flat: Vec<u64> = self
-            .inner
-            .vehicles()
-            .iter()
-            .flat_map(|v| v.wing_cycles())
-            .collect();
-        let n = self.inner.len();
-        Array2::from_shape_vec((n, 2), flat)
-            .unwrap_or_else(|_| Array2::zeros((n, 2)))
-            .into_pyarray(py)
+        arrays::matrix(self.inner.vehicles().iter().map(|v| v.wing_cycles())).into_pyarray(py)
     }
 
     /// Per vehicle: has it diverged (non-finite state or Euler singularity)?
@@ -449,7 +407,7 @@ impl PyBatch {
                     .unwrap_or([f64::NAN; 12])
             })
             .collect();
-        array2(rows).into_pyarray(py)
+        arrays::matrix(rows.into_iter()).into_pyarray(py)
     }
 
     fn __repr__(&self) -> String {

@@ -18,12 +18,6 @@ use crate::errors::{Kind, core_err, error, guarded};
 use crate::mission::{measurement, prefilter, y_law};
 use crate::params::PyVehicleParams;
 
-fn mat<const K: usize>(rows: impl ExactSizeIterator<Item = [f64; K]>) -> Array2<f64> {
-    let n = rows.len();
-    let flat: Vec<f64> = rows.flatten().collect();
-    Array2::from_shape_vec((n, K), flat).unwrap_or_else(|_| Array2::zeros((n, K)))
-}
-
 /// Reports as a dict of arrays (one row per env).
 fn reports_dict<'py>(py: Python<'py>, r: &[SlotReport]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -38,7 +32,7 @@ fn reports_dict<'py>(py: Python<'py>, r: &[SlotReport]) -> PyResult<Bound<'py, P
     )?;
     d.set_item(
         "reward_terms",
-        mat(r.iter().map(|s| s.reward_terms)).into_pyarray(py),
+        arrays::matrix(r.iter().map(|s| s.reward_terms)).into_pyarray(py),
     )?;
     d.set_item(
         "terminated",
@@ -51,20 +45,29 @@ fn reports_dict<'py>(py: Python<'py>, r: &[SlotReport]) -> PyResult<Bound<'py, P
         "time_up",
         Array1::from_iter(r.iter().map(|s| s.time_up)).into_pyarray(py),
     )?;
-    d.set_item("state", mat(r.iter().map(|s| s.state)).into_pyarray(py))?;
+    d.set_item(
+        "state",
+        arrays::matrix(r.iter().map(|s| s.state)).into_pyarray(py),
+    )?;
     d.set_item(
         "measured_state",
-        mat(r.iter().map(|s| s.measured)).into_pyarray(py),
+        arrays::matrix(r.iter().map(|s| s.measured)).into_pyarray(py),
     )?;
     d.set_item(
         "reference",
-        mat(r.iter().map(|s| s.reference)).into_pyarray(py),
+        arrays::matrix(r.iter().map(|s| s.reference)).into_pyarray(py),
     )?;
-    d.set_item("command", mat(r.iter().map(|s| s.command)).into_pyarray(py))?;
-    d.set_item("inputs", mat(r.iter().map(|s| s.inputs)).into_pyarray(py))?;
+    d.set_item(
+        "command",
+        arrays::matrix(r.iter().map(|s| s.command)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "inputs",
+        arrays::matrix(r.iter().map(|s| s.inputs)).into_pyarray(py),
+    )?;
     d.set_item(
         "lqi_inputs",
-        mat(r.iter().map(|s| s.base_inputs)).into_pyarray(py),
+        arrays::matrix(r.iter().map(|s| s.base_inputs)).into_pyarray(py),
     )?;
     d.set_item(
         "saturated",
@@ -363,6 +366,6 @@ impl PyControllerBank {
         let c = arrays::rows::<4>(commands, "commands", n)?;
         let t = arrays::vector(times, "times", n)?;
         let out = self.inner.act(&x, &c, &t);
-        Ok(mat(out.iter().map(|o| o.inputs)).into_pyarray(py))
+        Ok(arrays::matrix(out.iter().map(|o| o.inputs)).into_pyarray(py))
     }
 }

@@ -11,7 +11,7 @@ use flapmav_core::mission::{
 use flapmav_core::normal_form::normal_form;
 use flapmav_core::{Fidelity, SimConfig, VehicleParams};
 use numpy::IntoPyArray;
-use numpy::ndarray::{Array1, Array2};
+use numpy::ndarray::Array1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -225,12 +225,6 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
     })
 }
 
-fn rows<const K: usize>(v: impl ExactSizeIterator<Item = [f64; K]>) -> Array2<f64> {
-    let n = v.len();
-    let flat: Vec<f64> = v.flatten().collect();
-    Array2::from_shape_vec((n, K), flat).unwrap_or_else(|_| Array2::zeros((n, K)))
-}
-
 fn result_dict<'py>(
     py: Python<'py>,
     spec: &FlightSpec,
@@ -264,34 +258,37 @@ fn result_dict<'py>(
     if let Some(log) = &r.log {
         let l = PyDict::new(py);
         l.set_item("time_s", Array1::from(log.time_s.clone()).into_pyarray(py))?;
-        l.set_item("state", rows(log.state.iter().copied()).into_pyarray(py))?;
+        l.set_item(
+            "state",
+            crate::arrays::matrix(log.state.iter().copied()).into_pyarray(py),
+        )?;
         l.set_item(
             "measured",
-            rows(log.measured.iter().copied()).into_pyarray(py),
+            crate::arrays::matrix(log.measured.iter().copied()).into_pyarray(py),
         )?;
         l.set_item(
             "command",
-            rows(log.command.iter().copied()).into_pyarray(py),
+            crate::arrays::matrix(log.command.iter().copied()).into_pyarray(py),
         )?;
         l.set_item(
             "reference",
-            rows(log.output.iter().map(|o| o.reference)).into_pyarray(py),
+            crate::arrays::matrix(log.output.iter().map(|o| o.reference)).into_pyarray(py),
         )?;
         l.set_item(
             "errors",
-            rows(log.output.iter().map(|o| o.errors)).into_pyarray(py),
+            crate::arrays::matrix(log.output.iter().map(|o| o.errors)).into_pyarray(py),
         )?;
         l.set_item(
             "inputs",
-            rows(log.output.iter().map(|o| o.inputs)).into_pyarray(py),
+            crate::arrays::matrix(log.output.iter().map(|o| o.inputs)).into_pyarray(py),
         )?;
         l.set_item(
             "raw_inputs",
-            rows(log.output.iter().map(|o| o.raw_inputs)).into_pyarray(py),
+            crate::arrays::matrix(log.output.iter().map(|o| o.raw_inputs)).into_pyarray(py),
         )?;
         l.set_item(
             "virtual_inputs",
-            rows(log.output.iter().map(|o| o.virtual_inputs)).into_pyarray(py),
+            crate::arrays::matrix(log.output.iter().map(|o| o.virtual_inputs)).into_pyarray(py),
         )?;
         l.set_item(
             "saturated",
