@@ -422,7 +422,7 @@ pub struct ControlOutput {
 
 /// The thesis's error coordinates at one update (Eq. 6.29, 6.42, 6.53, 6.64),
 /// with the references' highest derivatives: the tracking task's state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ErrorCoords {
     /// [e1, e2, ∫e1] of the (x, u) loop.
     pub ex: [f64; 3],

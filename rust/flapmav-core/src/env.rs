@@ -277,29 +277,16 @@ impl EnvCore {
         let p = VehicleParams::nominal();
         let x0 = [0.0; 12];
         let schedule = Schedule::new(vec![(0.0, [0.0; 4])])?;
+        let zero = ErrorCoords::default();
         let mut template = Slot {
             vehicle: Vehicle::new(p, x0)?,
             schedule,
             ctrl: ControllerState::default(),
-            coords: ErrorCoords {
-                ex: [0.0; 3],
-                ey: [0.0; 5],
-                ez: [0.0; 5],
-                ephi: [0.0; 3],
-                highest: [0.0; 4],
-                reference: [0.0; 4],
-            },
+            coords: zero,
             measured: x0,
             last_action: [0.0; 6],
             last_inputs: TRIM_INPUTS,
-            base: design.allocate(&ErrorCoords {
-                ex: [0.0; 3],
-                ey: [0.0; 5],
-                ez: [0.0; 5],
-                ephi: [0.0; 3],
-                highest: [0.0; 4],
-                reference: [0.0; 4],
-            }),
+            base: design.allocate(&zero),
             report: SlotReport {
                 obs: [0.0; OBS_DIM],
                 reward: 0.0,
