@@ -123,6 +123,16 @@ def _history_figure(hists: dict[str, dict[str, np.ndarray]], path: Path, title: 
         axes[3].plot(t, u[:, 0], f"C0{ls}", lw=0.8, label=f"uRW {name}")
         axes[3].plot(t, u[:, 2], f"C1{ls}", lw=0.8, label=f"aRW1 {name}")
         axes[3].plot(t, u[:, 4], f"C2{ls}", lw=0.8, label=f"aRW2 {name}")
+    # Scale the attitude panel to the closed-loop policies: a direct policy that
+    # tumbles at once would otherwise flatten every other trace.
+    att = [
+        np.abs(np.r_[h["state"][:, 4], h["state"][:, 3] - h["reference"][:, 3]]).max()
+        for n, h in hists.items()
+        if n != "direct"
+    ]
+    if att and np.isfinite(max(att)):
+        lim = 1.2 * max(max(att), 1e-3)
+        axes[2].set_ylim(-lim, lim)
     if hists:
         first = next(iter(hists.values()))
         for k in range(3):
