@@ -95,7 +95,7 @@ fn check(field: &str, value: f64, ok: bool, allowed: &'static str) -> CoreResult
 
 /// Generates the by-name field access used by bindings and randomisation.
 macro_rules! named_fields {
-    ($($field:ident),* $(,)?) => {
+    ([$($field:ident),* $(,)?], $(,)?) => {
         impl VehicleParams {
             /// Names of all fields, in declaration order.
             pub const FIELD_NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
@@ -120,26 +120,39 @@ macro_rules! named_fields {
     };
 }
 
-named_fields!(
-    mass_kg,
-    gravity_m_s2,
-    air_density_kg_m3,
-    alpha_deg,
-    cl_scale,
-    cd_scale,
-    chord_m,
-    chord_station_m,
-    wing_length_m,
-    body_width_m,
-    root_dx_right_m,
-    root_dx_left_m,
-    root_dz_right_m,
-    root_dz_left_m,
-    inertia_xx_kg_m2,
-    inertia_yy_kg_m2,
-    inertia_zz_kg_m2,
-    patch_width_rad,
-);
+/// Calls `$callback!([field, …], extra tokens…)` with the names of every
+/// [`VehicleParams`] field, in declaration order: the one list of field names
+/// that by-name access here and the Python getters of the binding share.
+#[macro_export]
+macro_rules! with_vehicle_param_fields {
+    ($callback:ident, $($extra:tt)*) => {
+        $callback!(
+            [
+                mass_kg,
+                gravity_m_s2,
+                air_density_kg_m3,
+                alpha_deg,
+                cl_scale,
+                cd_scale,
+                chord_m,
+                chord_station_m,
+                wing_length_m,
+                body_width_m,
+                root_dx_right_m,
+                root_dx_left_m,
+                root_dz_right_m,
+                root_dz_left_m,
+                inertia_xx_kg_m2,
+                inertia_yy_kg_m2,
+                inertia_zz_kg_m2,
+                patch_width_rad,
+            ],
+            $($extra)*
+        );
+    };
+}
+
+with_vehicle_param_fields!(named_fields,);
 
 impl VehicleParams {
     /// The project's nominal vehicle (see the type docs).

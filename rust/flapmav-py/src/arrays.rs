@@ -22,60 +22,47 @@ fn describe(obj: &Bound<'_, PyAny>) -> String {
     }
 }
 
-/// Extract a float64 array of shape `(rows, cols)` as row-major rows.
+/// The float64 array `obj` as a flat row-major vector, checked against `shape`.
+fn checked_f64(obj: &Bound<'_, PyAny>, field: &str, shape: &[usize]) -> PyResult<Vec<f64>> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let tail = if shape.len() == 1 { "," } else { "" };
+    let want = format!("a float64 numpy array of shape ({}{tail})", dims.join(", "));
+    let arr: PyReadonlyArrayDyn<'_, f64> = match obj.cast::<PyArrayDyn<f64>>() {
+        Ok(a) => a.readonly(),
+        Err(_) => {
+            return Err(error(
+                Kind::DType,
+                format!("`{field}` must be {want}; got {}", describe(obj)),
+            ));
+        }
+    };
+    let view = arr.as_array();
+    if view.shape() != shape {
+        return Err(error(
+            Kind::Shape,
+            format!("`{field}` must be {want}; got shape {:?}", view.shape()),
+        ));
+    }
+    // `iter` walks in logical (row-major) order whatever the strides.
+    Ok(view.iter().copied().collect())
+}
+
+/// Extract a float64 array of shape `(rows, K)` as row-major rows.
 pub fn rows<const K: usize>(
     obj: &Bound<'_, PyAny>,
     field: &str,
     rows: usize,
 ) -> PyResult<Vec<[f64; K]>> {
-    let want = format!("a float64 numpy array of shape ({rows}, {K})");
-    let arr: PyReadonlyArrayDyn<'_, f64> = match obj.cast::<PyArrayDyn<f64>>() {
-        Ok(a) => a.readonly(),
-        Err(_) => {
-            return Err(error(
-                Kind::DType,
-                format!("`{field}` must be {want}; got {}", describe(obj)),
-            ));
-        }
-    };
-    let view = arr.as_array();
-    if view.shape() != [rows, K] {
-        return Err(error(
-            Kind::Shape,
-            format!("`{field}` must be {want}; got shape {:?}", view.shape()),
-        ));
-    }
-    let mut out = Vec::with_capacity(rows);
-    for r in view.outer_iter() {
-        let mut row = [0.0; K];
-        for (dst, src) in row.iter_mut().zip(r.iter()) {
-            *dst = *src;
-        }
-        out.push(row);
-    }
-    Ok(out)
+    let flat = checked_f64(obj, field, &[rows, K])?;
+    Ok(flat
+        .chunks_exact(K)
+        .map(|c| std::array::from_fn(|k| c[k]))
+        .collect())
 }
 
 /// Extract a float64 vector of length `n`.
 pub fn vector(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<f64>> {
-    let want = format!("a float64 numpy array of shape ({n},)");
-    let arr: PyReadonlyArrayDyn<'_, f64> = match obj.cast::<PyArrayDyn<f64>>() {
-        Ok(a) => a.readonly(),
-        Err(_) => {
-            return Err(error(
-                Kind::DType,
-                format!("`{field}` must be {want}; got {}", describe(obj)),
-            ));
-        }
-    };
-    let view = arr.as_array();
-    if view.shape() != [n] {
-        return Err(error(
-            Kind::Shape,
-            format!("`{field}` must be {want}; got shape {:?}", view.shape()),
-        ));
-    }
-    Ok(view.iter().copied().collect())
+    checked_f64(obj, field, &[n])
 }
 
 /// Stack fixed-size rows into an (N, K) array (one copy).

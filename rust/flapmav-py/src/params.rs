@@ -73,124 +73,102 @@ macro_rules! pymethods_with_getters {
     };
 }
 
-pymethods_with_getters!(
-    [
-        mass_kg,
-        gravity_m_s2,
-        air_density_kg_m3,
-        alpha_deg,
-        cl_scale,
-        cd_scale,
-        chord_m,
-        chord_station_m,
-        wing_length_m,
-        body_width_m,
-        root_dx_right_m,
-        root_dx_left_m,
-        root_dz_right_m,
-        root_dz_left_m,
-        inertia_xx_kg_m2,
-        inertia_yy_kg_m2,
-        inertia_zz_kg_m2,
-        patch_width_rad,
-    ],
-    {
-        /// Nominal vehicle, with any field overridden by keyword.
-        #[new]
-        #[pyo3(signature = (**kwargs))]
-        fn new(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-            Ok(Self(apply_kwargs(CoreParams::nominal(), kwargs)?))
-        }
-
-        /// The nominal vehicle.
-        #[staticmethod]
-        fn nominal() -> Self {
-            Self(CoreParams::nominal())
-        }
-
-        /// The thesis's perturbed plant (Sec. 7.2): m − 30 %, α − 20 %.
-        #[staticmethod]
-        fn perturbed() -> Self {
-            Self(CoreParams::perturbed())
-        }
-
-        /// Field names in order.
-        #[staticmethod]
-        fn field_names() -> Vec<&'static str> {
-            CoreParams::FIELD_NAMES.to_vec()
-        }
-
-        /// A copy with some fields replaced (validated).
-        #[pyo3(signature = (**kwargs))]
-        fn replace(&self, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-            Ok(Self(apply_kwargs(self.0, kwargs)?))
-        }
-
-        /// All fields as a dict.
-        #[pyo3(name = "to_dict")]
-        fn fields_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-            params_dict(py, &self.0)
-        }
-
-        fn __reduce__<'py>(
-            slf: &Bound<'py, Self>,
-        ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-            // Pickle as VehicleParams(**fields) through a helper that accepts a dict.
-            let py = slf.py();
-            let rebuild = py
-                .import("flapmav_env._params_pickle")?
-                .getattr("rebuild")?;
-            let d = params_dict(py, &slf.get().0)?;
-            Ok((rebuild, PyTuple::new(py, [d])?))
-        }
-
-        fn __repr__(&self) -> String {
-            let fields: Vec<String> = CoreParams::FIELD_NAMES
-                .iter()
-                .map(|n| format!("{n}={:?}", self.0.get_field(n).unwrap_or(f64::NAN)))
-                .collect();
-            format!("VehicleParams({})", fields.join(", "))
-        }
-
-        /// Lift coefficient CL(α)·cl_scale, Eq. (2.3).
-        fn lift_coefficient(&self) -> f64 {
-            self.0.lift_coefficient()
-        }
-        /// Drag coefficient CD(α)·cd_scale, Eq. (2.3).
-        fn drag_coefficient(&self) -> f64 {
-            self.0.drag_coefficient()
-        }
-        /// Lift constant kL (kg·m), Eq. (2.2).
-        fn k_lift(&self) -> f64 {
-            self.0.k_lift()
-        }
-        /// Drag constant kD (kg·m), Eq. (2.2).
-        fn k_drag(&self) -> f64 {
-            self.0.k_drag()
-        }
-        /// Planform area moment I_A (m⁴).
-        fn area_moment_m4(&self) -> f64 {
-            self.0.area_moment_m4()
-        }
-        /// Chordwise centre of pressure x_cp (m), negative behind the spar.
-        fn x_cp_m(&self) -> f64 {
-            self.0.x_cp_m()
-        }
-        /// Spanwise centre of pressure y_cp (m).
-        fn y_cp_m(&self) -> f64 {
-            self.0.y_cp_m()
-        }
-        /// Hover frequency ω* (rad/s), Eq. (5.8).
-        fn omega_star_rad_s(&self) -> f64 {
-            self.0.omega_star_rad_s()
-        }
-        /// Hover frequency ω* (Hz).
-        fn omega_star_hz(&self) -> f64 {
-            self.0.omega_star_hz()
-        }
-        /// Weight m·g (N).
-        fn weight_n(&self) -> f64 {
-            self.0.weight_n()
-        }
+flapmav_core::with_vehicle_param_fields!(pymethods_with_getters, {
+    /// Nominal vehicle, with any field overridden by keyword.
+    #[new]
+    #[pyo3(signature = (**kwargs))]
+    fn new(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        Ok(Self(apply_kwargs(CoreParams::nominal(), kwargs)?))
     }
-);
+
+    /// The nominal vehicle.
+    #[staticmethod]
+    fn nominal() -> Self {
+        Self(CoreParams::nominal())
+    }
+
+    /// The thesis's perturbed plant (Sec. 7.2): m − 30 %, α − 20 %.
+    #[staticmethod]
+    fn perturbed() -> Self {
+        Self(CoreParams::perturbed())
+    }
+
+    /// Field names in order.
+    #[staticmethod]
+    fn field_names() -> Vec<&'static str> {
+        CoreParams::FIELD_NAMES.to_vec()
+    }
+
+    /// A copy with some fields replaced (validated).
+    #[pyo3(signature = (**kwargs))]
+    fn replace(&self, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        Ok(Self(apply_kwargs(self.0, kwargs)?))
+    }
+
+    /// All fields as a dict.
+    #[pyo3(name = "to_dict")]
+    fn fields_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, &self.0)
+    }
+
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        // Pickle as VehicleParams(**fields) through a helper that accepts a dict.
+        let py = slf.py();
+        let rebuild = py
+            .import("flapmav_env._params_pickle")?
+            .getattr("rebuild")?;
+        let d = params_dict(py, &slf.get().0)?;
+        Ok((rebuild, PyTuple::new(py, [d])?))
+    }
+
+    fn __repr__(&self) -> String {
+        let fields: Vec<String> = CoreParams::FIELD_NAMES
+            .iter()
+            .map(|n| format!("{n}={:?}", self.0.get_field(n).unwrap_or(f64::NAN)))
+            .collect();
+        format!("VehicleParams({})", fields.join(", "))
+    }
+
+    /// Lift coefficient CL(α)·cl_scale, Eq. (2.3).
+    fn lift_coefficient(&self) -> f64 {
+        self.0.lift_coefficient()
+    }
+    /// Drag coefficient CD(α)·cd_scale, Eq. (2.3).
+    fn drag_coefficient(&self) -> f64 {
+        self.0.drag_coefficient()
+    }
+    /// Lift constant kL (kg·m), Eq. (2.2).
+    fn k_lift(&self) -> f64 {
+        self.0.k_lift()
+    }
+    /// Drag constant kD (kg·m), Eq. (2.2).
+    fn k_drag(&self) -> f64 {
+        self.0.k_drag()
+    }
+    /// Planform area moment I_A (m⁴).
+    fn area_moment_m4(&self) -> f64 {
+        self.0.area_moment_m4()
+    }
+    /// Chordwise centre of pressure x_cp (m), negative behind the spar.
+    fn x_cp_m(&self) -> f64 {
+        self.0.x_cp_m()
+    }
+    /// Spanwise centre of pressure y_cp (m).
+    fn y_cp_m(&self) -> f64 {
+        self.0.y_cp_m()
+    }
+    /// Hover frequency ω* (rad/s), Eq. (5.8).
+    fn omega_star_rad_s(&self) -> f64 {
+        self.0.omega_star_rad_s()
+    }
+    /// Hover frequency ω* (Hz).
+    fn omega_star_hz(&self) -> f64 {
+        self.0.omega_star_hz()
+    }
+    /// Weight m·g (N).
+    fn weight_n(&self) -> f64 {
+        self.0.weight_n()
+    }
+});
