@@ -133,7 +133,8 @@ class Batch:
         *,
         num_vehicles: int | None = None,
         initial_state: _F64 | None = None,
-        steps_per_beat: int = 80,
+        steps_per_beat: int | None = None,
+        integrator: Literal["impulse_rk4", "rk4"] = "impulse_rk4",
         stroke_rule: Literal["physical", "thesis"] = "physical",
         fidelity: Literal["blade_element", "averaged"] = "blade_element",
         num_threads: int | None = None,
@@ -143,6 +144,8 @@ class Batch:
     def __len__(self) -> int: ...
     @property
     def steps_per_beat(self) -> int: ...
+    @property
+    def integrator(self) -> str: ...
     @property
     def fidelity(self) -> str: ...
     @property
@@ -242,7 +245,8 @@ class EnvCore:
         y_law: Literal["printed", "lqr"] = "printed",
         design: VehicleParams | None = None,
         fidelity: Literal["blade_element", "averaged"] = "blade_element",
-        steps_per_beat: int = 80,
+        steps_per_beat: int | None = None,
+        integrator: Literal["impulse_rk4", "rk4"] = "impulse_rk4",
         stroke_rule: Literal["physical", "thesis"] = "physical",
         max_position_error_m: float = 1.0,
         num_threads: int | None = None,

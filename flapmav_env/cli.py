@@ -37,8 +37,11 @@ def _demo(args: argparse.Namespace) -> int:
     names = ["x", "z", "theta", "w", "q"]
     idx = [0, 2, 4, 8, 10]
     print("  " + "   ".join(f"{n} = {x0[i]: .4e}" for n, i in zip(names, idx, strict=True)))
-    print(f"\nOpen-loop flight at trim for {args.seconds:g} s (truth model, {args.steps} RK4 steps/beat):")
-    batch = Batch(p, num_vehicles=2, steps_per_beat=args.steps)
+    batch = Batch(p, num_vehicles=2, steps_per_beat=args.steps, integrator=args.integrator)
+    print(
+        f"\nOpen-loop flight at trim for {args.seconds:g} s (truth model, {batch.integrator}, "
+        f"{batch.steps_per_beat} steps/beat):"
+    )
     batch.reset(np.stack([x0, np.zeros(12)]))
     batch.set_inputs(np.tile(np.array(TRIM_INPUTS), (2, 1)))
     t0 = time.perf_counter()
@@ -65,6 +68,7 @@ def _flight_options(args: argparse.Namespace) -> dict[str, object]:
         "timing": args.timing,
         "y_law": args.y_law,
         "steps_per_beat": args.steps,
+        "integrator": args.integrator,
         "duration_s": args.duration,
     }
 
@@ -168,7 +172,8 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--timing", choices=["right_wing", "per_wing"], default="right_wing")
     p.add_argument("--y-law", dest="y_law", choices=["printed", "lqr"], default="printed")
-    p.add_argument("--steps", type=int, default=80, help="RK4 steps per wingbeat")
+    p.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
+    p.add_argument("--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)")
     p.add_argument("--duration", type=float, default=120.0, help="flight time (s)")
 
 
@@ -178,7 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="print the hover trim and an open-loop flight summary")
     demo.add_argument("--eps", type=float, default=0.1, help="continuity-patch width (rad), default 0.1")
     demo.add_argument("--seconds", type=float, default=1.0, help="open-loop flight time (s), default 1")
-    demo.add_argument("--steps", type=int, default=80, help="RK4 steps per wingbeat, default 80")
+    demo.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
+    demo.add_argument("--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)")
     demo.set_defaults(func=_demo)
     mission = sub.add_parser("mission", help="fly the chapter-7 mission with the thesis LQI controller")
     mission.add_argument("--case", choices=["nominal", "perturbed", "both"], default="both")

@@ -151,6 +151,7 @@ _ENV_KWARGS = (
     "measurement",
     "residual_scale",
     "steps_per_beat",
+    "integrator",
     "duration_s",
     "num_threads",
 )
@@ -170,7 +171,8 @@ class Driver:
         prefilter: str = "gentle",
         measurement: str = "lag_compensated",
         residual_scale: float | tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005),
-        steps_per_beat: int = 80,
+        steps_per_beat: int | None = None,
+        integrator: str = "impulse_rk4",
         duration_s: float | None = None,
         num_threads: int | None = None,
     ) -> None:
@@ -200,6 +202,7 @@ class Driver:
             design=self.design,
             fidelity=fidelity,
             steps_per_beat=steps_per_beat,
+            integrator=integrator,
             max_position_error_m=0.5 if task == "hover" else 1.0,
             num_threads=num_threads,
         )
@@ -378,8 +381,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``gymnasium.make("FlapMAV-Hover-v0", control="residual", fidelity="blade_element",
     randomize=None, wingbeats_per_step=1, render_mode=None, prefilter="gentle",
-    measurement="lag_compensated", residual_scale=(0.5, 2.0, 0.5, 2.0, 0.005, 0.005), steps_per_beat=80,
-    duration_s=None, num_threads=None)``
+    measurement="lag_compensated", residual_scale=(0.5, 2.0, 0.5, 2.0, 0.005, 0.005), steps_per_beat=None,
+    integrator="impulse_rk4", duration_s=None, num_threads=None)``
 
     - ``control``: ``"residual"`` (default) or ``"direct"``.
     - ``fidelity``: ``"blade_element"`` (truth model, default) or ``"averaged"``.
@@ -387,6 +390,10 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
       :class:`~flapmav_env.randomization.Randomization`; the draw is in ``info["draw"]``.
     - ``prefilter``: ``"gentle"`` (default) or ``"thesis"`` (Table 6.1).
     - ``measurement``: ``"lag_compensated"`` (default), ``"beat_mean"``, ``"instantaneous"``.
+    - ``integrator``: ``"impulse_rk4"`` (default: RK4 on the state minus the exactly
+      integrated load impulse, 20 steps/beat) or ``"rk4"`` (classic, 80 steps/beat);
+      ``steps_per_beat`` overrides the step count (both meet ≤ 1e-6 relative
+      position error after 0.25 s of hover at their defaults).
 
     ## Version History
 

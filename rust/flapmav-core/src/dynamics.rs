@@ -43,6 +43,22 @@ impl RigidBody {
     }
 }
 
+impl RigidBody {
+    /// Body accelerations [F/m, J⁻¹M] produced by `loads` (Eq. 5.1).
+    #[inline]
+    pub fn accelerations(&self, loads: &Loads) -> [f64; 6] {
+        let [ix, iy, iz] = self.inv_inertia;
+        [
+            loads[0] * self.inv_mass,
+            loads[1] * self.inv_mass,
+            loads[2] * self.inv_mass,
+            loads[3] * ix,
+            loads[4] * iy,
+            loads[5] * iz,
+        ]
+    }
+}
+
 /// Rotation R_I^B from inertial to body axes, Eq. (5.2). Row-major.
 pub fn body_from_inertial(phi: f64, theta: f64, psi: f64) -> [[f64; 3]; 3] {
     let (sf, cf) = phi.sin_cos();
@@ -65,6 +81,54 @@ pub fn euler_rate_matrix(theta: f64, psi: f64) -> [[f64; 3]; 3] {
         [sp, cp, 0.0],
         [-tt * cp, tt * sp, 1.0],
     ]
+}
+
+/// The kinematic maps of Eq. (5.1)/(5.3) at one attitude, as matrices: inertial
+/// velocity ṗ = Rᵀ v and Euler rates Φ̇ = E ω. Both are linear, so they also map
+/// integrals of v and ω.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KinematicMaps {
+    /// Rᵀ (row-major): inertial from body.
+    pub rt: [[f64; 3]; 3],
+    /// E(θ, ψ) (row-major).
+    pub e: [[f64; 3]; 3],
+}
+
+impl KinematicMaps {
+    /// The maps at the attitude whose (sin, cos) of φ, θ, ψ are `sc`.
+    #[inline]
+    pub fn new(sc: &[(f64, f64); 3]) -> Self {
+        let [(sf, cf), (st, ct), (sp, cp)] = *sc;
+        let inv_ct = 1.0 / ct;
+        Self {
+            rt: [
+                [cp * ct, -sp * ct, st],
+                [sp * cf + cp * st * sf, cp * cf - sp * st * sf, -ct * sf],
+                [sp * sf - cp * st * cf, cp * sf + sp * st * cf, ct * cf],
+            ],
+            e: [
+                [cp * inv_ct, -sp * inv_ct, 0.0],
+                [sp, cp, 0.0],
+                [-cp * st * inv_ct, sp * st * inv_ct, 1.0],
+            ],
+        }
+    }
+
+    /// [Rᵀ a[0..3], E a[3..6]] of a stacked body (velocity, rate) 6-vector.
+    #[inline]
+    pub fn apply(&self, a: &[f64; 6]) -> [f64; 6] {
+        let m = |m: &[[f64; 3]; 3], o: usize, i: usize| {
+            m[i][0] * a[o] + m[i][1] * a[o + 1] + m[i][2] * a[o + 2]
+        };
+        [
+            m(&self.rt, 0, 0),
+            m(&self.rt, 0, 1),
+            m(&self.rt, 0, 2),
+            m(&self.e, 3, 0),
+            m(&self.e, 3, 1),
+            m(&self.e, 3, 2),
+        ]
+    }
 }
 
 /// Time derivative of the state under body loads `loads`, Eq. (5.1)/(5.3):

@@ -20,7 +20,8 @@
 //! - [`limit_cycle`]: the periodic hover orbit;
 //! - [`riccati`], [`control`]: the LQI controller of Sec. 6.3; [`mission`]: closed-loop flights (Ch. 7);
 //! - [`env`](mod@env): the RL task (actions, LQI base, observation, reward, termination);
-//! - [`sim`]: segment-aligned RK4 for one vehicle; [`batch`]: many in parallel.
+//! - [`impulse`]: the impulse-split RK4 step (the default integrator);
+//! - [`sim`]: segment-aligned time stepping of one vehicle; [`batch`]: many in parallel.
 
 pub mod aero;
 pub mod averaging;
@@ -30,6 +31,7 @@ pub mod control;
 pub mod dynamics;
 pub mod env;
 pub mod error;
+pub mod impulse;
 pub mod limit_cycle;
 pub mod mission;
 pub mod normal_form;
@@ -44,5 +46,5 @@ pub use batch::Batch;
 pub use dynamics::State;
 pub use error::{CoreError, CoreResult};
 pub use params::VehicleParams;
-pub use sim::{Divergence, Fidelity, SimConfig, Until, Vehicle};
+pub use sim::{Divergence, Fidelity, Integrator, SimConfig, Until, Vehicle};
 pub use wingbeat::{Stroke, StrokeRule, Wing, WingInputs};

@@ -11,12 +11,15 @@
 
 use std::f64::consts::TAU;
 
-use crate::aero::{AeroCoeffs, Loads, wing_loads_sc};
+use crate::aero::{AeroCoeffs, Loads, wing_loads_at, wing_loads_sc};
 use crate::averaging::cycle_average_closed_form;
 use crate::dynamics::{
     RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with,
 };
 use crate::error::{CoreError, CoreResult};
+use crate::impulse::{
+    Impulses, RULE3, impulse_state, split_rate_end, split_rk4_step,
+};
 use crate::params::VehicleParams;
 use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
 use crate::wingbeat::{CycleShape, Stroke, StrokeRule, Wing, WingInputs};
@@ -32,12 +35,34 @@ pub enum Fidelity {
     Averaged,
 }
 
+/// Time-stepping scheme (both segment-aligned, fixed step).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Integrator {
+    /// RK4 on the state minus the exactly integrated load impulse
+    /// ([`crate::impulse`]): 6 load evaluations and 4 load-free right-hand
+    /// sides per step. Default, with [`IMPULSE_STEPS_PER_BEAT`] steps.
+    #[default]
+    ImpulseRk4,
+    /// Classic RK4 on the full flight equations (loads at the stage times):
+    /// 2 load evaluations and 4 right-hand sides per step; needs
+    /// [`RK4_STEPS_PER_BEAT`] steps for the same accuracy.
+    Rk4,
+}
+
+/// Default steps per wingbeat of [`Integrator::ImpulseRk4`].
+pub const IMPULSE_STEPS_PER_BEAT: u32 = 20;
+/// Steps per wingbeat at which [`Integrator::Rk4`] meets the same 1e-6 accuracy.
+pub const RK4_STEPS_PER_BEAT: u32 = 80;
+
 /// Integrator and model options shared by every vehicle of a batch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimConfig {
-    /// Minimum RK4 steps per wingbeat (of the faster wing). Default 80, which
-    /// gives ≈5e-7 relative position error after 0.25 s of hover (see tests).
+    /// Minimum steps per wingbeat (of the faster wing). Default
+    /// [`IMPULSE_STEPS_PER_BEAT`], which keeps the relative position error after
+    /// 0.25 s of hover below 1e-6 (see tests).
     pub steps_per_beat: u32,
+    /// Time-stepping scheme.
+    pub integrator: Integrator,
     /// How the stroke form is chosen in each segment.
     pub stroke_rule: StrokeRule,
     /// Load model.
@@ -47,7 +72,8 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            steps_per_beat: 80,
+            steps_per_beat: IMPULSE_STEPS_PER_BEAT,
+            integrator: Integrator::ImpulseRk4,
             stroke_rule: StrokeRule::Physical,
             fidelity: Fidelity::BladeElement,
         }
@@ -442,13 +468,150 @@ impl Vehicle {
         record
     }
 
-    /// `n` RK4 steps over an interval of length `dt` inside which no wing
-    /// crosses a segment boundary. Returns ∫ state dt over the interval
-    /// (integrated as 12 extra ODE components, so it is exact for the RK4
-    /// solution) and the states at the offsets `sample_taus` (ascending, in
-    /// (0, dt]) by cubic Hermite interpolation inside each step, so sampling
+    /// `n` steps over an interval of length `dt` inside which no wing crosses a
+    /// segment boundary. Returns ∫ state dt over the interval (exact for the
+    /// discrete solution) and the states at the offsets `sample_taus`
+    /// (ascending, in (0, dt]) by interpolation inside each step, so sampling
     /// never changes the trajectory.
     fn integrate_interval(
+        &mut self,
+        cfg: &SimConfig,
+        seg: &[usize; 2],
+        omega: &[f64; 2],
+        dt: f64,
+        n: u32,
+        sample_taus: &[f64],
+    ) -> (State, Vec<(f64, State)>) {
+        match cfg.integrator {
+            Integrator::Rk4 => self.integrate_interval_rk4(cfg, seg, omega, dt, n, sample_taus),
+            Integrator::ImpulseRk4 => {
+                self.integrate_interval_split(cfg, seg, omega, dt, n, sample_taus)
+            }
+        }
+    }
+
+    /// [`Integrator::ImpulseRk4`] over one interval (see [`crate::impulse`]).
+    /// Samples: cubic Hermite on the smooth y = x − S, plus S(τ) from its own
+    /// Gauss quadrature over [0, τ].
+    fn integrate_interval_split(
+        &mut self,
+        cfg: &SimConfig,
+        seg: &[usize; 2],
+        omega: &[f64; 2],
+        dt: f64,
+        n: u32,
+        sample_taus: &[f64],
+    ) -> (State, Vec<(f64, State)>) {
+        let mut samples = Vec::with_capacity(sample_taus.len());
+        let mut next_sample = 0;
+        let h = dt / f64::from(n);
+        let rule = &RULE3;
+        let offsets = rule.nodes.map(|c| c * h);
+        let mut node = NodeLoads::new(self, cfg, seg, omega, offsets, h);
+        let mut x = self.state;
+        let mut integral = [0.0; 12];
+        let mut sc = attitude_sin_cos(&x);
+        for i in 0..n {
+            let t0 = f64::from(i) * h;
+            let acc = node.next(self).map(|l| self.body.accelerations(&l));
+            let imp = Impulses::from_nodes(rule, h, &acc);
+            let step = split_rk4_step(&self.body, &x, &sc, h, &imp);
+            let x_old = x;
+            x = step.x_end;
+            for (acc, v) in integral.iter_mut().zip(&step.integral) {
+                *acc += v;
+            }
+            sc = std::array::from_fn(|k| {
+                sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k])
+            });
+            let t1 = if i + 1 == n { dt } else { t0 + h };
+            if next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
+                let s_end = impulse_state(&step.maps, &imp.z_end, &imp.w_end);
+                let y_end: State = std::array::from_fn(|j| x[j] - s_end[j]);
+                let f1 = split_rate_end(&self.body, &x, &sc, &step.maps, &imp);
+                while next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
+                    let tau = sample_taus[next_sample];
+                    let xs = if tau >= t1 {
+                        x
+                    } else {
+                        let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
+                        let (z, w) = self.impulses_between(cfg, seg, omega, t0, tau);
+                        let s_tau = impulse_state(&step.maps, &z, &w);
+                        std::array::from_fn(|j| y[j] + s_tau[j])
+                    };
+                    samples.push((tau, xs));
+                    next_sample += 1;
+                }
+            }
+        }
+        self.state = x;
+        (integral, samples)
+    }
+
+    /// Z and W of the loads from offset `t0` to `t1` of the current interval
+    /// (for dense output), by 3-point Gauss on each of 4 equal pieces.
+    fn impulses_between(
+        &self,
+        cfg: &SimConfig,
+        seg: &[usize; 2],
+        omega: &[f64; 2],
+        t0: f64,
+        t1: f64,
+    ) -> ([f64; 6], [f64; 6]) {
+        const PIECES: u32 = 4;
+        let piece = (t1 - t0) / f64::from(PIECES);
+        let mut z = [0.0; 6];
+        let mut w = [0.0; 6];
+        for j in 0..PIECES {
+            let a = t0 + f64::from(j) * piece;
+            let mut dz = [0.0; 6];
+            let mut dw = [0.0; 6];
+            for (c, wt) in RULE3.nodes.iter().zip(RULE3.weights) {
+                let l = self.loads_at(cfg, seg, omega, a + c * piece);
+                let acc = self.body.accelerations(&l);
+                for k in 0..6 {
+                    dz[k] += wt * acc[k];
+                    dw[k] += wt * (1.0 - c) * acc[k];
+                }
+            }
+            for k in 0..6 {
+                w[k] += piece * z[k] + piece * piece * dw[k];
+                z[k] += piece * dz[k];
+            }
+        }
+        (z, w)
+    }
+
+    /// Summed loads at offset `tau` (s) of the current interval, from the formulas
+    /// of segments `seg` (library trigonometry; off the hot path).
+    fn loads_at(&self, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], tau: f64) -> Loads {
+        if cfg.fidelity == Fidelity::Averaged {
+            let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
+            return std::array::from_fn(|k| a[k] + b[k]);
+        }
+        let mut total = [0.0; 6];
+        for w in 0..2 {
+            let ws = &self.wings[w];
+            let lambda = ws.phase_rad + omega[w] * tau;
+            let l = wing_loads_at(
+                &self.coeffs,
+                Wing::BOTH[w],
+                &ws.shape,
+                seg[w],
+                lambda,
+                omega[w],
+                cfg.stroke_rule,
+            );
+            for k in 0..6 {
+                total[k] += l[k];
+            }
+        }
+        total
+    }
+
+    /// [`Integrator::Rk4`] over one interval: `n` classic RK4 steps; ∫ state dt
+    /// integrated as 12 extra ODE components; samples by cubic Hermite.
+    fn integrate_interval_rk4(
         &mut self,
         cfg: &SimConfig,
         seg: &[usize; 2],
@@ -466,15 +629,15 @@ impl Vehicle {
         // wing's phase advances linearly inside the interval, so sin/cos of
         // (λ − shift) follow by rotation (trig::Rotor), and sin/cos μ by the
         // small-argument series (|μ| ≤ 1).
-        let mut node = NodeLoads::new(self, cfg, seg, omega, h);
-        let mut loads_start = node.next(self);
+        let mut node = NodeLoads::new(self, cfg, seg, omega, [0.0], 0.5 * h);
+        let [mut loads_start] = node.next(self);
         // Attitude trig exactly at the interval start, then carried from node to
         // node by angle addition (the attitude moves ~1e-5 rad per step).
         let mut sc = attitude_sin_cos(&x);
         for i in 0..n {
             let t0 = f64::from(i) * h;
-            let loads_mid = node.next(self);
-            let loads_end = node.next(self);
+            let [loads_mid] = node.next(self);
+            let [loads_end] = node.next(self);
             let stage_sc = |xs: &State| -> [(f64, f64); 3] {
                 std::array::from_fn(|k| {
                     sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k])
@@ -517,23 +680,33 @@ impl Vehicle {
     }
 }
 
-/// Generator of the summed loads at successive half-step nodes of an interval.
-struct NodeLoads {
+/// Generator of the summed loads at K node offsets of successive strides of an
+/// interval (RK4: one node per half step; impulse split: the Gauss nodes of
+/// each half step).
+struct NodeLoads<const K: usize> {
     averaged: Option<Loads>,
-    wings: [Option<WingNode>; 2],
+    wings: [Option<WingNode<K>>; 2],
 }
 
-struct WingNode {
+struct WingNode<const K: usize> {
     wing: Wing,
     stroke: Stroke,
     offset: f64,
     amp_omega: f64,
     amp: f64,
-    rotor: Rotor,
+    rotors: [Rotor; K],
 }
 
-impl NodeLoads {
-    fn new(v: &Vehicle, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], h: f64) -> Self {
+impl<const K: usize> NodeLoads<K> {
+    /// Nodes at `offsets_s[i] + j·stride_s` (s) from the interval start, j = 0, 1, ….
+    fn new(
+        v: &Vehicle,
+        cfg: &SimConfig,
+        seg: &[usize; 2],
+        omega: &[f64; 2],
+        offsets_s: [f64; K],
+        stride_s: f64,
+    ) -> Self {
         if cfg.fidelity == Fidelity::Averaged {
             let (a, b) = (&v.wings[0].averaged, &v.wings[1].averaged);
             return Self {
@@ -551,7 +724,12 @@ impl NodeLoads {
                 offset,
                 amp_omega: amp * omega[w],
                 amp,
-                rotor: Rotor::new(ws.phase_rad - shift, 0.5 * h * omega[w]),
+                rotors: std::array::from_fn(|i| {
+                    Rotor::new(
+                        ws.phase_rad - shift + omega[w] * offsets_s[i],
+                        stride_s * omega[w],
+                    )
+                }),
             })
         });
         Self {
@@ -560,22 +738,24 @@ impl NodeLoads {
         }
     }
 
-    /// Loads at the current node, then step to the next.
+    /// Loads at the current stride's K nodes, then step to the next stride.
     #[inline]
-    fn next(&mut self, v: &Vehicle) -> Loads {
+    fn next(&mut self, v: &Vehicle) -> [Loads; K] {
         if let Some(l) = self.averaged {
-            return l;
+            return [l; K];
         }
-        let mut total = [0.0; 6];
+        let mut total = [[0.0; 6]; K];
         for wn in self.wings.iter_mut().flatten() {
-            let mu = wn.offset + wn.amp * wn.rotor.sin;
-            let mu_dot = wn.amp_omega * wn.rotor.cos;
-            let (s, c) = sin_cos_small(mu);
-            let l = wing_loads_sc(&v.coeffs, wn.wing, wn.stroke, s, c, mu_dot);
-            for k in 0..6 {
-                total[k] += l[k];
+            for (rotor, tot) in wn.rotors.iter_mut().zip(total.iter_mut()) {
+                let mu = wn.offset + wn.amp * rotor.sin;
+                let mu_dot = wn.amp_omega * rotor.cos;
+                let (s, c) = sin_cos_small(mu);
+                let l = wing_loads_sc(&v.coeffs, wn.wing, wn.stroke, s, c, mu_dot);
+                for k in 0..6 {
+                    tot[k] += l[k];
+                }
+                rotor.advance();
             }
-            wn.rotor.advance();
         }
         total
     }

@@ -6,7 +6,10 @@ use flapmav_core::aero::{AeroCoeffs, wing_loads_at};
 use flapmav_core::averaging::cycle_average_numeric;
 use flapmav_core::limit_cycle::hover_limit_cycle;
 use flapmav_core::wingbeat::{CycleShape, Stroke};
-use flapmav_core::{SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs};
+use flapmav_core::sim::{IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
+use flapmav_core::{
+    Integrator, SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs,
+};
 use serde_json::Value;
 
 fn vectors() -> Value {
@@ -224,10 +227,11 @@ fn hover_limit_cycle_matches() {
     }
 }
 
-fn run_trajectory(case: &Value, steps_per_beat: u32) -> f64 {
+fn run_trajectory(case: &Value, integrator: Integrator, steps_per_beat: u32) -> f64 {
     let p = with_eps(f(&case["eps"]));
     let cfg = SimConfig {
         steps_per_beat,
+        integrator,
         ..SimConfig::default()
     };
     let mut veh = Vehicle::new(p, state(&case["x0"])).expect("vehicle");
@@ -252,15 +256,21 @@ fn run_trajectory(case: &Value, steps_per_beat: u32) -> f64 {
 fn open_loop_trajectories() {
     let v = vectors();
     for case in v["trajectories"].as_array().expect("cases") {
-        let err = run_trajectory(case, 256);
-        assert!(
-            err <= 1e-8,
-            "eps {}: error {err:e} x state_scale",
-            case["eps"]
-        );
-        // The default setting is far closer than the tumbling motion itself.
-        let err_default = run_trajectory(case, SimConfig::default().steps_per_beat);
-        assert!(err_default <= 1e-6, "default steps: {err_default:e}");
+        // Measured at 256 steps/beat: impulse split 3–4e-12, classic RK4 0.5–1.6e-9.
+        for (integrator, default_steps, tol_256) in [
+            (Integrator::ImpulseRk4, IMPULSE_STEPS_PER_BEAT, 1e-10),
+            (Integrator::Rk4, RK4_STEPS_PER_BEAT, 1e-8),
+        ] {
+            let err = run_trajectory(case, integrator, 256);
+            // The default setting is far closer than the tumbling motion itself.
+            let err_default = run_trajectory(case, integrator, default_steps);
+            eprintln!(
+                "eps {} {integrator:?}: 256 steps/beat {err:.2e}, {default_steps}: {err_default:.2e} x state_scale",
+                case["eps"]
+            );
+            assert!(err <= tol_256, "eps {}: error {err:e}", case["eps"]);
+            assert!(err_default <= 1e-6, "default steps: {err_default:e}");
+        }
     }
 }
 

@@ -3,7 +3,10 @@
 use flapmav_core::aero::AeroCoeffs;
 use flapmav_core::averaging::cycle_average_numeric;
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::{Batch, SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs};
+use flapmav_core::sim::RK4_STEPS_PER_BEAT;
+use flapmav_core::{
+    Batch, Integrator, SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs,
+};
 
 const TRIM: [f64; 6] = [0.0, 0.0, 0.5, 0.5, 0.5, 0.5];
 
@@ -49,9 +52,10 @@ fn hover_trim_balances_weight_at_eps_zero() {
 }
 
 /// Position after 0.25 s of open-loop hover from rest at trim, ε = 0.1.
-fn hover_from_rest(steps_per_beat: u32) -> [f64; 3] {
+fn hover_from_rest(integrator: Integrator, steps_per_beat: u32) -> [f64; 3] {
     let cfg = SimConfig {
         steps_per_beat,
+        integrator,
         ..SimConfig::default()
     };
     let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
@@ -66,35 +70,56 @@ fn rel_err(a: [f64; 3], b: [f64; 3]) -> f64 {
     d / (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt()
 }
 
-#[test]
-fn convergence_is_fourth_order_and_default_meets_1e_minus_6() {
-    let reference = hover_from_rest(2048);
+/// Errors vs classic RK4 at 2048 steps/beat (itself ~1e-12 from the reference
+/// vectors' adaptive solution) at 16, 32, 64, 128 steps/beat, with the
+/// observed orders between successive counts.
+fn convergence(integrator: Integrator) -> (Vec<f64>, Vec<f64>) {
+    let reference = hover_from_rest(Integrator::Rk4, 2048);
     let ns = [16u32, 32, 64, 128];
     let errs: Vec<f64> = ns
         .iter()
-        .map(|&n| rel_err(hover_from_rest(n), reference))
+        .map(|&n| rel_err(hover_from_rest(integrator, n), reference))
         .collect();
     for (n, e) in ns.iter().zip(&errs) {
-        eprintln!("steps/beat {n:5}: relative position error {e:.3e}");
+        eprintln!("{integrator:?} steps/beat {n:5}: relative position error {e:.3e}");
     }
-    for k in 1..errs.len() {
-        let order = (errs[k - 1] / errs[k]).log2();
-        assert!(
-            (3.5..4.6).contains(&order),
-            "observed order {order} between {} and {}",
-            ns[k - 1],
-            ns[k]
-        );
+    let orders = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    (errs, orders)
+}
+
+#[test]
+fn classic_rk4_is_fourth_order_and_meets_1e_minus_6_at_80_steps() {
+    let (errs, orders) = convergence(Integrator::Rk4);
+    assert!(orders.iter().all(|o| (3.5..4.6).contains(o)), "orders {orders:?}");
+    // Measured: 1.8e-4, 1.1e-5, 9.4e-7, 5.9e-8.
+    assert!(errs[2] > 5e-7, "RK4 at 64 steps/beat unexpectedly accurate: {:e}", errs[2]);
+    let e80 = rel_err(
+        hover_from_rest(Integrator::Rk4, RK4_STEPS_PER_BEAT),
+        hover_from_rest(Integrator::Rk4, 2048),
+    );
+    eprintln!("Rk4 at {RK4_STEPS_PER_BEAT}: {e80:.3e}");
+    assert!(e80 <= 1e-6, "RK4 default error {e80:e}");
+}
+
+#[test]
+fn impulse_split_rk4_is_fourth_order_and_default_meets_1e_minus_6() {
+    let (errs, orders) = convergence(Integrator::ImpulseRk4);
+    assert!(orders.iter().all(|o| (3.5..5.2).contains(o)), "orders {orders:?}");
+    // The split removes the fast forcing from what RK4 sees: at equal step
+    // counts it is ≥ 100× more accurate than classic RK4 (measured 1.0e-6 vs
+    // 1.8e-4 at 16 steps/beat).
+    let (rk4, _) = convergence(Integrator::Rk4);
+    for (s, r) in errs.iter().zip(&rk4) {
+        assert!(s * 100.0 < *r, "split {s:e} vs rk4 {r:e}");
     }
-    let default_err = rel_err(
-        hover_from_rest(SimConfig::default().steps_per_beat),
-        reference,
+    let cfg = SimConfig::default();
+    assert_eq!(cfg.integrator, Integrator::ImpulseRk4);
+    let e = rel_err(
+        hover_from_rest(cfg.integrator, cfg.steps_per_beat),
+        hover_from_rest(Integrator::Rk4, 2048),
     );
-    eprintln!(
-        "default ({}): {default_err:.3e}",
-        SimConfig::default().steps_per_beat
-    );
-    assert!(default_err <= 1e-6, "default error {default_err:e}");
+    eprintln!("default ({} steps/beat): {e:.3e}", cfg.steps_per_beat);
+    assert!(e <= 1e-6, "default error {e:e}");
 }
 
 #[test]

@@ -2,7 +2,8 @@
 //! the GIL; the stepping itself runs in `py.detach` (GIL released), in parallel.
 
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::{Batch, Divergence, Fidelity, SimConfig, State, StrokeRule};
+use flapmav_core::sim::{IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
+use flapmav_core::{Batch, Divergence, Fidelity, Integrator, SimConfig, State, StrokeRule};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
@@ -21,6 +22,56 @@ pub fn stroke_rule(name: &str) -> PyResult<StrokeRule> {
             Kind::InvalidConfig,
             format!("`stroke_rule` must be 'physical' or 'thesis', got {other:?}"),
         )),
+    }
+}
+
+/// The simulator options shared by `Batch`, `EnvCore` and `fly_missions`:
+/// `steps_per_beat` (None: the integrator's default), `integrator`
+/// ('impulse_rk4' or 'rk4'), `stroke_rule`, `fidelity`.
+pub fn sim_config(
+    steps_per_beat: Option<i64>,
+    integrator: &str,
+    stroke_rule: &str,
+    fidelity: &str,
+) -> PyResult<SimConfig> {
+    let integrator = match integrator {
+        "impulse_rk4" => Integrator::ImpulseRk4,
+        "rk4" => Integrator::Rk4,
+        other => {
+            return Err(error(
+                Kind::InvalidConfig,
+                format!("`integrator` must be 'impulse_rk4' or 'rk4', got {other:?}"),
+            ));
+        }
+    };
+    let default_steps = match integrator {
+        Integrator::ImpulseRk4 => IMPULSE_STEPS_PER_BEAT,
+        Integrator::Rk4 => RK4_STEPS_PER_BEAT,
+    };
+    let steps = match steps_per_beat {
+        None => default_steps,
+        Some(n) => u32::try_from(n).map_err(|_| {
+            error(
+                Kind::InvalidConfig,
+                format!("`steps_per_beat` must be in [4, 65536], got {n}"),
+            )
+        })?,
+    };
+    let cfg = SimConfig {
+        steps_per_beat: steps,
+        integrator,
+        stroke_rule: self::stroke_rule(stroke_rule)?,
+        fidelity: self::fidelity(fidelity)?,
+    };
+    cfg.validate().map_err(core_err)?;
+    Ok(cfg)
+}
+
+/// Name of an integrator.
+pub fn integrator_name(i: Integrator) -> &'static str {
+    match i {
+        Integrator::ImpulseRk4 => "impulse_rk4",
+        Integrator::Rk4 => "rk4",
     }
 }
 
@@ -114,13 +165,14 @@ pub struct PyBatch {
 #[pymethods]
 impl PyBatch {
     #[new]
-    #[pyo3(signature = (params, *, num_vehicles=None, initial_state=None, steps_per_beat=80, stroke_rule="physical", fidelity="blade_element", num_threads=None))]
+    #[pyo3(signature = (params, *, num_vehicles=None, initial_state=None, steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", fidelity="blade_element", num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         params: &Bound<'_, PyAny>,
         num_vehicles: Option<usize>,
         initial_state: Option<&Bound<'_, PyAny>>,
-        steps_per_beat: i64,
+        steps_per_beat: Option<i64>,
+        integrator: &str,
         stroke_rule: &str,
         fidelity: &str,
         num_threads: Option<i64>,
@@ -133,12 +185,7 @@ impl PyBatch {
                 v.try_into().unwrap_or([0.0; 12])
             }
         };
-        let steps = u32::try_from(steps_per_beat).map_err(|_| {
-            error(
-                Kind::InvalidConfig,
-                format!("`steps_per_beat` must be in [4, 65536], got {steps_per_beat}"),
-            )
-        })?;
+        let cfg = sim_config(steps_per_beat, integrator, stroke_rule, fidelity)?;
         let threads = match num_threads {
             None => None,
             Some(n) => Some(usize::try_from(n).map_err(|_| {
@@ -147,11 +194,6 @@ impl PyBatch {
                     format!("`num_threads` must be in [1, 256], got {n}"),
                 )
             })?),
-        };
-        let cfg = SimConfig {
-            steps_per_beat: steps,
-            stroke_rule: self::stroke_rule(stroke_rule)?,
-            fidelity: self::fidelity(fidelity)?,
         };
         let inner = Batch::new(&params, x0, cfg, threads).map_err(core_err)?;
         Ok(Self { inner })
@@ -167,10 +209,16 @@ impl PyBatch {
         self.inner.len()
     }
 
-    /// Minimum RK4 steps per wingbeat.
+    /// Minimum integration steps per wingbeat.
     #[getter]
     fn steps_per_beat(&self) -> u32 {
         self.inner.config().steps_per_beat
+    }
+
+    /// Time-stepping scheme: 'impulse_rk4' or 'rk4'.
+    #[getter]
+    fn integrator(&self) -> &'static str {
+        integrator_name(self.inner.config().integrator)
     }
 
     /// Load model: 'blade_element' or 'averaged'.
@@ -412,9 +460,10 @@ impl PyBatch {
 
     fn __repr__(&self) -> String {
         format!(
-            "Batch(num_vehicles={}, fidelity={:?}, steps_per_beat={}, stroke_rule={:?})",
+            "Batch(num_vehicles={}, fidelity={:?}, integrator={:?}, steps_per_beat={}, stroke_rule={:?})",
             self.inner.len(),
             self.fidelity(),
+            self.integrator(),
             self.steps_per_beat(),
             self.stroke_rule()
         )

@@ -4,7 +4,7 @@
 use flapmav_core::control::{ControllerConfig, ControllerDesign, InputLimits};
 use flapmav_core::env::{ControlMode, ControllerBank, EnvConfig, EnvCore, OBS_DIM, SlotReport};
 use flapmav_core::mission::Schedule;
-use flapmav_core::{Fidelity, SimConfig, State, VehicleParams};
+use flapmav_core::{State, VehicleParams};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
@@ -13,7 +13,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays;
-use crate::batch::stroke_rule;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::mission::{measurement, prefilter, y_law};
 use crate::params::PyVehicleParams;
@@ -147,7 +146,7 @@ pub struct PyEnvCore {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=80, stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         num_envs: usize,
@@ -160,7 +159,8 @@ impl PyEnvCore {
         y_law: &str,
         design: Option<PyVehicleParams>,
         fidelity: &str,
-        steps_per_beat: i64,
+        steps_per_beat: Option<i64>,
+        integrator: &str,
         stroke_rule: &str,
         max_position_error_m: f64,
         num_threads: Option<usize>,
@@ -175,16 +175,7 @@ impl PyEnvCore {
                 ));
             }
         };
-        let fid = match fidelity {
-            "blade_element" => Fidelity::BladeElement,
-            "averaged" => Fidelity::Averaged,
-            o => {
-                return Err(error(
-                    Kind::InvalidConfig,
-                    format!("`fidelity` must be 'blade_element' or 'averaged', got {o:?}"),
-                ));
-            }
-        };
+        let sim = crate::batch::sim_config(steps_per_beat, integrator, stroke_rule, fidelity)?;
         let design = design_from(design, prefilter, measurement, y_law)?;
         let mut cfg = EnvConfig::new(mode, duration_s);
         cfg.wingbeats_per_step = u32::try_from(wingbeats_per_step).map_err(|_| {
@@ -221,16 +212,6 @@ impl PyEnvCore {
             ));
         }
         cfg.limits.max_position_error_m = max_position_error_m;
-        let sim = SimConfig {
-            steps_per_beat: u32::try_from(steps_per_beat).map_err(|_| {
-                error(
-                    Kind::InvalidConfig,
-                    format!("`steps_per_beat` must be in [4, 65536], got {steps_per_beat}"),
-                )
-            })?,
-            stroke_rule: self::stroke_rule(stroke_rule)?,
-            fidelity: fid,
-        };
         let inner = EnvCore::new(num_envs, design, sim, cfg, num_threads).map_err(core_err)?;
         Ok(Self { inner })
     }

@@ -9,13 +9,12 @@ use flapmav_core::mission::{
     FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_all,
 };
 use flapmav_core::normal_form::normal_form;
-use flapmav_core::{Fidelity, SimConfig, VehicleParams};
+use flapmav_core::VehicleParams;
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::batch::stroke_rule;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::params::PyVehicleParams;
 
@@ -30,6 +29,7 @@ const OPTIONS: &[&str] = &[
     "timing",
     "y_law",
     "steps_per_beat",
+    "integrator",
     "stroke_rule",
     "duration_s",
     "schedule",
@@ -152,19 +152,6 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
         };
         plant.validate().map_err(core_err)?;
     }
-    let fidelity = match get::<String>(d, "fidelity")?
-        .as_deref()
-        .unwrap_or("blade_element")
-    {
-        "blade_element" => Fidelity::BladeElement,
-        "averaged" => Fidelity::Averaged,
-        o => {
-            return Err(bad(
-                "fidelity",
-                format!("must be 'blade_element' or 'averaged', got {o:?}"),
-            ));
-        }
-    };
     let limits = InputLimits {
         phase_rate_max: get::<f64>(d, "phase_rate_max")?
             .unwrap_or(InputLimits::default().phase_rate_max),
@@ -191,17 +178,18 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
     };
     let controller =
         ControllerDesign::new(&design, &VehicleParams::nominal(), cfg).map_err(core_err)?;
-    let steps = get::<i64>(d, "steps_per_beat")?.unwrap_or(80);
-    let sim = SimConfig {
-        steps_per_beat: u32::try_from(steps)
-            .map_err(|_| bad("steps_per_beat", "must be in [4, 65536]"))?,
-        stroke_rule: stroke_rule(
-            get::<String>(d, "stroke_rule")?
-                .as_deref()
-                .unwrap_or("physical"),
-        )?,
-        fidelity,
-    };
+    let sim = crate::batch::sim_config(
+        get::<i64>(d, "steps_per_beat")?,
+        get::<String>(d, "integrator")?
+            .as_deref()
+            .unwrap_or("impulse_rk4"),
+        get::<String>(d, "stroke_rule")?
+            .as_deref()
+            .unwrap_or("physical"),
+        get::<String>(d, "fidelity")?
+            .as_deref()
+            .unwrap_or("blade_element"),
+    )?;
     let schedule = match get::<Vec<(f64, [f64; 4])>>(d, "schedule")? {
         None => Schedule::thesis_mission(),
         Some(points) => Schedule::new(points).map_err(core_err)?,
