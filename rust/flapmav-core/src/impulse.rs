@@ -42,8 +42,16 @@ pub struct StepRule<const K: usize> {
 pub const RULE3: StepRule<3> = StepRule {
     nodes: [0.112_701_665_379_258_3, 0.5, 0.887_298_334_620_741_7],
     weights: [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0],
-    z_half: [0.300_263_194_980_864_5, 0.222_222_222_222_222_2, -0.022_485_417_203_086_847],
-    w_half: [0.105_874_768_697_325_2, 0.020_833_333_333_333_33, -0.001_708_102_030_658_582_8],
+    z_half: [
+        0.300_263_194_980_864_5,
+        0.222_222_222_222_222_2,
+        -0.022_485_417_203_086_847,
+    ],
+    w_half: [
+        0.105_874_768_697_325_2,
+        0.020_833_333_333_333_33,
+        -0.001_708_102_030_658_582_8,
+    ],
 };
 
 /// Impulses of the loads over one step: Z, W at the half step and at the end,
@@ -73,12 +81,12 @@ impl Impulses {
             let r = 1.0 - rule.nodes[i];
             let (zh, wh) = (h * rule.z_half[i], h2 * rule.w_half[i]);
             let (ze, we, ve) = (h * w, h2 * w * r, 0.5 * h2 * h * w * r * r);
-            for k in 0..6 {
-                out.z_half[k] += zh * a[k];
-                out.w_half[k] += wh * a[k];
-                out.z_end[k] += ze * a[k];
-                out.w_end[k] += we * a[k];
-                out.v_end[k] += ve * a[k];
+            for (k, &ak) in a.iter().enumerate() {
+                out.z_half[k] += zh * ak;
+                out.w_half[k] += wh * ak;
+                out.z_end[k] += ze * ak;
+                out.w_end[k] += we * ak;
+                out.v_end[k] += ve * ak;
             }
         }
         out
@@ -96,7 +104,13 @@ pub fn impulse_state(maps: &KinematicMaps, z: &[f64; 6], w: &[f64; 6]) -> State 
 
 /// ẏ = N(x) − [R₀ᵀ Z_v, E₀ Z_ω, 0, 0] at the full state `x`.
 #[inline]
-fn split_rhs(body: &RigidBody, x: &State, sc: &[(f64, f64); 3], maps: &KinematicMaps, z: &[f64; 6]) -> State {
+fn split_rhs(
+    body: &RigidBody,
+    x: &State,
+    sc: &[(f64, f64); 3],
+    maps: &KinematicMaps,
+    z: &[f64; 6],
+) -> State {
     let mut d = state_derivative_with(body, x, &[0.0; 6], sc);
     let k = maps.apply(z);
     for j in 0..6 {
@@ -192,13 +206,23 @@ mod tests {
                 (imp.v_end[0], 1.0 / ((q + 1.0) * (q + 2.0) * (q + 3.0)), 3),
                 (imp.z_half[0], 0.5f64.powi(p + 1) / (q + 1.0), 2),
                 // (symmetric nodes make W(½) exact one degree beyond the interpolant)
-                (imp.w_half[0], 0.5f64.powi(p + 2) / ((q + 1.0) * (q + 2.0)), 3),
+                (
+                    imp.w_half[0],
+                    0.5f64.powi(p + 2) / ((q + 1.0) * (q + 2.0)),
+                    3,
+                ),
             ];
             for (k, (got, want, degree)) in checks.into_iter().enumerate() {
                 if p <= degree {
-                    assert!((got - want).abs() < 1e-15, "p={p} quantity {k}: {got} vs {want}");
+                    assert!(
+                        (got - want).abs() < 1e-15,
+                        "p={p} quantity {k}: {got} vs {want}"
+                    );
                 } else {
-                    assert!((got - want).abs() > 1e-6, "p={p} quantity {k} unexpectedly exact");
+                    assert!(
+                        (got - want).abs() > 1e-6,
+                        "p={p} quantity {k} unexpectedly exact"
+                    );
                 }
             }
         }
@@ -210,7 +234,9 @@ mod tests {
         use crate::dynamics::attitude_sin_cos;
         use crate::params::VehicleParams;
         let body = RigidBody::new(&VehicleParams::nominal());
-        let x0: State = [0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.3, -0.1, 0.2, 1.0, -2.0, 0.5];
+        let x0: State = [
+            0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.3, -0.1, 0.2, 1.0, -2.0, 0.5,
+        ];
         let sc0 = attitude_sin_cos(&x0);
         let h = 1e-4;
         let got = split_rk4_step(&body, &x0, &sc0, h, &Impulses::default()).x_end;
@@ -221,7 +247,10 @@ mod tests {
         let k4 = f(&std::array::from_fn(|j| x0[j] + h * k3[j]));
         for j in 0..12 {
             let want = x0[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-            assert!((got[j] - want).abs() <= 1e-15 * (1.0 + want.abs()), "component {j}");
+            assert!(
+                (got[j] - want).abs() <= 1e-15 * (1.0 + want.abs()),
+                "component {j}"
+            );
         }
     }
 }

@@ -17,9 +17,7 @@ use crate::dynamics::{
     RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with,
 };
 use crate::error::{CoreError, CoreResult};
-use crate::impulse::{
-    Impulses, RULE3, impulse_state, split_rate_end, split_rk4_step,
-};
+use crate::impulse::{Impulses, RULE3, impulse_state, split_rate_end, split_rk4_step};
 use crate::params::VehicleParams;
 use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
 use crate::wingbeat::{CycleShape, Stroke, StrokeRule, Wing, WingInputs};
@@ -724,12 +722,16 @@ impl<const K: usize> NodeLoads<K> {
                 offset,
                 amp_omega: amp * omega[w],
                 amp,
-                rotors: std::array::from_fn(|i| {
-                    Rotor::new(
-                        ws.phase_rad - shift + omega[w] * offsets_s[i],
-                        stride_s * omega[w],
-                    )
-                }),
+                // One library sin/cos per wing; the node offsets and the stride
+                // are short angles, rotated in by angle addition.
+                rotors: {
+                    let (sb, cb) = (ws.phase_rad - shift).sin_cos();
+                    let step = sin_cos_small(stride_s * omega[w]);
+                    std::array::from_fn(|i| {
+                        let (so, co) = sin_cos_small(omega[w] * offsets_s[i]);
+                        Rotor::from_sin_cos((sb * co + cb * so, cb * co - sb * so), step)
+                    })
+                },
             })
         });
         Self {

@@ -1,7 +1,7 @@
 //! Trigonometry for the hot loop, reduced where exact identities allow.
 //!
-//! - [`sin_cos_small`]: sin and cos of |x| ≤ 1.25 by their Taylor series to x¹⁹ /
-//!   x²⁰ (truncation < 2e-17 there): the wing position μ is always within ±1 rad.
+//! - [`sin_cos_small`]: sin of |x| ≤ 1.25 by its Taylor polynomial to x¹⁹ and
+//!   cos = √(1 − sin²): the wing position μ is always within ±1 rad.
 //! - [`Rotor`]: the phase advances linearly inside an integration interval, so
 //!   sin/cos of λ follow from the angle-addition identity, one rotation per node.
 //! - [`sin_cos_near`]: sin/cos of θ + δ from those of θ and a short series of δ,
@@ -10,50 +10,38 @@
 /// |x| up to which [`sin_cos_small`] is accurate to round-off.
 pub const SMALL_ARG_MAX: f64 = 1.25;
 
-const fn sin_coeffs() -> [f64; 9] {
-    let mut k = [0.0; 9];
-    let mut i = 0;
-    while i < 9 {
-        let n = 2.0 * (i as f64 + 1.0);
-        k[i] = 1.0 / (n * (n + 1.0));
-        i += 1;
+/// Taylor coefficients (−1)ᵏ/(2k+1)!, k = 0..9, of sin x = Σ cₖ x²ᵏ⁺¹.
+const SIN_TAYLOR: [f64; 10] = {
+    let mut c = [0.0; 10];
+    let mut fact = 1.0;
+    let mut k = 0;
+    while k < 10 {
+        let n = 2.0 * k as f64 + 1.0;
+        if k > 0 {
+            fact *= -(n - 1.0) * n;
+        }
+        c[k] = 1.0 / fact;
+        k += 1;
     }
-    k
-}
+    c
+};
 
-const fn cos_coeffs() -> [f64; 10] {
-    let mut k = [0.0; 10];
-    let mut i = 0;
-    while i < 10 {
-        let n = 2.0 * i as f64 + 1.0;
-        k[i] = 1.0 / (n * (n + 1.0));
-        i += 1;
-    }
-    k
-}
-
-/// 1/((2k+2)(2k+3)), k = 0..8: the nested-Horner factors of sin.
-const SIN_K: [f64; 9] = sin_coeffs();
-/// 1/((2k+1)(2k+2)), k = 0..9: the nested-Horner factors of cos.
-const COS_K: [f64; 10] = cos_coeffs();
-
-/// (sin x, cos x) for |x| ≤ [`SMALL_ARG_MAX`] by Horner-evaluated Taylor series;
-/// falls back to the library for larger |x|.
+/// (sin x, cos x) for |x| ≤ [`SMALL_ARG_MAX`]: sin by its Taylor polynomial to
+/// x¹⁹ (truncation < 2e-18 there), cos = √(1 − sin²x), accurate on this range
+/// because cos x ≥ cos 1.25 > 0.3 (no cancellation). Falls back to the library
+/// for larger |x|.
 #[inline]
 pub fn sin_cos_small(x: f64) -> (f64, f64) {
     if x.abs() > SMALL_ARG_MAX {
         return x.sin_cos();
     }
     let x2 = x * x;
-    // sin x = x (1 − x²/(2·3) (1 − x²/(4·5) (1 − …))),
-    // cos x = 1 − x²/(1·2) (1 − x²/(3·4) (1 − …)), nested from the inside.
-    let mut s = 1.0 - x2 * SIN_K[8];
-    let mut c = 1.0 - x2 * COS_K[9];
-    for k in (0..8).rev() {
-        s = 1.0 - x2 * SIN_K[k] * s;
-        c = 1.0 - x2 * COS_K[k + 1] * c;
+    let mut p = SIN_TAYLOR[9];
+    for k in (0..9).rev() {
+        p = p * x2 + SIN_TAYLOR[k];
     }
-    (x * s, 1.0 - x2 * COS_K[0] * c)
+    let s = x * p;
+    (s, (1.0 - s * s).sqrt())
 }
 
 /// sin/cos of an angle that advances by a fixed increment: exact identities
@@ -82,6 +70,18 @@ impl Rotor {
         }
     }
 
+    /// Start at the angle with (sin, cos) = `start`, advancing by the angle with
+    /// (sin, cos) = `step`.
+    #[inline]
+    pub fn from_sin_cos(start: (f64, f64), step: (f64, f64)) -> Self {
+        Self {
+            sin: start.0,
+            cos: start.1,
+            step_sin: step.0,
+            step_cos: step.1,
+        }
+    }
+
     /// Advance by one increment.
     #[inline]
     pub fn advance(&mut self) {
@@ -93,18 +93,23 @@ impl Rotor {
 }
 
 /// |δ| up to which [`sin_cos_near`] uses its series (beyond, the library).
-pub const NEAR_MAX: f64 = 0.01;
+pub const NEAR_MAX: f64 = 0.02;
 
-/// (sin(a + δ), cos(a + δ)) from (sin a, cos a) and δ, with sin δ, cos δ by
-/// series (exact to round-off for |δ| ≤ [`NEAR_MAX`]).
+/// (sin(a + δ), cos(a + δ)) from (sin a, cos a) and δ, with sin δ and cos δ by
+/// their Taylor polynomials to δ⁷ and δ⁶ (truncation < 1e-18 for |δ| ≤ [`NEAR_MAX`]).
 #[inline]
 pub fn sin_cos_near(sin_a: f64, cos_a: f64, a: f64, delta: f64) -> (f64, f64) {
     if delta.abs() > NEAR_MAX {
         return (a + delta).sin_cos();
     }
+    const S3: f64 = 1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = 1.0 / 5040.0;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = 1.0 / 720.0;
     let d2 = delta * delta;
-    let sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+    let sd = delta - delta * d2 * (S3 - d2 * (S5 - d2 * S7));
+    let cd = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6));
     (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
 }
 
@@ -137,7 +142,7 @@ mod tests {
             );
         }
         let (sa, ca) = a.sin_cos();
-        for delta in [-0.01, -1e-5, 0.0, 3e-6, 0.0099] {
+        for delta in [-0.02, -0.01, -1e-3, -1e-5, 0.0, 3e-6, 0.00099, 0.0199] {
             let (s, c) = sin_cos_near(sa, ca, a, delta);
             assert!(
                 (s - (a + delta).sin()).abs() < 3e-16 && (c - (a + delta).cos()).abs() < 3e-16,

@@ -5,8 +5,8 @@
 use flapmav_core::aero::{AeroCoeffs, wing_loads_at};
 use flapmav_core::averaging::cycle_average_numeric;
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::wingbeat::{CycleShape, Stroke};
 use flapmav_core::sim::{IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
+use flapmav_core::wingbeat::{CycleShape, Stroke};
 use flapmav_core::{
     Integrator, SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs,
 };

@@ -90,9 +90,16 @@ fn convergence(integrator: Integrator) -> (Vec<f64>, Vec<f64>) {
 #[test]
 fn classic_rk4_is_fourth_order_and_meets_1e_minus_6_at_80_steps() {
     let (errs, orders) = convergence(Integrator::Rk4);
-    assert!(orders.iter().all(|o| (3.5..4.6).contains(o)), "orders {orders:?}");
+    assert!(
+        orders.iter().all(|o| (3.5..4.6).contains(o)),
+        "orders {orders:?}"
+    );
     // Measured: 1.8e-4, 1.1e-5, 9.4e-7, 5.9e-8.
-    assert!(errs[2] > 5e-7, "RK4 at 64 steps/beat unexpectedly accurate: {:e}", errs[2]);
+    assert!(
+        errs[2] > 5e-7,
+        "RK4 at 64 steps/beat unexpectedly accurate: {:e}",
+        errs[2]
+    );
     let e80 = rel_err(
         hover_from_rest(Integrator::Rk4, RK4_STEPS_PER_BEAT),
         hover_from_rest(Integrator::Rk4, 2048),
@@ -104,7 +111,10 @@ fn classic_rk4_is_fourth_order_and_meets_1e_minus_6_at_80_steps() {
 #[test]
 fn impulse_split_rk4_is_fourth_order_and_default_meets_1e_minus_6() {
     let (errs, orders) = convergence(Integrator::ImpulseRk4);
-    assert!(orders.iter().all(|o| (3.5..5.2).contains(o)), "orders {orders:?}");
+    assert!(
+        orders.iter().all(|o| (3.5..5.2).contains(o)),
+        "orders {orders:?}"
+    );
     // The split removes the fast forcing from what RK4 sees: at equal step
     // counts it is ≥ 100× more accurate than classic RK4 (measured 1.0e-6 vs
     // 1.8e-4 at 16 steps/beat).

@@ -1,6 +1,7 @@
 //! The thesis controller and closed-loop missions: options parsed from Python
 //! keyword dicts, flights run in parallel with the GIL released.
 
+use flapmav_core::VehicleParams;
 use flapmav_core::control::{
     ControllerConfig, ControllerDesign, InputLimits, LqiGains, Measurement, PrefilterParams,
     Timing, YLaw, climb_spectral_abscissa, critical_climb_speed,
@@ -9,7 +10,6 @@ use flapmav_core::mission::{
     FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_all,
 };
 use flapmav_core::normal_form::normal_form;
-use flapmav_core::VehicleParams;
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
