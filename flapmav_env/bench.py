@@ -16,30 +16,44 @@ import numpy as np
 from flapmav_env import Batch, VehicleParams, hover_limit_cycle, vehicle_size_bytes
 
 
-def _rate(fn: Any, work: float, min_time_s: float = 0.5) -> float:
+def _rate(fn: Any, work: float, min_time_s: float = 0.5, rounds: int = 3) -> float:
+    """Best rate over `rounds` windows of at least `min_time_s` each: the machine's
+    other load only ever slows a window down, so the fastest is the least disturbed."""
     fn()  # warm-up
-    reps, t0 = 0, time.perf_counter()
-    while True:
-        fn()
-        reps += 1
-        dt = time.perf_counter() - t0
-        if dt >= min_time_s:
-            return work * reps / dt
+    best = 0.0
+    for _ in range(rounds):
+        reps, t0 = 0, time.perf_counter()
+        while True:
+            fn()
+            reps += 1
+            dt = time.perf_counter() - t0
+            if dt >= min_time_s:
+                break
+        best = max(best, work * reps / dt)
+    return best
 
 
-def batch_rate(n: int, threads: int, min_time_s: float = 0.5) -> float:
+def batch_rate(n: int, threads: int, min_time_s: float = 0.5, integrator: str = "impulse_rk4") -> float:
     p = VehicleParams()
-    b = Batch(p, num_vehicles=n, initial_state=hover_limit_cycle(p), num_threads=threads)
+    b = Batch(
+        p, num_vehicles=n, initial_state=hover_limit_cycle(p), num_threads=threads, integrator=integrator
+    )
     rng = np.random.default_rng(0)
     us = [np.column_stack([np.zeros((n, 2)), 0.5 + 0.01 * rng.standard_normal((n, 4))]) for _ in range(4)]
     k = [0]
     beats = max(1, 2048 // n)
+
+    x0 = np.tile(hover_limit_cycle(p), (n, 1))
 
     def step() -> None:
         for _ in range(beats):
             b.set_inputs(us[k[0] % 4])
             b.step(1)
             k[0] += 1
+            # Open-loop flight drifts off hover: restart on the orbit long before any
+            # vehicle can diverge (a diverged vehicle is no longer stepped).
+            if k[0] % 120 == 0:
+                b.reset(x0)
 
     return _rate(step, n * beats, min_time_s)
 
@@ -79,12 +93,16 @@ def env_rates(num_envs: int) -> tuple[float, float]:
     return vec, _rate(single, 200, 1.0)
 
 
-def mission_time() -> float:
+def mission_time(rounds: int = 3) -> float:
+    """Best of `rounds` wall times of the 120-s nominal mission on one thread."""
     from flapmav_env.mission import fly_missions
 
-    t0 = time.perf_counter()
-    fly_missions([{"record": False}], num_threads=1)
-    return time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fly_missions([{"record": False}], num_threads=1)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def main(quick: bool = False) -> int:
@@ -92,7 +110,7 @@ def main(quick: bool = False) -> int:
     sizes = [1, 64, 1024] if quick else [1, 64, 1024, 16384]
     print(
         f"flapmav bench on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"default accuracy (80 RK4 steps/beat)"
+        "default accuracy (impulse_rk4, 20 steps/beat: <= 1e-6 relative position error after 0.25 s)"
     )
     print(
         f"memory: {vehicle_size_bytes()} bytes per vehicle "
@@ -104,12 +122,17 @@ def main(quick: bool = False) -> int:
         r1, r2 = batch_rate(n, 1, t), batch_rate(n, 2, t)
         rates[n] = r2
         print(f"{n:10d} {r1:20,.0f} {r2:20,.0f} {r2 / r1:8.2f}")
-    npr = numpy_rate(1024 if not quick else 64)
+    n_ref = 1024 if not quick else 64
+    rk4 = batch_rate(n_ref, 2, t, integrator="rk4")
+    print(
+        f"classic RK4 (80 steps/beat, same accuracy), N={n_ref}, 2 threads: {rk4:,.0f} beats/s "
+        f"(impulse split is {rates[n_ref] / rk4:.1f}x faster)"
+    )
+    npr = numpy_rate(n_ref)
     if npr is not None:
-        n_ref = 1024 if not quick else 64
         print(
-            f"numpy reference (N={n_ref}, same step): {npr:,.0f} beats/s -> Rust (2 threads) is "
-            f"{rates[n_ref] / npr:.0f}x faster"
+            f"numpy reference (N={n_ref}, classic RK4 at 80 steps/beat): {npr:,.0f} beats/s -> Rust is "
+            f"{rk4 / npr:.0f}x faster with the same scheme, {rates[n_ref] / npr:.0f}x at the default"
         )
     vec, single = env_rates(1024 if not quick else 64)
     print(

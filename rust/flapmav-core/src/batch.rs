@@ -165,6 +165,11 @@ impl Batch {
 
     fn run<F: Fn(&mut Vehicle) + Sync + Send>(&mut self, f: F) {
         let vehicles = &mut self.vehicles;
+        // One chunk's work is not worth waking a pool for (same per-vehicle arithmetic).
+        if vehicles.len() <= CHUNK {
+            vehicles.iter_mut().for_each(&f);
+            return;
+        }
         let mut work = move || {
             vehicles
                 .par_chunks_mut(CHUNK)
