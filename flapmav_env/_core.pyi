@@ -1,6 +1,6 @@
 """Type stub of the native module flapmav_env._core (built from rust/flapmav-py)."""
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal, final
 
 import numpy as np
@@ -249,6 +249,7 @@ class EnvCore:
         integrator: Literal["impulse_rk4", "rk4"] = "impulse_rk4",
         stroke_rule: Literal["physical", "thesis"] = "physical",
         max_position_error_m: float = 1.0,
+        reward: Mapping[str, float] | None = None,
         num_threads: int | None = None,
     ) -> EnvCore: ...
     @property

@@ -109,22 +109,29 @@ class Task:
     """Task's own initial offsets (position m, attitude rad, velocity m/s, rate rad/s)."""
 
     def schedule(self, rng: np.random.Generator, start: np.ndarray) -> list[tuple[float, list[float]]]:
-        """Commands of one episode; `start` is the initial state's offset from the orbit."""
+        """Commands of one episode; `start` is the initial state's offset from the orbit.
+
+        Every task's reference starts at rest at the start position and heading, and
+        the prefilters steer it to the task's commands: a step error of a centimetre
+        straight into the thesis gains saturates the z-θ loop within a few wingbeats
+        (the LQI then loses most randomised episodes at once). With no initial offset
+        (e.g. the thesis cases) the schedule is exactly the task's own."""
+        first = [float(start[0]), float(start[1]), float(start[2]), float(start[3])]
         if self.name == "mission":
-            return [(t, list(c)) for t, c in thesis_mission_schedule()]
-        if self.name == "hover":
-            # The reference starts at rest at the start position and heading, and the
-            # prefilters steer it to the set-point (the origin): a step error of a few
-            # centimetres straight into the thesis gains would saturate the z-θ loop.
-            first = [float(start[0]), float(start[1]), float(start[2]), float(start[3])]
-            return [(0.0, first), (0.01, [0.0, 0.0, 0.0, 0.0])]
-        # track: a new random waypoint every 8 s after a 1 s hover.
-        points: list[tuple[float, list[float]]] = [(0.0, [0.0, 0.0, 0.0, 0.0])]
-        t = 1.0
-        while t < self.duration_s:
-            wp = rng.uniform([-0.15, -0.2, -0.2, -0.1], [0.15, 0.2, 0.2, 0.1])
-            points.append((t, [float(v) for v in wp]))
-            t += 8.0
+            points = [(t, list(c)) for t, c in thesis_mission_schedule()]
+        elif self.name == "hover":
+            points = [(0.0, [0.0, 0.0, 0.0, 0.0])]
+        else:
+            # track: a new random waypoint every 8 s after a 1 s hover.
+            points = [(0.0, [0.0, 0.0, 0.0, 0.0])]
+            t = 1.0
+            while t < self.duration_s:
+                wp = rng.uniform([-0.15, -0.2, -0.2, -0.1], [0.15, 0.2, 0.2, 0.1])
+                points.append((t, [float(v) for v in wp]))
+                t += 8.0
+        if any(first):
+            points[0] = (0.01, points[0][1])
+            points.insert(0, (0.0, first))
         return points
 
     @property
@@ -152,6 +159,7 @@ _ENV_KWARGS = (
     "residual_scale",
     "steps_per_beat",
     "integrator",
+    "reward",
     "duration_s",
     "num_threads",
 )
@@ -173,6 +181,7 @@ class Driver:
         residual_scale: float | tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005),
         steps_per_beat: int | None = None,
         integrator: str = "impulse_rk4",
+        reward: dict[str, float] | None = None,
         duration_s: float | None = None,
         num_threads: int | None = None,
     ) -> None:
@@ -204,6 +213,7 @@ class Driver:
             steps_per_beat=steps_per_beat,
             integrator=integrator,
             max_position_error_m=0.5 if task == "hover" else 1.0,
+            reward=reward,
             num_threads=num_threads,
         )
         if self.randomization.design == "true" and self.num_envs > 1:
@@ -382,7 +392,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     ``gymnasium.make("FlapMAV-Hover-v0", control="residual", fidelity="blade_element",
     randomize=None, wingbeats_per_step=1, render_mode=None, prefilter="gentle",
     measurement="lag_compensated", residual_scale=(0.5, 2.0, 0.5, 2.0, 0.005, 0.005), steps_per_beat=None,
-    integrator="impulse_rk4", duration_s=None, num_threads=None)``
+    integrator="impulse_rk4", reward=None, duration_s=None, num_threads=None)``
 
     - ``control``: ``"residual"`` (default) or ``"direct"``.
     - ``fidelity``: ``"blade_element"`` (truth model, default) or ``"averaged"``.
@@ -394,6 +404,10 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
       integrated load impulse, 20 steps/beat) or ``"rk4"`` (classic, 80 steps/beat);
       ``steps_per_beat`` overrides the step count (both meet ≤ 1e-6 relative
       position error after 0.25 s of hover at their defaults).
+    - ``reward``: overrides of the reward weights, e.g. ``{"effort_weight": 0.2}``
+      (names: ``position_scale_m``, ``heading_weight``, ``heading_scale_rad``,
+      ``attitude_weight``, ``attitude_scale_rad``, ``effort_weight``,
+      ``smoothness_weight``, ``crash_penalty``; see ``docs/envs.md``).
 
     ## Version History
 

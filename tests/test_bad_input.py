@@ -89,6 +89,7 @@ def test_invalid_configs() -> None:
     for kwargs, field in [
         ({"steps_per_beat": 2}, "steps_per_beat"),
         ({"steps_per_beat": -5}, "steps_per_beat"),
+        ({"integrator": "euler"}, "integrator"),
         ({"fidelity": "cfd"}, "fidelity"),
         ({"stroke_rule": "up"}, "stroke_rule"),
         ({"num_threads": 0}, "num_threads"),
@@ -140,3 +141,25 @@ def test_params_roundtrip_and_pickle() -> None:
     assert p.replace(alpha_deg=40.0).alpha_deg == 40.0
     assert eval(repr(p), {"VehicleParams": VehicleParams}) == p
     assert VehicleParams.field_names()[0] == "mass_kg"
+
+
+def test_reward_overrides_are_validated_and_applied() -> None:
+    import gymnasium as gym
+
+    for reward, field in [
+        ({"effort_weigh": 0.1}, "effort_weigh"),
+        ({"position_scale_m": 0.0}, "position_scale_m"),
+        ({"crash_penalty": -1.0}, "crash_penalty"),
+        ({"effort_weight": float("nan")}, "effort_weight"),
+    ]:
+        with pytest.raises(errors.InvalidConfigError, match=field):
+            gym.make("FlapMAV-Hover-v0", reward=reward)
+    a = np.full(6, 0.5, np.float32)
+    terms = []
+    for reward in (None, {"effort_weight": 0.5}):
+        env = gym.make("FlapMAV-Hover-v0", reward=reward)
+        env.reset(seed=0)
+        terms.append(env.step(a)[4]["reward_effort"])
+    # effort = −w · mean(a²) = −w · 0.25: default w = 0.02, overridden 0.5.
+    assert terms[0] == pytest.approx(-0.005, abs=1e-12)
+    assert terms[1] == pytest.approx(-0.125, abs=1e-12)

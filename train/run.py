@@ -53,9 +53,12 @@ class TrainConfig:
     """Validation draws: seeds eval_seed .. eval_seed + eval_episodes − 1 (never the report's)."""
     eval_duration_s: float = 10.0
     residual_scale: tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005)
+    reward: dict[str, float] = field(default_factory=dict)
+    """Overrides of the env's reward weights (``flapmav_env`` ``reward=``), e.g. {"effort_weight": 0.2}."""
     checkpoint_every_steps: int = 500_000
     torch_threads: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
+    """More keyword arguments for the SB3 algorithm's constructor (e.g. {"use_sde": true})."""
 
     def __post_init__(self) -> None:
         if self.algo not in ("ppo", "sac"):
@@ -121,6 +124,7 @@ def train(
         control=cfg.control,
         randomize=cfg.randomize,
         residual_scale=cfg.residual_scale,
+        reward=cfg.reward or None,
         seed=cfg.seed,
     )
     venv: Any = VecMonitor(env)
@@ -153,6 +157,7 @@ def train(
             seed=cfg.seed,
             device="cpu",
             verbose=0,
+            **cfg.extra,
         )
     else:
         model = SAC(
@@ -169,6 +174,7 @@ def train(
             seed=cfg.seed,
             device="cpu",
             verbose=0,
+            **cfg.extra,
         )
     if resume is None and cfg.control == "residual":
         # Start from exactly the thesis controller: a zero action head gives a zero
@@ -223,7 +229,10 @@ def train(
         def _on_training_start(self) -> None:
             # The untrained residual (near-zero output) is a candidate too, so the
             # kept "best" is never worse on the validation draws than where we started.
-            if self.model.num_timesteps == 0:
+            # On resume the counters continue from the checkpoint's step count.
+            self.next_eval = self.model.num_timesteps + cfg.eval_every_steps
+            self.next_ckpt = self.model.num_timesteps + cfg.checkpoint_every_steps
+            if self.model.num_timesteps == 0 or resume is not None:
                 self._evaluate()
 
         def _on_step(self) -> bool:

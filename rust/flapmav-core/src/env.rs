@@ -74,6 +74,55 @@ impl Default for RewardWeights {
     }
 }
 
+impl RewardWeights {
+    /// Names of the weights, as accepted by [`RewardWeights::set`].
+    pub const NAMES: [&'static str; 8] = [
+        "position_scale_m",
+        "heading_weight",
+        "heading_scale_rad",
+        "attitude_weight",
+        "attitude_scale_rad",
+        "effort_weight",
+        "smoothness_weight",
+        "crash_penalty",
+    ];
+
+    /// Set the weight `name` to `value` (scales must be positive, weights ≥ 0, all ≤ 1e6).
+    pub fn set(&mut self, name: &str, value: f64) -> CoreResult<()> {
+        let is_scale = name.ends_with("_m") || name.ends_with("_rad");
+        let ok =
+            value.is_finite() && value <= 1e6 && if is_scale { value > 0.0 } else { value >= 0.0 };
+        let slot = match name {
+            "position_scale_m" => &mut self.position_scale_m,
+            "heading_weight" => &mut self.heading_weight,
+            "heading_scale_rad" => &mut self.heading_scale_rad,
+            "attitude_weight" => &mut self.attitude_weight,
+            "attitude_scale_rad" => &mut self.attitude_scale_rad,
+            "effort_weight" => &mut self.effort_weight,
+            "smoothness_weight" => &mut self.smoothness_weight,
+            "crash_penalty" => &mut self.crash_penalty,
+            other => {
+                return Err(CoreError::config(
+                    "reward",
+                    format!(
+                        "unknown weight {other:?}; known: {}",
+                        Self::NAMES.join(", ")
+                    ),
+                ));
+            }
+        };
+        if !ok {
+            let range = if is_scale { "(0, 1e6]" } else { "[0, 1e6]" };
+            return Err(CoreError::config(
+                &format!("reward.{name}"),
+                format!("must be in {range}, got {value}"),
+            ));
+        }
+        *slot = value;
+        Ok(())
+    }
+}
+
 /// When an episode terminates (crash bounds on the true state).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TerminationLimits {

@@ -146,7 +146,7 @@ pub struct PyEnvCore {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, num_threads=None))]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, reward=None, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         num_envs: usize,
@@ -163,6 +163,7 @@ impl PyEnvCore {
         integrator: &str,
         stroke_rule: &str,
         max_position_error_m: f64,
+        reward: Option<std::collections::BTreeMap<String, f64>>,
         num_threads: Option<usize>,
     ) -> PyResult<Self> {
         let mode = match control {
@@ -212,6 +213,9 @@ impl PyEnvCore {
             ));
         }
         cfg.limits.max_position_error_m = max_position_error_m;
+        for (name, value) in reward.unwrap_or_default() {
+            cfg.reward.set(&name, value).map_err(core_err)?;
+        }
         let inner = EnvCore::new(num_envs, design, sim, cfg, num_threads).map_err(core_err)?;
         Ok(Self { inner })
     }
