@@ -19,8 +19,15 @@ class NumpyBatch:
         self.xcp, self.ycp = p.x_cp_m(), p.y_cp_m()
         a = np.radians(p.alpha_deg)
         self.sa, self.ca = np.sin(a), np.cos(a)
-        self.roots = np.array([p.root_right_m(), p.root_left_m()]) if hasattr(p, "root_right_m") else np.array(
-            [[p.root_dx_right_m, p.body_width_m / 2, p.root_dz_right_m], [p.root_dx_left_m, -p.body_width_m / 2, p.root_dz_left_m]]
+        self.roots = (
+            np.array([p.root_right_m(), p.root_left_m()])
+            if hasattr(p, "root_right_m")
+            else np.array(
+                [
+                    [p.root_dx_right_m, p.body_width_m / 2, p.root_dz_right_m],
+                    [p.root_dx_left_m, -p.body_width_m / 2, p.root_dz_left_m],
+                ]
+            )
         )
         self.m, self.g = p.mass_kg, p.gravity_m_s2
         self.J = np.array([p.inertia_xx_kg_m2, p.inertia_yy_kg_m2, p.inertia_zz_kg_m2])

@@ -173,7 +173,9 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timing", choices=["right_wing", "per_wing"], default="right_wing")
     p.add_argument("--y-law", dest="y_law", choices=["printed", "lqr"], default="printed")
     p.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
-    p.add_argument("--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)")
+    p.add_argument(
+        "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)"
+    )
     p.add_argument("--duration", type=float, default=120.0, help="flight time (s)")
 
 
@@ -184,7 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--eps", type=float, default=0.1, help="continuity-patch width (rad), default 0.1")
     demo.add_argument("--seconds", type=float, default=1.0, help="open-loop flight time (s), default 1")
     demo.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
-    demo.add_argument("--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)")
+    demo.add_argument(
+        "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)"
+    )
     demo.set_defaults(func=_demo)
     mission = sub.add_parser("mission", help="fly the chapter-7 mission with the thesis LQI controller")
     mission.add_argument("--case", choices=["nominal", "perturbed", "both"], default="both")
