@@ -335,7 +335,8 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     tc = res["training_config"]
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
-        f"`{tc['randomize']}`, {tc['total_timesteps']} steps, seed {tc['seed']}).",
+        f"`{tc['randomize']}`, a run of {tc['total_timesteps']} steps, seed {tc['seed']}; the policy is the run's "
+        "checkpoint that scored best on the validation draws, see the training curve).",
         "",
         "## (a) Held-out uncertainty draws",
         "",
