@@ -41,6 +41,8 @@ class LearnedPolicy:
     """The residual scales the policy was trained with (its env must use them)."""
     clip_obs: float = 10.0
     epsilon: float = 1e-8
+    obs_mask: tuple[int, ...] = ()
+    """Observation components the policy was trained without (zeroed before normalisation)."""
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -60,9 +62,21 @@ class LearnedPolicy:
             d = np.load(norm)
             mean, var, clip = d["mean"], d["var"], float(d["clip_obs"])
         scale = tuple(cfg["residual_scale"]) if "residual_scale" in cfg else None
-        return cls(p, cfg["control"], model, obs_mean=mean, obs_var=var, clip_obs=clip, residual_scale=scale)
+        return cls(
+            p,
+            cfg["control"],
+            model,
+            obs_mean=mean,
+            obs_var=var,
+            clip_obs=clip,
+            residual_scale=scale,
+            obs_mask=tuple(cfg.get("obs_mask", ())),
+        )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if self.obs_mask:
+            obs = obs.copy()
+            obs[..., list(self.obs_mask)] = 0.0
         if self.obs_mean is not None and self.obs_var is not None:
             obs = np.clip(
                 (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon), -self.clip_obs, self.clip_obs

@@ -21,8 +21,10 @@ import numpy as np
 from baselines.evaluate import AXES, EpisodeMetrics, LearnedPolicy, bootstrap_ci, run_scenarios
 from flapmav_env.randomization import PRESETS, Randomization
 
-HELD_OUT_SEED = 20_261_212
-"""Seed of the held-out draws (training uses 1..64 and validation 900000+)."""
+HELD_OUT_SEED = 30_000_000
+"""Seed of the held-out draws 30000000.. (training uses 1..65, validation 900000.., the grid
+700000.., the ε sweep 800000..). Until session 2 it was 20261212; those draws were then used
+to compare training configurations, so they are no longer held out."""
 
 
 @dataclass(frozen=True)

@@ -128,3 +128,38 @@ def test_sac_smoke(tmp_path: Path) -> None:
     pol = LearnedPolicy.load(out / "best")
     m = run_scenarios(pol, "hover", 5, 2, "default", duration_s=0.2)
     assert m.rms_position.shape == (2,)
+
+
+def test_gsde_and_observation_mask(tmp_path: Path) -> None:
+    mask = (20, 23, 24, 25)
+    cfg = TrainConfig(
+        task="hover",
+        num_envs=4,
+        total_timesteps=512,
+        n_steps=128,
+        batch_size=256,
+        n_epochs=1,
+        eval_every_steps=10_000,
+        eval_episodes=2,
+        eval_duration_s=0.2,
+        obs_mask=mask,
+        extra={"use_sde": True, "sde_sample_freq": 8},
+        reward={"effort_weight": 0.05},
+    )
+    out = train(cfg, tmp_path / "masked", progress=False)
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["obs_mask"] == list(mask) and saved["extra"]["use_sde"] is True
+    pol = LearnedPolicy.load(out)
+    assert pol.obs_mask == mask and pol.model.use_sde
+    # The policy never sees the masked components: changing them changes nothing.
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((5, 35)).astype(np.float32)
+    other = obs.copy()
+    other[:, list(mask)] += 3.0
+    np.testing.assert_array_equal(pol.act(obs), pol.act(other))
+    # Resuming continues the step counters: the first eval row is at the checkpoint's step.
+    ckpt = out / "model.zip"
+    again = TrainConfig.from_dict({**saved, "total_timesteps": 256})
+    resumed = train(again, tmp_path / "resumed", resume=ckpt, progress=False)
+    rows = (resumed / "eval.csv").read_text().splitlines()[1:]
+    assert int(rows[0].split(",")[0]) >= 512

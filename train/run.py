@@ -53,6 +53,9 @@ class TrainConfig:
     """Validation draws: seeds eval_seed .. eval_seed + eval_episodes − 1 (never the report's)."""
     eval_duration_s: float = 10.0
     residual_scale: tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005)
+    obs_mask: tuple[int, ...] = ()
+    """Observation components the policy does not see (set to 0), e.g. the absolute heading
+    and body velocities (indices 20, 23, 24, 25) and the reference derivatives (16-19)."""
     reward: dict[str, float] = field(default_factory=dict)
     """Overrides of the env's reward weights (``flapmav_env`` ``reward=``), e.g. {"effort_weight": 0.2}."""
     checkpoint_every_steps: int = 500_000
@@ -79,7 +82,7 @@ class TrainConfig:
         if unknown:
             raise InvalidConfigError(f"unknown training options: {sorted(unknown)}")
         d = dict(d)
-        for key in ("net_arch", "residual_scale"):
+        for key in ("net_arch", "residual_scale", "obs_mask"):
             if key in d:
                 d[key] = tuple(d[key])
         return cls(**d)
@@ -88,7 +91,41 @@ class TrainConfig:
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
         d["residual_scale"] = list(self.residual_scale)
+        d["obs_mask"] = list(self.obs_mask)
         return d
+
+
+def _mask_class() -> Any:
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class MaskObservation(VecEnvWrapper):  # type: ignore[misc]
+        """Zero the observation components `indices` (the policy never sees them)."""
+
+        def __init__(self, venv: Any, indices: tuple[int, ...]) -> None:
+            super().__init__(venv)
+            self.indices = list(indices)
+
+        def _mask(self, obs: np.ndarray) -> np.ndarray:
+            obs = obs.copy()
+            obs[..., self.indices] = 0.0
+            return obs
+
+        def reset(self) -> np.ndarray:
+            return self._mask(self.venv.reset())
+
+        def step_wait(self) -> Any:
+            obs, rew, done, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = self._mask(info["terminal_observation"])
+            return self._mask(obs), rew, done, infos
+
+    return MaskObservation
+
+
+def mask_observation(venv: Any, indices: tuple[int, ...]) -> Any:
+    """An SB3 VecEnv wrapper that zeroes observation components `indices`."""
+    return _mask_class()(venv, indices)
 
 
 def _obs_stats(vec: Any) -> tuple[np.ndarray, np.ndarray, float]:
@@ -128,6 +165,8 @@ def train(
         seed=cfg.seed,
     )
     venv: Any = VecMonitor(env)
+    if cfg.obs_mask:
+        venv = mask_observation(venv, cfg.obs_mask)
     if cfg.normalize_obs or cfg.normalize_reward:
         venv = VecNormalize(
             venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=cfg.gamma
@@ -136,9 +175,12 @@ def train(
     if resume is not None:
         algo_cls = PPO if cfg.algo == "ppo" else SAC
         model = algo_cls.load(resume, env=venv, device="cpu")
+        # A checkpoint's statistics are saved beside it; a run's final ones as vecnormalize.pkl.
         norm = Path(resume).with_name(Path(resume).stem + "_vecnormalize.pkl")
+        if not norm.exists():
+            norm = Path(resume).with_name("vecnormalize.pkl")
         if norm.exists() and isinstance(venv, VecNormalize):
-            venv = VecNormalize.load(str(norm), VecMonitor(env))
+            venv = VecNormalize.load(str(norm), venv.venv)
             model.set_env(venv)
     elif cfg.algo == "ppo":
         model = PPO(
