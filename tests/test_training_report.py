@@ -70,6 +70,8 @@ def test_config_validation() -> None:
         TrainConfig(algo="dqn")
     with pytest.raises(InvalidConfigError, match="unknown training options"):
         TrainConfig.from_dict({"learning_rat": 1e-3})
+    with pytest.raises(InvalidConfigError, match="lr_schedule"):
+        TrainConfig(lr_schedule="cosine")
 
 
 def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
@@ -143,6 +145,7 @@ def test_gsde_and_observation_mask(tmp_path: Path) -> None:
         eval_episodes=2,
         eval_duration_s=0.2,
         obs_mask=mask,
+        lr_schedule="linear",
         extra={"use_sde": True, "sde_sample_freq": 8},
         reward={"effort_weight": 0.05},
     )

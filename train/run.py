@@ -36,6 +36,8 @@ class TrainConfig:
     total_timesteps: int = 2_000_000
     seed: int = 1
     learning_rate: float = 3e-4
+    lr_schedule: str = "constant"
+    """"constant" or "linear" (decays to 0 over the run, the usual PPO schedule)."""
     n_steps: int = 256
     batch_size: int = 4096
     n_epochs: int = 5
@@ -64,6 +66,10 @@ class TrainConfig:
     """More keyword arguments for the SB3 algorithm's constructor (e.g. {"use_sde": true})."""
 
     def __post_init__(self) -> None:
+        if self.lr_schedule not in ("constant", "linear"):
+            raise InvalidConfigError(
+                f"`lr_schedule` must be 'constant' or 'linear', got {self.lr_schedule!r}"
+            )
         if self.algo not in ("ppo", "sac"):
             raise InvalidConfigError(f"`algo` must be 'ppo' or 'sac', got {self.algo!r}")
         if self.control not in ("residual", "direct"):
@@ -93,6 +99,14 @@ class TrainConfig:
         d["residual_scale"] = list(self.residual_scale)
         d["obs_mask"] = list(self.obs_mask)
         return d
+
+
+def _learning_rate(cfg: TrainConfig) -> Any:
+    """SB3 learning rate: a float, or a schedule of the remaining progress (1 → 0)."""
+    if cfg.lr_schedule == "linear":
+        lr0 = cfg.learning_rate
+        return lambda progress_remaining: lr0 * progress_remaining
+    return cfg.learning_rate
 
 
 def _mask_class() -> Any:
@@ -186,7 +200,7 @@ def train(
         model = PPO(
             "MlpPolicy",
             venv,
-            learning_rate=cfg.learning_rate,
+            learning_rate=_learning_rate(cfg),
             n_steps=cfg.n_steps,
             batch_size=cfg.batch_size,
             n_epochs=cfg.n_epochs,
@@ -205,7 +219,7 @@ def train(
         model = SAC(
             "MlpPolicy",
             venv,
-            learning_rate=cfg.learning_rate,
+            learning_rate=_learning_rate(cfg),
             batch_size=min(cfg.batch_size, 1024),
             gamma=cfg.gamma,
             train_freq=1,
