@@ -500,8 +500,7 @@ impl Vehicle {
         n: u32,
         sample_taus: &[f64],
     ) -> (State, Vec<(f64, State)>) {
-        let mut samples = Vec::with_capacity(sample_taus.len());
-        let mut next_sample = 0;
+        let mut samples = Samples::new(sample_taus);
         let h = dt / f64::from(n);
         let rule = &RULE3;
         let offsets = rule.nodes.map(|c| c * h);
@@ -523,27 +522,20 @@ impl Vehicle {
                 sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k])
             });
             let t1 = if i + 1 == n { dt } else { t0 + h };
-            if next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
+            if samples.due(t1) {
                 let s_end = impulse_state(&step.maps, &imp.z_end, &imp.w_end);
                 let y_end: State = std::array::from_fn(|j| x[j] - s_end[j]);
                 let f1 = split_rate_end(&self.body, &x, &sc, &step.maps, &imp);
-                while next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
-                    let tau = sample_taus[next_sample];
-                    let xs = if tau >= t1 {
-                        x
-                    } else {
-                        let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
-                        let (z, w) = self.impulses_between(cfg, seg, omega, t0, tau);
-                        let s_tau = impulse_state(&step.maps, &z, &w);
-                        std::array::from_fn(|j| y[j] + s_tau[j])
-                    };
-                    samples.push((tau, xs));
-                    next_sample += 1;
-                }
+                samples.take(t1, &x, |tau| {
+                    let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
+                    let (z, w) = self.impulses_between(cfg, seg, omega, t0, tau);
+                    let s_tau = impulse_state(&step.maps, &z, &w);
+                    std::array::from_fn(|j| y[j] + s_tau[j])
+                });
             }
         }
         self.state = x;
-        (integral, samples)
+        (integral, samples.out)
     }
 
     /// Z and W of the loads from offset `t0` to `t1` of the current interval
@@ -580,12 +572,17 @@ impl Vehicle {
         (z, w)
     }
 
+    /// Both wings' cycle-averaged loads summed (averaged fidelity).
+    fn averaged_total(&self) -> Loads {
+        let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
+        std::array::from_fn(|k| a[k] + b[k])
+    }
+
     /// Summed loads at offset `tau` (s) of the current interval, from the formulas
     /// of segments `seg` (library trigonometry; off the hot path).
     fn loads_at(&self, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], tau: f64) -> Loads {
         if cfg.fidelity == Fidelity::Averaged {
-            let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
-            return std::array::from_fn(|k| a[k] + b[k]);
+            return self.averaged_total();
         }
         let mut total = [0.0; 6];
         for w in 0..2 {
@@ -618,8 +615,7 @@ impl Vehicle {
         n: u32,
         sample_taus: &[f64],
     ) -> (State, Vec<(f64, State)>) {
-        let mut samples = Vec::with_capacity(sample_taus.len());
-        let mut next_sample = 0;
+        let mut samples = Samples::new(sample_taus);
         let h = dt / f64::from(n);
         let mut x = self.state;
         let mut integral = [0.0; 12];
@@ -658,23 +654,16 @@ impl Vehicle {
                 sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k])
             });
             let t1 = if i + 1 == n { dt } else { t0 + h };
-            if next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
+            if samples.due(t1) {
                 let f1 = state_derivative(&self.body, &x, &loads_end);
-                while next_sample < sample_taus.len() && sample_taus[next_sample] <= t1 {
-                    let tau = sample_taus[next_sample];
-                    let xs = if tau >= t1 {
-                        x
-                    } else {
-                        hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h)
-                    };
-                    samples.push((tau, xs));
-                    next_sample += 1;
-                }
+                samples.take(t1, &x, |tau| {
+                    hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h)
+                });
             }
             loads_start = loads_end;
         }
         self.state = x;
-        (integral, samples)
+        (integral, samples.out)
     }
 }
 
@@ -706,9 +695,8 @@ impl<const K: usize> NodeLoads<K> {
         stride_s: f64,
     ) -> Self {
         if cfg.fidelity == Fidelity::Averaged {
-            let (a, b) = (&v.wings[0].averaged, &v.wings[1].averaged);
             return Self {
-                averaged: Some(std::array::from_fn(|k| a[k] + b[k])),
+                averaged: Some(v.averaged_total()),
                 wings: [None, None],
             };
         }
@@ -760,6 +748,39 @@ impl<const K: usize> NodeLoads<K> {
             }
         }
         total
+    }
+}
+
+/// The states requested at offsets `taus` (ascending) of an interval, filled
+/// step by step.
+struct Samples<'a> {
+    taus: &'a [f64],
+    next: usize,
+    out: Vec<(f64, State)>,
+}
+
+impl<'a> Samples<'a> {
+    fn new(taus: &'a [f64]) -> Self {
+        Self {
+            taus,
+            next: 0,
+            out: Vec::with_capacity(taus.len()),
+        }
+    }
+
+    /// Whether a requested offset falls at or before `t1` (the step's end).
+    fn due(&self, t1: f64) -> bool {
+        self.next < self.taus.len() && self.taus[self.next] <= t1
+    }
+
+    /// Take every requested offset up to `t1`: `x_end` at the end itself, else `inside(τ)`.
+    fn take(&mut self, t1: f64, x_end: &State, mut inside: impl FnMut(f64) -> State) {
+        while self.due(t1) {
+            let tau = self.taus[self.next];
+            let xs = if tau >= t1 { *x_end } else { inside(tau) };
+            self.out.push((tau, xs));
+            self.next += 1;
+        }
     }
 }
 
