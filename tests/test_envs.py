@@ -169,6 +169,25 @@ def test_randomization_draws_are_reported_and_validated() -> None:
         gym.make("FlapMAV-Hover-v0", randomize="extreme")
 
 
+@pytest.mark.parametrize("task", ["hover", "track", "mission"])
+def test_reference_starts_at_the_vehicles_start(task: str) -> None:
+    from flapmav_env._core import thesis_mission_schedule
+    from flapmav_env.envs import TASKS
+
+    env = gym.make(f"FlapMAV-{task.capitalize()}-v0", randomize="default")
+    _, info = env.reset(seed=11)
+    offset = np.asarray(info["draw"]["initial_offset"])
+    assert np.abs(offset[:4]).max() > 0
+    # The first reference is the start position and heading: no initial step into the gains.
+    np.testing.assert_allclose(info["reference"], offset[:4], rtol=0, atol=1e-12)
+    # Without an initial offset the schedule is exactly the task's own.
+    sched = TASKS[task].schedule(np.random.default_rng(0), np.zeros(12))
+    if task == "mission":
+        assert sched == [(t, list(c)) for t, c in thesis_mission_schedule()]
+    else:
+        assert sched[0] == (0.0, [0.0, 0.0, 0.0, 0.0])
+
+
 def test_bad_actions_and_kwargs() -> None:
     env = gym.make("FlapMAV-Hover-v0").unwrapped
     env.reset(seed=0)
