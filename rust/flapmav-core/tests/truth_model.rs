@@ -70,16 +70,20 @@ fn rel_err(a: [f64; 3], b: [f64; 3]) -> f64 {
     d / (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt()
 }
 
-/// Errors vs classic RK4 at 2048 steps/beat (itself ~1e-12 from the reference
-/// vectors' adaptive solution) at 16, 32, 64, 128 steps/beat, with the
-/// observed orders between successive counts.
+/// Relative position error at `steps_per_beat` against classic RK4 at 2048
+/// steps/beat (itself ~1e-12 from the reference vectors' adaptive solution;
+/// computed once).
+fn error_at(integrator: Integrator, steps_per_beat: u32) -> f64 {
+    static REFERENCE: std::sync::OnceLock<[f64; 3]> = std::sync::OnceLock::new();
+    let reference = *REFERENCE.get_or_init(|| hover_from_rest(Integrator::Rk4, 2048));
+    rel_err(hover_from_rest(integrator, steps_per_beat), reference)
+}
+
+/// Errors at 16, 32, 64, 128 steps/beat, with the observed orders between
+/// successive counts.
 fn convergence(integrator: Integrator) -> (Vec<f64>, Vec<f64>) {
-    let reference = hover_from_rest(Integrator::Rk4, 2048);
     let ns = [16u32, 32, 64, 128];
-    let errs: Vec<f64> = ns
-        .iter()
-        .map(|&n| rel_err(hover_from_rest(integrator, n), reference))
-        .collect();
+    let errs: Vec<f64> = ns.iter().map(|&n| error_at(integrator, n)).collect();
     for (n, e) in ns.iter().zip(&errs) {
         eprintln!("{integrator:?} steps/beat {n:5}: relative position error {e:.3e}");
     }
@@ -100,10 +104,7 @@ fn classic_rk4_is_fourth_order_and_meets_1e_minus_6_at_80_steps() {
         "RK4 at 64 steps/beat unexpectedly accurate: {:e}",
         errs[2]
     );
-    let e80 = rel_err(
-        hover_from_rest(Integrator::Rk4, RK4_STEPS_PER_BEAT),
-        hover_from_rest(Integrator::Rk4, 2048),
-    );
+    let e80 = error_at(Integrator::Rk4, RK4_STEPS_PER_BEAT);
     eprintln!("Rk4 at {RK4_STEPS_PER_BEAT}: {e80:.3e}");
     assert!(e80 <= 1e-6, "RK4 default error {e80:e}");
 }
@@ -124,10 +125,7 @@ fn impulse_split_rk4_is_fourth_order_and_default_meets_1e_minus_6() {
     }
     let cfg = SimConfig::default();
     assert_eq!(cfg.integrator, Integrator::ImpulseRk4);
-    let e = rel_err(
-        hover_from_rest(cfg.integrator, cfg.steps_per_beat),
-        hover_from_rest(Integrator::Rk4, 2048),
-    );
+    let e = error_at(cfg.integrator, cfg.steps_per_beat);
     eprintln!("default ({} steps/beat): {e:.3e}", cfg.steps_per_beat);
     assert!(e <= 1e-6, "default error {e:e}");
 }
