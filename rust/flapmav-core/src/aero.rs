@@ -8,29 +8,48 @@
 //! (Eq. 2.9) and M = r_cp × F (Eq. 2.10).
 
 use crate::params::VehicleParams;
+use crate::real::{Lanes, Real};
 use crate::wingbeat::{CycleShape, Stroke, StrokeRule, Wing};
 
 /// Load vector [Fx, Fy, Fz, Mx, My, Mz] in body axes (N, N·m; moments about the CG).
 pub type Loads = [f64; 6];
 
 /// The per-vehicle constants the load formulas need, computed once from
-/// [`VehicleParams`] (a cache for the hot loop, rebuilt whenever parameters change).
+/// [`VehicleParams`] (a cache for the hot loop, rebuilt whenever parameters
+/// change; `T` = [`Lanes`] holds several vehicles' for the lockstep integrator).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AeroCoeffs {
+pub struct AeroCoeffs<T = f64> {
     /// kL (kg·m), Eq. (2.2).
-    pub k_lift: f64,
+    pub k_lift: T,
     /// kD (kg·m), Eq. (2.2).
-    pub k_drag: f64,
+    pub k_drag: T,
     /// Chordwise centre of pressure x_cp (m).
-    pub x_cp_m: f64,
+    pub x_cp_m: T,
     /// Spanwise centre of pressure y_cp (m).
-    pub y_cp_m: f64,
+    pub y_cp_m: T,
     /// sin α.
-    pub sin_alpha: f64,
+    pub sin_alpha: T,
     /// cos α.
-    pub cos_alpha: f64,
+    pub cos_alpha: T,
     /// Wing roots relative to the CG, [right, left] (m).
-    pub roots_m: [[f64; 3]; 2],
+    pub roots_m: [[T; 3]; 2],
+}
+
+impl<const L: usize> AeroCoeffs<Lanes<L>> {
+    /// Lane i holds `coeffs(i)`.
+    pub fn from_lanes(coeffs: impl Fn(usize) -> AeroCoeffs) -> Self {
+        let c: [AeroCoeffs; L] = std::array::from_fn(coeffs);
+        let lanes = |f: &dyn Fn(&AeroCoeffs) -> f64| Lanes(std::array::from_fn(|i| f(&c[i])));
+        Self {
+            k_lift: lanes(&|c| c.k_lift),
+            k_drag: lanes(&|c| c.k_drag),
+            x_cp_m: lanes(&|c| c.x_cp_m),
+            y_cp_m: lanes(&|c| c.y_cp_m),
+            sin_alpha: lanes(&|c| c.sin_alpha),
+            cos_alpha: lanes(&|c| c.cos_alpha),
+            roots_m: std::array::from_fn(|w| std::array::from_fn(|k| lanes(&|c| c.roots_m[w][k]))),
+        }
+    }
 }
 
 impl AeroCoeffs {
@@ -49,8 +68,8 @@ impl AeroCoeffs {
     }
 }
 
-#[inline]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+#[inline(always)]
+fn cross<T: Real>(a: [T; 3], b: [T; 3]) -> [T; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -77,6 +96,30 @@ pub fn wing_loads_sc(
     cos_mu: f64,
     mu_dot: f64,
 ) -> Loads {
+    wing_loads_dir(c, wing, stroke_sign(stroke), sin_mu, cos_mu, mu_dot)
+}
+
+/// +1 for the downstroke form, −1 for the upstroke form.
+#[inline]
+pub fn stroke_sign(stroke: Stroke) -> f64 {
+    match stroke {
+        Stroke::Down => 1.0,
+        Stroke::Up => -1.0,
+    }
+}
+
+/// [`wing_loads_sc`] with the stroke form given by its sign `dir` (±1), for
+/// any [`Real`] (several vehicles' wings at once with [`Lanes`]).
+/// Eq. (2.1), (2.6), (2.9), (2.10).
+#[inline(always)]
+pub fn wing_loads_dir<T: Real>(
+    c: &AeroCoeffs<T>,
+    wing: Wing,
+    dir: T,
+    sin_mu: T,
+    cos_mu: T,
+    mu_dot: T,
+) -> [T; 6] {
     let q = mu_dot * mu_dot;
     let lift = c.k_lift * q;
     let drag = c.k_drag * q;
@@ -84,19 +127,16 @@ pub fn wing_loads_sc(
         Wing::Right => 1.0,
         Wing::Left => -1.0,
     };
-    let dir = match stroke {
-        Stroke::Down => 1.0,
-        Stroke::Up => -1.0,
-    };
-    // Spar e_s and direction of motion m = dir * t (t = de_s/dmu).
-    let e_s = [0.0, side * cos_mu, sin_mu];
-    let m = [0.0, -dir * side * sin_mu, dir * cos_mu];
-    let f = [lift, -drag * m[1], -drag * m[2]];
+    // Spar e_s and direction of motion m = dir * t (t = de_s/dmu); their x
+    // components are 0 and do not enter.
+    let e_s = [cos_mu * side, sin_mu];
+    let m = [-dir * side * sin_mu, dir * cos_mu];
+    let f = [lift, -drag * m[0], -drag * m[1]];
     let root = c.roots_m[wing.index()];
     let r = [
         root[0] + c.x_cp_m * c.sin_alpha,
-        root[1] + c.y_cp_m * e_s[1] + c.x_cp_m * c.cos_alpha * m[1],
-        root[2] + c.y_cp_m * e_s[2] + c.x_cp_m * c.cos_alpha * m[2],
+        root[1] + c.y_cp_m * e_s[0] + c.x_cp_m * c.cos_alpha * m[0],
+        root[2] + c.y_cp_m * e_s[1] + c.x_cp_m * c.cos_alpha * m[1],
     ];
     let mo = cross(r, f);
     [f[0], f[1], f[2], mo[0], mo[1], mo[2]]

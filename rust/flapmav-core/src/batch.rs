@@ -1,20 +1,19 @@
 //! A batch of independent vehicles stepped together, in parallel over
-//! vehicles with rayon. Each vehicle is integrated by exactly the same
-//! sequential arithmetic whatever the batch size or thread count, so results
-//! are bit-identical for a vehicle alone, inside any batch, on any pool.
+//! vehicles with rayon, and with the default integrator in SIMD lockstep groups
+//! of [`LANES`] vehicles ([`crate::lockstep`]). Each vehicle is integrated by
+//! exactly the same sequential arithmetic whatever the batch size, grouping or
+//! thread count, so results are bit-identical for a vehicle alone, inside any
+//! batch, on any pool.
 
 use rayon::prelude::*;
 
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult};
+use crate::lockstep::{LANES, advance_vehicles};
 use crate::params::VehicleParams;
 use crate::sim::{
     Divergence, SimConfig, Until, Vehicle, check_carrier, check_state, validate_inputs,
 };
-
-/// Vehicles per rayon task: large enough to amortise scheduling, small enough
-/// to balance two cores on small batches.
-const CHUNK: usize = 8;
 
 /// A private rayon pool of `threads` threads (1–256), or `None` for the global pool.
 pub fn thread_pool(threads: Option<usize>) -> CoreResult<Option<rayon::ThreadPool>> {
@@ -163,17 +162,20 @@ impl Batch {
         v.set_params(params)
     }
 
-    fn run<F: Fn(&mut Vehicle) + Sync + Send>(&mut self, f: F) {
+    /// Advance every vehicle until `until(vehicle)`, in parallel over groups
+    /// of [`LANES`] (each a lockstep group where the integrator allows).
+    fn advance_all<U: Fn(&Vehicle) -> Until + Sync + Send>(&mut self, until: U) {
+        let cfg = self.cfg;
         let vehicles = &mut self.vehicles;
-        // One chunk's work is not worth waking a pool for (same per-vehicle arithmetic).
-        if vehicles.len() <= CHUNK {
-            vehicles.iter_mut().for_each(&f);
+        // One group's work is not worth waking a pool for (same arithmetic).
+        if vehicles.len() <= LANES {
+            advance_vehicles(vehicles, &cfg, |_, v| until(v));
             return;
         }
         let mut work = move || {
             vehicles
-                .par_chunks_mut(CHUNK)
-                .for_each(|chunk| chunk.iter_mut().for_each(&f));
+                .par_chunks_mut(LANES)
+                .for_each(|group| advance_vehicles(group, &cfg, |_, v| until(v)));
         };
         match &self.pool {
             Some(pool) => pool.install(work),
@@ -183,10 +185,7 @@ impl Batch {
 
     /// Advance every vehicle by `k` cycles of its right wing.
     pub fn step(&mut self, k: u64) {
-        let cfg = self.cfg;
-        self.run(|v| {
-            v.advance(&cfg, Until::RightCycles(k), None);
-        });
+        self.advance_all(|_| Until::RightCycles(k));
     }
 
     /// Advance every vehicle by `duration_s` seconds of flight.
@@ -197,11 +196,7 @@ impl Batch {
                 format!("must be in [0, 1e4] s, got {duration_s}"),
             ));
         }
-        let cfg = self.cfg;
-        self.run(|v| {
-            let t_end = v.time_s() + duration_s;
-            v.advance(&cfg, Until::Time(t_end), None);
-        });
+        self.advance_all(|v| Until::Time(v.time_s() + duration_s));
         Ok(())
     }
 

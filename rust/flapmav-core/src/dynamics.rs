@@ -6,6 +6,7 @@
 
 use crate::aero::Loads;
 use crate::params::VehicleParams;
+use crate::real::{Lanes, Real};
 
 /// The 12-component flight state.
 pub type State = [f64; 12];
@@ -15,18 +16,34 @@ pub const STATE_NAMES: [&str; 12] = [
     "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
 ];
 
-/// Mass properties the flight equations need.
+/// Mass properties the flight equations need (`T` = [`Lanes`] holds several
+/// vehicles' for the lockstep integrator).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RigidBody {
+pub struct RigidBody<T = f64> {
     /// Mass m (kg).
-    pub mass_kg: f64,
+    pub mass_kg: T,
     /// Gravity g (m/s²).
-    pub gravity_m_s2: f64,
+    pub gravity_m_s2: T,
     /// Diagonal inertia [J_xx, J_yy, J_zz] (kg·m²).
-    pub inertia_kg_m2: [f64; 3],
+    pub inertia_kg_m2: [T; 3],
     /// 1/m and 1/J (divisions hoisted out of the hot loop).
-    inv_mass: f64,
-    inv_inertia: [f64; 3],
+    inv_mass: T,
+    inv_inertia: [T; 3],
+}
+
+impl<const L: usize> RigidBody<Lanes<L>> {
+    /// Lane i holds `body(i)`.
+    pub fn from_lanes(body: impl Fn(usize) -> RigidBody) -> Self {
+        let b: [RigidBody; L] = std::array::from_fn(body);
+        let lanes = |f: &dyn Fn(&RigidBody) -> f64| Lanes(std::array::from_fn(|i| f(&b[i])));
+        Self {
+            mass_kg: lanes(&|b| b.mass_kg),
+            gravity_m_s2: lanes(&|b| b.gravity_m_s2),
+            inertia_kg_m2: std::array::from_fn(|k| lanes(&|b| b.inertia_kg_m2[k])),
+            inv_mass: lanes(&|b| b.inv_mass),
+            inv_inertia: std::array::from_fn(|k| lanes(&|b| b.inv_inertia[k])),
+        }
+    }
 }
 
 impl RigidBody {
@@ -43,10 +60,10 @@ impl RigidBody {
     }
 }
 
-impl RigidBody {
+impl<T: Real> RigidBody<T> {
     /// Body accelerations [F/m, J⁻¹M] produced by `loads` (Eq. 5.1).
-    #[inline]
-    pub fn accelerations(&self, loads: &Loads) -> [f64; 6] {
+    #[inline(always)]
+    pub fn accelerations(&self, loads: &[T; 6]) -> [T; 6] {
         let [ix, iy, iz] = self.inv_inertia;
         [
             loads[0] * self.inv_mass,
@@ -87,19 +104,20 @@ pub fn euler_rate_matrix(theta: f64, psi: f64) -> [[f64; 3]; 3] {
 /// velocity ṗ = Rᵀ v and Euler rates Φ̇ = E ω. Both are linear, so they also map
 /// integrals of v and ω.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KinematicMaps {
+pub struct KinematicMaps<T = f64> {
     /// Rᵀ (row-major): inertial from body.
-    pub rt: [[f64; 3]; 3],
+    pub rt: [[T; 3]; 3],
     /// E(θ, ψ) (row-major).
-    pub e: [[f64; 3]; 3],
+    pub e: [[T; 3]; 3],
 }
 
-impl KinematicMaps {
+impl<T: Real> KinematicMaps<T> {
     /// The maps at the attitude whose (sin, cos) of φ, θ, ψ are `sc`.
-    #[inline]
-    pub fn new(sc: &[(f64, f64); 3]) -> Self {
+    #[inline(always)]
+    pub fn new(sc: &[(T, T); 3]) -> Self {
         let [(sf, cf), (st, ct), (sp, cp)] = *sc;
-        let inv_ct = 1.0 / ct;
+        let inv_ct = T::splat(1.0) / ct;
+        let (zero, one) = (T::splat(0.0), T::splat(1.0));
         Self {
             rt: [
                 [cp * ct, -sp * ct, st],
@@ -107,17 +125,17 @@ impl KinematicMaps {
                 [sp * sf - cp * st * cf, cp * sf + sp * st * cf, ct * cf],
             ],
             e: [
-                [cp * inv_ct, -sp * inv_ct, 0.0],
-                [sp, cp, 0.0],
-                [-cp * st * inv_ct, sp * st * inv_ct, 1.0],
+                [cp * inv_ct, -sp * inv_ct, zero],
+                [sp, cp, zero],
+                [-cp * st * inv_ct, sp * st * inv_ct, one],
             ],
         }
     }
 
     /// [Rᵀ a[0..3], E a[3..6]] of a stacked body (velocity, rate) 6-vector.
-    #[inline]
-    pub fn apply(&self, a: &[f64; 6]) -> [f64; 6] {
-        let m = |m: &[[f64; 3]; 3], o: usize, i: usize| {
+    #[inline(always)]
+    pub fn apply(&self, a: &[T; 6]) -> [T; 6] {
+        let m = |m: &[[T; 3]; 3], o: usize, i: usize| {
             m[i][0] * a[o] + m[i][1] * a[o + 1] + m[i][2] * a[o + 2]
         };
         [
@@ -146,13 +164,13 @@ pub fn attitude_sin_cos(x: &State) -> [(f64, f64); 3] {
 
 /// [`state_derivative`] with the attitude's (sin, cos) supplied by the caller
 /// (the integrator derives the RK stages' from the step's by angle addition).
-#[inline]
-pub fn state_derivative_with(
-    body: &RigidBody,
-    x: &State,
-    loads: &Loads,
-    sc: &[(f64, f64); 3],
-) -> State {
+#[inline(always)]
+pub fn state_derivative_with<T: Real>(
+    body: &RigidBody<T>,
+    x: &[T; 12],
+    loads: &[T; 6],
+    sc: &[(T, T); 3],
+) -> [T; 12] {
     let [_, _, _, _, _, _, u, v, w, p, q, r] = *x;
     let [(sf, cf), (st, ct), (sp, cp)] = *sc;
     // Rows of R = R_I^B (Eq. 5.2).
@@ -170,7 +188,7 @@ pub fn state_derivative_with(
     let yd = r01 * u + r11 * v + r21 * w;
     let zd = r02 * u + r12 * v + r22 * w;
     // Euler kinematics.
-    let inv_ct = 1.0 / ct;
+    let inv_ct = T::splat(1.0) / ct;
     let phid = (cp * p - sp * q) * inv_ct;
     let thetad = sp * p + cp * q;
     let psid = (-cp * p + sp * q) * st * inv_ct + r;

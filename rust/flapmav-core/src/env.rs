@@ -7,6 +7,8 @@
 //! task's state (the thesis prefilters and integrators, which are also the
 //! LQI controller's state, so the residual base is exactly the thesis controller).
 
+use std::borrow::{Borrow, BorrowMut};
+
 use rayon::prelude::*;
 
 use crate::cdm::TRIM_INPUTS;
@@ -15,6 +17,7 @@ use crate::control::{
 };
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult};
+use crate::lockstep::{LANES, advance_vehicles};
 use crate::mission::{Schedule, measure};
 use crate::params::VehicleParams;
 use crate::sim::{SimConfig, Until, Vehicle};
@@ -457,10 +460,9 @@ impl EnvCore {
         let slots = &mut self.slots;
         let mut work = move || {
             slots
-                .par_iter_mut()
-                .zip(actions.par_iter())
-                .with_min_len(4)
-                .for_each(|(s, a)| step_slot(s, a, &design, &sim, &cfg));
+                .par_chunks_mut(LANES)
+                .zip(actions.par_chunks(LANES))
+                .for_each(|(group, acts)| step_group(group, acts, &design, &sim, &cfg));
         };
         match &self.pool {
             Some(p) => p.install(work),
@@ -470,77 +472,144 @@ impl EnvCore {
     }
 }
 
-fn step_slot(
-    s: &mut Slot,
-    a: &[f64; 6],
+impl Borrow<Vehicle> for Slot {
+    fn borrow(&self) -> &Vehicle {
+        &self.vehicle
+    }
+}
+
+impl BorrowMut<Vehicle> for Slot {
+    fn borrow_mut(&mut self) -> &mut Vehicle {
+        &mut self.vehicle
+    }
+}
+
+/// What one env step accumulates over its wingbeats.
+#[derive(Debug, Clone, Copy)]
+struct StepAcc {
+    terms: [f64; 6],
+    termination: Option<Termination>,
+    saturated: bool,
+    beats: u32,
+    inputs: [f64; 6],
+}
+
+/// One env step of a group of slots: each wingbeat, every running slot sets
+/// its inputs, the group's vehicles fly the beat together (in lockstep, see
+/// [`advance_vehicles`]), then each slot's controller and reward take it.
+fn step_group(
+    group: &mut [Slot],
+    acts: &[[f64; 6]],
     design: &ControllerDesign,
     sim: &SimConfig,
     cfg: &EnvConfig,
 ) {
-    let w = &cfg.reward;
-    let mut terms = [0.0; 6];
-    let mut termination = None;
-    let mut saturated = false;
-    let mut beats = 0u32;
-    let mut inputs = s.last_inputs;
+    let mut accs: Vec<StepAcc> = group
+        .iter()
+        .map(|s| StepAcc {
+            terms: [0.0; 6],
+            termination: None,
+            saturated: false,
+            beats: 0,
+            inputs: s.last_inputs,
+        })
+        .collect();
+    let mut fly = vec![false; group.len()];
     for _ in 0..cfg.wingbeats_per_step {
-        let mut u = match cfg.mode {
-            ControlMode::Residual => {
-                let sc = &cfg.residual_scale;
-                let v = [sc[0] * a[0], sc[1] * a[1], sc[2] * a[2], sc[3] * a[3]];
-                let du = design.input_correction(&v, &[sc[4] * a[4], sc[5] * a[5]]);
-                std::array::from_fn(|k| s.base.inputs[k] + du[k])
-            }
-            ControlMode::Direct => {
-                std::array::from_fn(|k| cfg.direct_center[k] + cfg.direct_half_range[k] * a[k])
-            }
-        };
-        saturated |= design.config.limits.clip(&mut u) | s.base.saturated;
-        inputs = u;
-        if s.vehicle.set_inputs(&u).is_err() {
-            termination = Some(Termination::Diverged);
+        for (i, s) in group.iter_mut().enumerate() {
+            fly[i] =
+                accs[i].termination.is_none() && begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
+        }
+        if !fly.iter().any(|&f| f) {
             break;
         }
-        s.vehicle.advance(sim, Until::RightCycles(1), None);
-        beats += 1;
-        if s.vehicle.divergence().is_some() {
-            termination = Some(Termination::Diverged);
-            break;
-        }
-        let t = s.vehicle.time_s();
-        let cmd = s.schedule.command_at(t);
-        let measured =
-            measure(&s.vehicle, Wing::Right, cfg.measurement).unwrap_or(*s.vehicle.state());
-        s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
-        s.measured = measured;
-        s.base = design.allocate(&s.coords);
-        // Reward terms of this beat on the true state.
-        let x = s.vehicle.state();
-        let r = s.coords.reference;
-        let e = [x[0] - r[0], x[1] - r[1], x[2] - r[2]];
-        let e_pos = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
-        let e_phi = x[3] - r[3];
-        terms[0] += (-(e_pos / w.position_scale_m).powi(2)).exp();
-        terms[1] += w.heading_weight * (-(e_phi / w.heading_scale_rad).powi(2)).exp();
-        terms[2] -= w.attitude_weight * (x[4] * x[4] + x[5] * x[5])
-            / (w.attitude_scale_rad * w.attitude_scale_rad);
-        let lim = &cfg.limits;
-        termination = if !x.iter().all(|v| v.is_finite()) {
-            Some(Termination::Diverged)
-        } else if e_pos > lim.max_position_error_m {
-            Some(Termination::PositionError)
-        } else if x[4].abs() > lim.max_tilt_rad || x[5].abs() > lim.max_tilt_rad {
-            Some(Termination::Tilt)
-        } else if x[9..].iter().any(|v| v.abs() > lim.max_rate_rad_s) {
-            Some(Termination::Rate)
-        } else {
-            None
-        };
-        if termination.is_some() {
-            break;
+        advance_vehicles(group, sim, |i, _| Until::RightCycles(u64::from(fly[i])));
+        for (i, s) in group.iter_mut().enumerate() {
+            if fly[i] {
+                end_beat(s, design, cfg, &mut accs[i]);
+            }
         }
     }
-    let nb = f64::from(beats.max(1));
+    for ((s, a), acc) in group.iter_mut().zip(acts).zip(&accs) {
+        finish_step(s, a, cfg, acc);
+    }
+}
+
+/// The beat's inputs (LQI base + residual, or direct), clipped and set.
+/// Returns false (and ends the episode) if they cannot be set.
+fn begin_beat(
+    s: &mut Slot,
+    a: &[f64; 6],
+    design: &ControllerDesign,
+    cfg: &EnvConfig,
+    acc: &mut StepAcc,
+) -> bool {
+    let mut u = match cfg.mode {
+        ControlMode::Residual => {
+            let sc = &cfg.residual_scale;
+            let v = [sc[0] * a[0], sc[1] * a[1], sc[2] * a[2], sc[3] * a[3]];
+            let du = design.input_correction(&v, &[sc[4] * a[4], sc[5] * a[5]]);
+            std::array::from_fn(|k| s.base.inputs[k] + du[k])
+        }
+        ControlMode::Direct => {
+            std::array::from_fn(|k| cfg.direct_center[k] + cfg.direct_half_range[k] * a[k])
+        }
+    };
+    acc.saturated |= design.config.limits.clip(&mut u) | s.base.saturated;
+    acc.inputs = u;
+    if s.vehicle.set_inputs(&u).is_err() {
+        acc.termination = Some(Termination::Diverged);
+        return false;
+    }
+    true
+}
+
+/// After a flown beat: the controller update, the beat's reward terms, termination.
+fn end_beat(s: &mut Slot, design: &ControllerDesign, cfg: &EnvConfig, acc: &mut StepAcc) {
+    let w = &cfg.reward;
+    acc.beats += 1;
+    if s.vehicle.divergence().is_some() {
+        acc.termination = Some(Termination::Diverged);
+        return;
+    }
+    let t = s.vehicle.time_s();
+    let cmd = s.schedule.command_at(t);
+    let measured = measure(&s.vehicle, Wing::Right, cfg.measurement).unwrap_or(*s.vehicle.state());
+    s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
+    s.measured = measured;
+    s.base = design.allocate(&s.coords);
+    // Reward terms of this beat on the true state.
+    let x = s.vehicle.state();
+    let r = s.coords.reference;
+    let e = [x[0] - r[0], x[1] - r[1], x[2] - r[2]];
+    let e_pos = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    let e_phi = x[3] - r[3];
+    let terms = &mut acc.terms;
+    terms[0] += (-(e_pos / w.position_scale_m).powi(2)).exp();
+    terms[1] += w.heading_weight * (-(e_phi / w.heading_scale_rad).powi(2)).exp();
+    terms[2] -= w.attitude_weight * (x[4] * x[4] + x[5] * x[5])
+        / (w.attitude_scale_rad * w.attitude_scale_rad);
+    let lim = &cfg.limits;
+    acc.termination = if !x.iter().all(|v| v.is_finite()) {
+        Some(Termination::Diverged)
+    } else if e_pos > lim.max_position_error_m {
+        Some(Termination::PositionError)
+    } else if x[4].abs() > lim.max_tilt_rad || x[5].abs() > lim.max_tilt_rad {
+        Some(Termination::Tilt)
+    } else if x[9..].iter().any(|v| v.abs() > lim.max_rate_rad_s) {
+        Some(Termination::Rate)
+    } else {
+        None
+    };
+}
+
+/// The step's reward (beat means, effort, smoothness, crash) and report.
+fn finish_step(s: &mut Slot, a: &[f64; 6], cfg: &EnvConfig, acc: &StepAcc) {
+    let w = &cfg.reward;
+    let mut terms = acc.terms;
+    let termination = acc.termination;
+    let inputs = acc.inputs;
+    let nb = f64::from(acc.beats.max(1));
     for t in &mut terms[..3] {
         *t /= nb;
     }
@@ -571,7 +640,7 @@ fn step_slot(
         command: s.schedule.command_at(t),
         inputs,
         base_inputs: s.base.inputs,
-        saturated,
+        saturated: acc.saturated,
         time_s: t,
     };
 }

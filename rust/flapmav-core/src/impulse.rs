@@ -18,8 +18,8 @@
 //! 3-point Gauss–Legendre quadrature on each half step (exact for loads that
 //! are polynomials of degree ≤ 4 in τ), which is where the load evaluations go.
 
-use crate::dynamics::{KinematicMaps, RigidBody, State, state_derivative_with};
-use crate::trig::sin_cos_near;
+use crate::dynamics::{KinematicMaps, RigidBody, state_derivative_with};
+use crate::real::{Real, build};
 
 /// A K-point Gauss–Legendre rule on one step [0, 1] with the extra weights the
 /// split step needs: the end impulses use the Gauss weights (Z(h) exact for
@@ -56,31 +56,44 @@ pub const RULE3: StepRule<3> = StepRule {
 
 /// Impulses of the loads over one step: Z, W at the half step and at the end,
 /// and V = ∫₀^h W (for the exact state integral).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Impulses {
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Impulses<T = f64> {
     /// Z(h/2).
-    pub z_half: [f64; 6],
+    pub z_half: [T; 6],
     /// W(h/2).
-    pub w_half: [f64; 6],
+    pub w_half: [T; 6],
     /// Z(h).
-    pub z_end: [f64; 6],
+    pub z_end: [T; 6],
     /// W(h).
-    pub w_end: [f64; 6],
+    pub w_end: [T; 6],
     /// V(h) = ∫₀^h W.
-    pub v_end: [f64; 6],
+    pub v_end: [T; 6],
 }
 
-impl Impulses {
+impl<T: Real> Default for Impulses<T> {
+    fn default() -> Self {
+        let z = [T::splat(0.0); 6];
+        Self {
+            z_half: z,
+            w_half: z,
+            z_end: z,
+            w_end: z,
+            v_end: z,
+        }
+    }
+}
+
+impl<T: Real> Impulses<T> {
     /// From the body accelerations `acc` at the rule's nodes of a step of length `h`.
-    #[inline]
-    pub fn from_nodes<const K: usize>(rule: &StepRule<K>, h: f64, acc: &[[f64; 6]; K]) -> Self {
+    #[inline(always)]
+    pub fn from_nodes<const K: usize>(rule: &StepRule<K>, h: T, acc: &[[T; 6]; K]) -> Self {
         let h2 = h * h;
         let mut out = Self::default();
         for (i, a) in acc.iter().enumerate() {
             let w = rule.weights[i];
             let r = 1.0 - rule.nodes[i];
             let (zh, wh) = (h * rule.z_half[i], h2 * rule.w_half[i]);
-            let (ze, we, ve) = (h * w, h2 * w * r, 0.5 * h2 * h * w * r * r);
+            let (ze, we, ve) = (h * w, h2 * w * r, h2 * 0.5 * h * w * r * r);
             for (k, &ak) in a.iter().enumerate() {
                 out.z_half[k] += zh * ak;
                 out.w_half[k] += wh * ak;
@@ -94,8 +107,8 @@ impl Impulses {
 }
 
 /// S(τ) = [R₀ᵀ W_v, E₀ W_ω, Z_v, Z_ω] from Z(τ), W(τ) and the frozen maps.
-#[inline]
-pub fn impulse_state(maps: &KinematicMaps, z: &[f64; 6], w: &[f64; 6]) -> State {
+#[inline(always)]
+pub fn impulse_state<T: Real>(maps: &KinematicMaps<T>, z: &[T; 6], w: &[T; 6]) -> [T; 12] {
     let k = maps.apply(w);
     [
         k[0], k[1], k[2], k[3], k[4], k[5], z[0], z[1], z[2], z[3], z[4], z[5],
@@ -103,15 +116,15 @@ pub fn impulse_state(maps: &KinematicMaps, z: &[f64; 6], w: &[f64; 6]) -> State 
 }
 
 /// ẏ = N(x) − [R₀ᵀ Z_v, E₀ Z_ω, 0, 0] at the full state `x`.
-#[inline]
-fn split_rhs(
-    body: &RigidBody,
-    x: &State,
-    sc: &[(f64, f64); 3],
-    maps: &KinematicMaps,
-    z: &[f64; 6],
-) -> State {
-    let mut d = state_derivative_with(body, x, &[0.0; 6], sc);
+#[inline(always)]
+fn split_rhs<T: Real>(
+    body: &RigidBody<T>,
+    x: &[T; 12],
+    sc: &[(T, T); 3],
+    maps: &KinematicMaps<T>,
+    z: &[T; 6],
+) -> [T; 12] {
+    let mut d = state_derivative_with(body, x, &[T::splat(0.0); 6], sc);
     let k = maps.apply(z);
     for j in 0..6 {
         d[j] -= k[j];
@@ -121,49 +134,44 @@ fn split_rhs(
 
 /// The result of one impulse-split step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SplitStep {
+pub struct SplitStep<T = f64> {
     /// State at the step end.
-    pub x_end: State,
+    pub x_end: [T; 12],
     /// ∫₀^h x dτ (exact for the method's solution).
-    pub integral: State,
+    pub integral: [T; 12],
     /// ẏ at the step start (for dense output).
-    pub y_rate_start: State,
+    pub y_rate_start: [T; 12],
     /// The kinematic maps frozen at the step start.
-    pub maps: KinematicMaps,
+    pub maps: KinematicMaps<T>,
 }
 
 /// One RK4 step of length `h` on y = x − S from `x0` (whose attitude trig is `sc0`).
-#[inline]
-pub fn split_rk4_step(
-    body: &RigidBody,
-    x0: &State,
-    sc0: &[(f64, f64); 3],
-    h: f64,
-    imp: &Impulses,
-) -> SplitStep {
-    let stage_sc = |xs: &State| -> [(f64, f64); 3] {
-        std::array::from_fn(|k| sin_cos_near(sc0[k].0, sc0[k].1, x0[3 + k], xs[3 + k] - x0[3 + k]))
-    };
+#[inline(always)]
+pub fn split_rk4_step<T: Real>(
+    body: &RigidBody<T>,
+    x0: &[T; 12],
+    sc0: &[(T, T); 3],
+    h: T,
+    imp: &Impulses<T>,
+) -> SplitStep<T> {
     let maps = KinematicMaps::new(sc0);
     let s_half = impulse_state(&maps, &imp.z_half, &imp.w_half);
     let s_end = impulse_state(&maps, &imp.z_end, &imp.w_end);
-    let k1 = state_derivative_with(body, x0, &[0.0; 6], sc0);
-    let y2: State = std::array::from_fn(|j| x0[j] + 0.5 * h * k1[j]);
-    let x2: State = std::array::from_fn(|j| y2[j] + s_half[j]);
-    let k2 = split_rhs(body, &x2, &stage_sc(&x2), &maps, &imp.z_half);
-    let y3: State = std::array::from_fn(|j| x0[j] + 0.5 * h * k2[j]);
-    let x3: State = std::array::from_fn(|j| y3[j] + s_half[j]);
-    let k3 = split_rhs(body, &x3, &stage_sc(&x3), &maps, &imp.z_half);
-    let y4: State = std::array::from_fn(|j| x0[j] + h * k3[j]);
-    let x4: State = std::array::from_fn(|j| y4[j] + s_end[j]);
-    let k4 = split_rhs(body, &x4, &stage_sc(&x4), &maps, &imp.z_end);
+    let half_h = h * 0.5;
+    let k1 = state_derivative_with(body, x0, &[T::splat(0.0); 6], sc0);
+    let y2: [T; 12] = build(|j| x0[j] + half_h * k1[j]);
+    let x2: [T; 12] = build(|j| y2[j] + s_half[j]);
+    let k2 = split_rhs(body, &x2, &near_attitude(sc0, x0, &x2), &maps, &imp.z_half);
+    let y3: [T; 12] = build(|j| x0[j] + half_h * k2[j]);
+    let x3: [T; 12] = build(|j| y3[j] + s_half[j]);
+    let k3 = split_rhs(body, &x3, &near_attitude(sc0, x0, &x3), &maps, &imp.z_half);
+    let y4: [T; 12] = build(|j| x0[j] + h * k3[j]);
+    let x4: [T; 12] = build(|j| y4[j] + s_end[j]);
+    let k4 = split_rhs(body, &x4, &near_attitude(sc0, x0, &x4), &maps, &imp.z_end);
     let s_int = impulse_state(&maps, &imp.w_end, &imp.v_end);
-    let mut x_end = [0.0; 12];
-    let mut integral = [0.0; 12];
-    for j in 0..12 {
-        x_end[j] = x0[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) + s_end[j];
-        integral[j] = h / 6.0 * (x0[j] + 2.0 * y2[j] + 2.0 * y3[j] + y4[j]) + s_int[j];
-    }
+    let sixth_h = h / 6.0;
+    let x_end = build(|j| x0[j] + sixth_h * (k1[j] + k2[j] * 2.0 + k3[j] * 2.0 + k4[j]) + s_end[j]);
+    let integral = build(|j| sixth_h * (x0[j] + y2[j] * 2.0 + y3[j] * 2.0 + y4[j]) + s_int[j]);
     SplitStep {
         x_end,
         integral,
@@ -172,15 +180,25 @@ pub fn split_rk4_step(
     }
 }
 
+/// (sin, cos) of the attitude of `x` from those of the nearby `x0` (angle addition).
+#[inline(always)]
+pub fn near_attitude<T: Real>(sc0: &[(T, T); 3], x0: &[T; 12], x: &[T; 12]) -> [(T, T); 3] {
+    let mut out = *sc0;
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = T::sin_cos_near(sc0[k].0, sc0[k].1, x0[3 + k], x[3 + k] - x0[3 + k]);
+    }
+    out
+}
+
 /// ẏ at the step end (for dense output): N(x_end) − P(h).
 #[inline]
-pub fn split_rate_end(
-    body: &RigidBody,
-    x_end: &State,
-    sc_end: &[(f64, f64); 3],
-    maps: &KinematicMaps,
-    imp: &Impulses,
-) -> State {
+pub fn split_rate_end<T: Real>(
+    body: &RigidBody<T>,
+    x_end: &[T; 12],
+    sc_end: &[(T, T); 3],
+    maps: &KinematicMaps<T>,
+    imp: &Impulses<T>,
+) -> [T; 12] {
     split_rhs(body, x_end, sc_end, maps, &imp.z_end)
 }
 
@@ -231,7 +249,7 @@ mod tests {
     /// With no loads the split step is classic RK4 on the load-free equations.
     #[test]
     fn zero_loads_reduce_to_classic_rk4() {
-        use crate::dynamics::attitude_sin_cos;
+        use crate::dynamics::{State, attitude_sin_cos};
         use crate::params::VehicleParams;
         let body = RigidBody::new(&VehicleParams::nominal());
         let x0: State = [

@@ -21,7 +21,9 @@
 //! - [`riccati`], [`control`]: the LQI controller of Sec. 6.3; [`mission`]: closed-loop flights (Ch. 7);
 //! - [`env`](mod@env): the RL task (actions, LQI base, observation, reward, termination);
 //! - [`impulse`]: the impulse-split RK4 step (the default integrator);
-//! - [`sim`]: segment-aligned time stepping of one vehicle; [`batch`]: many in parallel.
+//! - [`real`]: the number type that runs that step on one vehicle or on several in SIMD lockstep;
+//! - [`sim`]: segment-aligned time stepping of one vehicle; [`lockstep`]: several in SIMD
+//!   lanes; [`batch`]: many in parallel.
 
 pub mod aero;
 pub mod averaging;
@@ -33,10 +35,12 @@ pub mod env;
 pub mod error;
 pub mod impulse;
 pub mod limit_cycle;
+pub mod lockstep;
 pub mod mission;
 pub mod normal_form;
 pub mod params;
 pub mod quadrature;
+pub mod real;
 pub mod riccati;
 pub mod sim;
 pub mod trig;

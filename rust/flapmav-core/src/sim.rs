@@ -11,16 +11,19 @@
 
 use std::f64::consts::TAU;
 
-use crate::aero::{AeroCoeffs, Loads, wing_loads_at, wing_loads_sc};
+use crate::aero::{AeroCoeffs, Loads, stroke_sign, wing_loads_at, wing_loads_dir};
 use crate::averaging::cycle_average_closed_form;
 use crate::dynamics::{
     RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with,
 };
 use crate::error::{CoreError, CoreResult};
-use crate::impulse::{Impulses, RULE3, impulse_state, split_rate_end, split_rk4_step};
+use crate::impulse::{
+    Impulses, RULE3, SplitStep, impulse_state, near_attitude, split_rate_end, split_rk4_step,
+};
 use crate::params::VehicleParams;
+use crate::real::{Real, build};
 use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
-use crate::wingbeat::{CycleShape, Stroke, StrokeRule, Wing, WingInputs};
+use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
 
 /// Which load model drives the flight equations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -364,127 +367,195 @@ impl Vehicle {
         samples_per_beat: Option<u32>,
     ) -> Vec<(f64, State)> {
         let mut record = Vec::new();
-        let start_cycles = self.wings[0].cycles;
-        self.last_wrapped = [false; 2];
-        let n_beat = f64::from(cfg.steps_per_beat);
+        let start = self.begin_advance();
         let sample_dphi = samples_per_beat.map(|s| TAU / f64::from(s.max(1)));
-        while self.divergence.is_none() {
-            match until {
-                Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => break,
-                Until::Time(t_end) if self.time_s >= t_end => break,
-                Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => break,
-                _ => {}
-            }
-            for w in 0..2 {
-                if self.wings[w].phase_rad == 0.0 {
-                    self.latch(w, cfg);
-                }
-            }
-            // Next stop of each wing: its next segment boundary (or sample phase).
-            let mut seg = [0usize; 2];
-            let mut next = [0.0f64; 2];
-            let mut dt_w = [0.0f64; 2];
-            let mut omega = [0.0f64; 2];
-            for w in 0..2 {
-                let ws = &self.wings[w];
-                omega[w] = self.carrier_rad_s * (1.0 + ws.active.u);
-                seg[w] = ws.shape.segment_of(ws.phase_rad);
-                next[w] = ws.shape.bounds[seg[w] + 1];
-                dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
-            }
-            let mut dt = dt_w[0].min(dt_w[1]);
-            let mut hits_end = false;
-            if let Until::Time(t_end) = until {
-                if t_end - self.time_s <= dt {
-                    dt = t_end - self.time_s;
-                    hits_end = true;
-                }
-            }
-            let h_max = (TAU / omega[0].max(omega[1])) / n_beat;
-            let n = ((dt / h_max) - 1e-9).ceil().max(1.0) as u32;
-            let before = self.state;
-            // Sample offsets of the right wing's phases j·2π/S inside (0, dt].
-            let mut sample_taus = Vec::new();
-            if let Some(d) = sample_dphi {
-                let phase0 = self.wings[0].phase_rad;
-                let mut j = (phase0 / d).floor() + 1.0;
-                loop {
-                    let tau = (j * d - phase0) / omega[0];
-                    if tau > dt * (1.0 + 1e-12) {
-                        break;
-                    }
-                    // A sample on the interval start was taken as the previous interval's end.
-                    if tau > 1e-12 * TAU / omega[0] {
-                        sample_taus.push(tau.min(dt));
-                    }
-                    j += 1.0;
-                }
-            }
-            let (integral, samples) =
-                self.integrate_interval(cfg, &seg, &omega, dt, n, &sample_taus);
-            let t_start = self.time_s;
-            for ws in &mut self.wings {
-                for (r, i) in ws.stats.running_integral.iter_mut().zip(&integral) {
-                    *r += i;
-                }
-                ws.stats.running_duration_s += dt;
-            }
-            // Advance phases; snap a wing that reached its stop to the exact value.
-            for w in 0..2 {
-                let period = TAU / omega[w];
-                let ws = &mut self.wings[w];
-                if dt_w[w] - dt <= 1e-12 * period {
-                    if next[w] >= TAU {
-                        ws.phase_rad = 0.0;
-                        ws.cycles += 1;
-                        self.last_wrapped[w] = true;
-                        let st = &mut ws.stats;
-                        st.last_integral = st.running_integral;
-                        st.last_duration_s = st.running_duration_s;
-                        st.running_integral = [0.0; 12];
-                        st.running_duration_s = 0.0;
-                        st.last_start_state = st.start_state;
-                        st.start_state = self.state;
-                    } else {
-                        ws.phase_rad = next[w];
-                    }
-                } else {
-                    ws.phase_rad += omega[w] * dt;
-                }
-            }
-            self.time_s = match until {
-                Until::Time(t_end) if hits_end => t_end,
-                _ => self.time_s + dt,
+        while let Some(iv) = self.plan_interval(cfg, until, start) {
+            let sample_taus = match sample_dphi {
+                Some(d) => self.sample_offsets(&iv, d),
+                None => Vec::new(),
             };
-            if let Some(reason) = diverged(&self.state) {
-                self.state = before;
-                self.divergence = Some(reason);
-                break;
+            let t_start = self.time_s;
+            let (x_end, integral, samples) = self.integrate_interval(cfg, &iv, &sample_taus);
+            if self.finish_interval(&iv, x_end, &integral, until) {
+                record.extend(samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
             }
-            record.extend(samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
         }
         record
     }
 
-    /// `n` steps over an interval of length `dt` inside which no wing crosses a
-    /// segment boundary. Returns ∫ state dt over the interval (exact for the
+    /// Mass properties (derived from the parameters).
+    pub(crate) fn body(&self) -> &RigidBody {
+        &self.body
+    }
+
+    /// Load-formula constants (derived from the parameters).
+    pub(crate) fn coeffs(&self) -> &AeroCoeffs {
+        &self.coeffs
+    }
+
+    /// Both wings' load nodes in interval `iv`, at `offsets_s[i] + j·stride_s` (s).
+    #[inline]
+    pub(crate) fn wing_nodes<const K: usize>(
+        &self,
+        cfg: &SimConfig,
+        iv: &Interval,
+        offsets_s: [f64; K],
+        stride_s: f64,
+    ) -> [WingNodes<f64, K>; 2] {
+        std::array::from_fn(|w| WingNodes::new(self, cfg, iv, w, offsets_s, stride_s))
+    }
+
+    /// Start an advance: clears the wrap flags; returns the right wing's cycle count.
+    pub(crate) fn begin_advance(&mut self) -> u64 {
+        self.last_wrapped = [false; 2];
+        self.wings[0].cycles
+    }
+
+    /// The next interval to integrate (latching new cycles' inputs), or `None`
+    /// if `until` is reached (counted from `start_cycles`) or the vehicle diverged.
+    #[inline]
+    pub(crate) fn plan_interval(
+        &mut self,
+        cfg: &SimConfig,
+        until: Until,
+        start_cycles: u64,
+    ) -> Option<Interval> {
+        if self.divergence.is_some() {
+            return None;
+        }
+        match until {
+            Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => return None,
+            Until::Time(t_end) if self.time_s >= t_end => return None,
+            Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => return None,
+            _ => {}
+        }
+        for w in 0..2 {
+            if self.wings[w].phase_rad == 0.0 {
+                self.latch(w, cfg);
+            }
+        }
+        // Next stop of each wing: its next segment boundary.
+        let mut seg = [0usize; 2];
+        let mut next = [0.0f64; 2];
+        let mut dt_w = [0.0f64; 2];
+        let mut omega = [0.0f64; 2];
+        for w in 0..2 {
+            let ws = &self.wings[w];
+            omega[w] = self.carrier_rad_s * (1.0 + ws.active.u);
+            seg[w] = ws.shape.segment_of(ws.phase_rad);
+            next[w] = ws.shape.bounds[seg[w] + 1];
+            dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
+        }
+        let mut dt = dt_w[0].min(dt_w[1]);
+        let mut hits_end = false;
+        if let Until::Time(t_end) = until {
+            if t_end - self.time_s <= dt {
+                dt = t_end - self.time_s;
+                hits_end = true;
+            }
+        }
+        let h_max = (TAU / omega[0].max(omega[1])) / f64::from(cfg.steps_per_beat);
+        let n = ((dt / h_max) - 1e-9).ceil().max(1.0) as u32;
+        Some(Interval {
+            seg,
+            omega,
+            next,
+            dt_w,
+            dt,
+            hits_end,
+            n,
+        })
+    }
+
+    /// Offsets in (0, dt] of the right wing's sample phases j·`dphi` inside `iv`.
+    fn sample_offsets(&self, iv: &Interval, dphi: f64) -> Vec<f64> {
+        let mut taus = Vec::new();
+        let phase0 = self.wings[0].phase_rad;
+        let omega = iv.omega[0];
+        let mut j = (phase0 / dphi).floor() + 1.0;
+        loop {
+            let tau = (j * dphi - phase0) / omega;
+            if tau > iv.dt * (1.0 + 1e-12) {
+                break;
+            }
+            // A sample on the interval start was taken as the previous interval's end.
+            if tau > 1e-12 * TAU / omega {
+                taus.push(tau.min(iv.dt));
+            }
+            j += 1.0;
+        }
+        taus
+    }
+
+    /// Take the interval's end state `x_end` and state integral: cycle
+    /// bookkeeping, phases, time, divergence check (a diverged vehicle keeps its
+    /// state from before the interval). Returns false if it diverged.
+    #[inline]
+    pub(crate) fn finish_interval(
+        &mut self,
+        iv: &Interval,
+        x_end: State,
+        integral: &State,
+        until: Until,
+    ) -> bool {
+        let before = self.state;
+        self.state = x_end;
+        let dt = iv.dt;
+        for ws in &mut self.wings {
+            for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
+                *r += i;
+            }
+            ws.stats.running_duration_s += dt;
+        }
+        // Advance phases; snap a wing that reached its stop to the exact value.
+        for w in 0..2 {
+            let period = TAU / iv.omega[w];
+            let ws = &mut self.wings[w];
+            if iv.dt_w[w] - dt <= 1e-12 * period {
+                if iv.next[w] >= TAU {
+                    ws.phase_rad = 0.0;
+                    ws.cycles += 1;
+                    self.last_wrapped[w] = true;
+                    let st = &mut ws.stats;
+                    st.last_integral = st.running_integral;
+                    st.last_duration_s = st.running_duration_s;
+                    st.running_integral = [0.0; 12];
+                    st.running_duration_s = 0.0;
+                    st.last_start_state = st.start_state;
+                    st.start_state = self.state;
+                } else {
+                    ws.phase_rad = iv.next[w];
+                }
+            } else {
+                ws.phase_rad += iv.omega[w] * dt;
+            }
+        }
+        self.time_s = match until {
+            Until::Time(t_end) if iv.hits_end => t_end,
+            _ => self.time_s + dt,
+        };
+        if let Some(reason) = diverged(&self.state) {
+            self.state = before;
+            self.divergence = Some(reason);
+            return false;
+        }
+        true
+    }
+
+    /// The interval's `n` steps (no wing crosses a segment boundary inside it).
+    /// Returns the end state, ∫ state dt over the interval (exact for the
     /// discrete solution) and the states at the offsets `sample_taus`
     /// (ascending, in (0, dt]) by interpolation inside each step, so sampling
     /// never changes the trajectory.
     fn integrate_interval(
-        &mut self,
+        &self,
         cfg: &SimConfig,
-        seg: &[usize; 2],
-        omega: &[f64; 2],
-        dt: f64,
-        n: u32,
+        iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, Vec<(f64, State)>) {
+    ) -> (State, State, Vec<(f64, State)>) {
         match cfg.integrator {
-            Integrator::Rk4 => self.integrate_interval_rk4(cfg, seg, omega, dt, n, sample_taus),
-            Integrator::ImpulseRk4 => {
-                self.integrate_interval_split(cfg, seg, omega, dt, n, sample_taus)
-            }
+            Integrator::Rk4 => self.integrate_interval_rk4(cfg, iv, sample_taus),
+            Integrator::ImpulseRk4 => self.integrate_interval_split(cfg, iv, sample_taus),
         }
     }
 
@@ -492,35 +563,23 @@ impl Vehicle {
     /// Samples: cubic Hermite on the smooth y = x − S, plus S(τ) from its own
     /// Gauss quadrature over [0, τ].
     fn integrate_interval_split(
-        &mut self,
+        &self,
         cfg: &SimConfig,
-        seg: &[usize; 2],
-        omega: &[f64; 2],
-        dt: f64,
-        n: u32,
+        iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, Vec<(f64, State)>) {
+    ) -> (State, State, Vec<(f64, State)>) {
         let mut samples = Samples::new(sample_taus);
+        let (dt, n) = (iv.dt, iv.n);
         let h = dt / f64::from(n);
-        let rule = &RULE3;
-        let offsets = rule.nodes.map(|c| c * h);
-        let mut node = NodeLoads::new(self, cfg, seg, omega, offsets, h);
+        let mut node = NodeLoads::new(self, cfg, iv, RULE3.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
         let mut sc = attitude_sin_cos(&x);
         for i in 0..n {
             let t0 = f64::from(i) * h;
-            let acc = node.next(self).map(|l| self.body.accelerations(&l));
-            let imp = Impulses::from_nodes(rule, h, &acc);
-            let step = split_rk4_step(&self.body, &x, &sc, h, &imp);
+            let loads = node.next(&self.coeffs);
             let x_old = x;
-            x = step.x_end;
-            for (acc, v) in integral.iter_mut().zip(&step.integral) {
-                *acc += v;
-            }
-            sc = std::array::from_fn(|k| {
-                sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k])
-            });
+            let (step, imp) = split_step(&self.body, &loads, h, &mut x, &mut sc, &mut integral);
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
                 let s_end = impulse_state(&step.maps, &imp.z_end, &imp.w_end);
@@ -528,14 +587,13 @@ impl Vehicle {
                 let f1 = split_rate_end(&self.body, &x, &sc, &step.maps, &imp);
                 samples.take(t1, &x, |tau| {
                     let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
-                    let (z, w) = self.impulses_between(cfg, seg, omega, t0, tau);
+                    let (z, w) = self.impulses_between(cfg, iv, t0, tau);
                     let s_tau = impulse_state(&step.maps, &z, &w);
                     std::array::from_fn(|j| y[j] + s_tau[j])
                 });
             }
         }
-        self.state = x;
-        (integral, samples.out)
+        (x, integral, samples.out)
     }
 
     /// Z and W of the loads from offset `t0` to `t1` of the current interval
@@ -543,8 +601,7 @@ impl Vehicle {
     fn impulses_between(
         &self,
         cfg: &SimConfig,
-        seg: &[usize; 2],
-        omega: &[f64; 2],
+        iv: &Interval,
         t0: f64,
         t1: f64,
     ) -> ([f64; 6], [f64; 6]) {
@@ -557,7 +614,7 @@ impl Vehicle {
             let mut dz = [0.0; 6];
             let mut dw = [0.0; 6];
             for (c, wt) in RULE3.nodes.iter().zip(RULE3.weights) {
-                let l = self.loads_at(cfg, seg, omega, a + c * piece);
+                let l = self.loads_at(cfg, iv, a + c * piece);
                 let acc = self.body.accelerations(&l);
                 for k in 0..6 {
                     dz[k] += wt * acc[k];
@@ -580,7 +637,8 @@ impl Vehicle {
 
     /// Summed loads at offset `tau` (s) of the current interval, from the formulas
     /// of segments `seg` (library trigonometry; off the hot path).
-    fn loads_at(&self, cfg: &SimConfig, seg: &[usize; 2], omega: &[f64; 2], tau: f64) -> Loads {
+    fn loads_at(&self, cfg: &SimConfig, iv: &Interval, tau: f64) -> Loads {
+        let (seg, omega) = (&iv.seg, &iv.omega);
         if cfg.fidelity == Fidelity::Averaged {
             return self.averaged_total();
         }
@@ -607,15 +665,13 @@ impl Vehicle {
     /// [`Integrator::Rk4`] over one interval: `n` classic RK4 steps; ∫ state dt
     /// integrated as 12 extra ODE components; samples by cubic Hermite.
     fn integrate_interval_rk4(
-        &mut self,
+        &self,
         cfg: &SimConfig,
-        seg: &[usize; 2],
-        omega: &[f64; 2],
-        dt: f64,
-        n: u32,
+        iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, Vec<(f64, State)>) {
+    ) -> (State, State, Vec<(f64, State)>) {
         let mut samples = Samples::new(sample_taus);
+        let (dt, n) = (iv.dt, iv.n);
         let h = dt / f64::from(n);
         let mut x = self.state;
         let mut integral = [0.0; 12];
@@ -623,15 +679,15 @@ impl Vehicle {
         // wing's phase advances linearly inside the interval, so sin/cos of
         // (λ − shift) follow by rotation (trig::Rotor), and sin/cos μ by the
         // small-argument series (|μ| ≤ 1).
-        let mut node = NodeLoads::new(self, cfg, seg, omega, [0.0], 0.5 * h);
-        let [mut loads_start] = node.next(self);
+        let mut node = NodeLoads::new(self, cfg, iv, [0.0], 0.5 * h);
+        let [mut loads_start] = node.next(&self.coeffs);
         // Attitude trig exactly at the interval start, then carried from node to
         // node by angle addition (the attitude moves ~1e-5 rad per step).
         let mut sc = attitude_sin_cos(&x);
         for i in 0..n {
             let t0 = f64::from(i) * h;
-            let [loads_mid] = node.next(self);
-            let [loads_end] = node.next(self);
+            let [loads_mid] = node.next(&self.coeffs);
+            let [loads_end] = node.next(&self.coeffs);
             let stage_sc = |xs: &State| -> [(f64, f64); 3] {
                 std::array::from_fn(|k| {
                     sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k])
@@ -662,26 +718,139 @@ impl Vehicle {
             }
             loads_start = loads_end;
         }
-        self.state = x;
-        (integral, samples.out)
+        (x, integral, samples.out)
     }
+}
+
+/// One interval between consecutive segment boundaries of either wing
+/// (planned by [`Vehicle::plan_interval`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Interval {
+    /// Each wing's segment.
+    seg: [usize; 2],
+    /// Each wing's phase rate ω0 (1 + u) (rad/s).
+    omega: [f64; 2],
+    /// Each wing's next boundary phase (rad).
+    next: [f64; 2],
+    /// Time each wing needs to reach it (s).
+    dt_w: [f64; 2],
+    /// Interval length (s).
+    pub(crate) dt: f64,
+    /// Whether the interval ends at an `Until::Time` stop.
+    hits_end: bool,
+    /// Steps.
+    pub(crate) n: u32,
+}
+
+/// One impulse-split step of an interval from the summed `loads` at the rule's
+/// nodes: advances `x`, the attitude trig `sc` (angle addition) and the state
+/// integral. The same arithmetic for one vehicle (`T = f64`) and for several in
+/// lockstep (`T = Lanes`). Returns the step (for dense output) and its impulses.
+#[inline(always)]
+pub(crate) fn split_step<T: Real>(
+    body: &RigidBody<T>,
+    loads: &[[T; 6]; 3],
+    h: T,
+    x: &mut [T; 12],
+    sc: &mut [(T, T); 3],
+    integral: &mut [T; 12],
+) -> (SplitStep<T>, Impulses<T>) {
+    let acc = build(|i| body.accelerations(&loads[i]));
+    let imp = Impulses::from_nodes(&RULE3, h, &acc);
+    let step = split_rk4_step(body, x, sc, h, &imp);
+    let x_old = *x;
+    *x = step.x_end;
+    for (acc, v) in integral.iter_mut().zip(&step.integral) {
+        *acc += *v;
+    }
+    *sc = near_attitude(sc, &x_old, x);
+    (step, imp)
 }
 
 /// Generator of the summed loads at K node offsets of successive strides of an
 /// interval (RK4: one node per half step; impulse split: the Gauss nodes of
-/// each half step).
+/// each step).
 struct NodeLoads<const K: usize> {
     averaged: Option<Loads>,
-    wings: [Option<WingNode<K>>; 2],
+    wings: [WingNodes<f64, K>; 2],
 }
 
-struct WingNode<const K: usize> {
-    wing: Wing,
-    stroke: Stroke,
-    offset: f64,
-    amp_omega: f64,
-    amp: f64,
-    rotors: [Rotor; K],
+/// One wing's load nodes inside an interval: μ = offset + amp·sin(λ − shift)
+/// with sin/cos (λ − shift) carried by rotors. A wing without motion in its
+/// segment has amp = 0 and contributes exactly zero loads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct WingNodes<T, const K: usize> {
+    /// Stroke form sign (+1 down, −1 up).
+    pub(crate) dir: T,
+    /// Segment offset of μ (rad).
+    pub(crate) offset: T,
+    /// Segment amplitude of μ (rad).
+    pub(crate) amp: T,
+    /// amp · ω0 (1 + u) (rad/s).
+    pub(crate) amp_omega: T,
+    /// sin/cos (λ − shift) at each node.
+    pub(crate) rotors: [Rotor<T>; K],
+}
+
+impl<const K: usize> WingNodes<f64, K> {
+    /// Wing `w` of `v` in interval `iv`, nodes at `offsets_s[i] + j·stride_s` (s).
+    #[inline]
+    fn new(
+        v: &Vehicle,
+        cfg: &SimConfig,
+        iv: &Interval,
+        w: usize,
+        offsets_s: [f64; K],
+        stride_s: f64,
+    ) -> Self {
+        let ws = &v.wings[w];
+        let omega = iv.omega[w];
+        let seg = iv.seg[w];
+        let (offset, amp, shift) = ws.shape.segment_coeffs(seg);
+        let (dir, amp) = match ws.shape.stroke_in(seg, cfg.stroke_rule) {
+            Some(stroke) => (stroke_sign(stroke), amp),
+            None => (1.0, 0.0),
+        };
+        // One library sin/cos per wing; the node offsets and the stride are
+        // short angles, rotated in by angle addition.
+        let (sb, cb) = (ws.phase_rad - shift).sin_cos();
+        let step = sin_cos_small(stride_s * omega);
+        let mut rotors = [Rotor::from_sin_cos((0.0, 1.0), step); K];
+        for (r, o) in rotors.iter_mut().zip(offsets_s) {
+            let (so, co) = sin_cos_small(omega * o);
+            *r = Rotor::from_sin_cos((sb * co + cb * so, cb * co - sb * so), step);
+        }
+        Self {
+            dir,
+            offset,
+            amp,
+            amp_omega: amp * omega,
+            rotors,
+        }
+    }
+}
+
+/// Both wings' summed loads at the current stride's K nodes; then every rotor
+/// steps to the next stride. Eq. (2.34)–(2.37) with (2.1)–(2.10).
+#[inline(always)]
+pub(crate) fn wing_node_loads<T: Real, const K: usize>(
+    coeffs: &AeroCoeffs<T>,
+    wings: &mut [WingNodes<T, K>; 2],
+) -> [[T; 6]; K] {
+    let mut total = [[T::splat(0.0); 6]; K];
+    for (wn, wing) in wings.iter_mut().zip(Wing::BOTH) {
+        for (rotor, tot) in wn.rotors.iter_mut().zip(total.iter_mut()) {
+            let mu = wn.offset + wn.amp * rotor.sin;
+            let mu_dot = wn.amp_omega * rotor.cos;
+            let (s, c) = mu.sin_cos_small();
+            let l = wing_loads_dir(coeffs, wing, wn.dir, s, c, mu_dot);
+            for k in 0..6 {
+                tot[k] += l[k];
+            }
+            rotor.advance();
+        }
+    }
+    total
 }
 
 impl<const K: usize> NodeLoads<K> {
@@ -689,65 +858,23 @@ impl<const K: usize> NodeLoads<K> {
     fn new(
         v: &Vehicle,
         cfg: &SimConfig,
-        seg: &[usize; 2],
-        omega: &[f64; 2],
+        iv: &Interval,
         offsets_s: [f64; K],
         stride_s: f64,
     ) -> Self {
-        if cfg.fidelity == Fidelity::Averaged {
-            return Self {
-                averaged: Some(v.averaged_total()),
-                wings: [None, None],
-            };
-        }
-        let wings = std::array::from_fn(|w| {
-            let ws = &v.wings[w];
-            let stroke = ws.shape.stroke_in(seg[w], cfg.stroke_rule)?;
-            let (offset, amp, shift) = ws.shape.segment_coeffs(seg[w]);
-            Some(WingNode {
-                wing: Wing::BOTH[w],
-                stroke,
-                offset,
-                amp_omega: amp * omega[w],
-                amp,
-                // One library sin/cos per wing; the node offsets and the stride
-                // are short angles, rotated in by angle addition.
-                rotors: {
-                    let (sb, cb) = (ws.phase_rad - shift).sin_cos();
-                    let step = sin_cos_small(stride_s * omega[w]);
-                    std::array::from_fn(|i| {
-                        let (so, co) = sin_cos_small(omega[w] * offsets_s[i]);
-                        Rotor::from_sin_cos((sb * co + cb * so, cb * co - sb * so), step)
-                    })
-                },
-            })
-        });
         Self {
-            averaged: None,
-            wings,
+            averaged: (cfg.fidelity == Fidelity::Averaged).then(|| v.averaged_total()),
+            wings: v.wing_nodes(cfg, iv, offsets_s, stride_s),
         }
     }
 
     /// Loads at the current stride's K nodes, then step to the next stride.
     #[inline]
-    fn next(&mut self, v: &Vehicle) -> [Loads; K] {
-        if let Some(l) = self.averaged {
-            return [l; K];
+    fn next(&mut self, coeffs: &AeroCoeffs) -> [Loads; K] {
+        match self.averaged {
+            Some(l) => [l; K],
+            None => wing_node_loads(coeffs, &mut self.wings),
         }
-        let mut total = [[0.0; 6]; K];
-        for wn in self.wings.iter_mut().flatten() {
-            for (rotor, tot) in wn.rotors.iter_mut().zip(total.iter_mut()) {
-                let mu = wn.offset + wn.amp * rotor.sin;
-                let mu_dot = wn.amp_omega * rotor.cos;
-                let (s, c) = sin_cos_small(mu);
-                let l = wing_loads_sc(&v.coeffs, wn.wing, wn.stroke, s, c, mu_dot);
-                for k in 0..6 {
-                    tot[k] += l[k];
-                }
-                rotor.advance();
-            }
-        }
-        total
     }
 }
 

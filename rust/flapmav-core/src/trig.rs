@@ -7,11 +7,13 @@
 //! - [`sin_cos_near`]: sin/cos of θ + δ from those of θ and a short series of δ,
 //!   for the RK stages, whose attitude differs from the step's start by ~1e-5 rad.
 
+use crate::real::Real;
+
 /// |x| up to which [`sin_cos_small`] is accurate to round-off.
 pub const SMALL_ARG_MAX: f64 = 1.25;
 
 /// Taylor coefficients (−1)ᵏ/(2k+1)!, k = 0..9, of sin x = Σ cₖ x²ᵏ⁺¹.
-const SIN_TAYLOR: [f64; 10] = {
+pub(crate) const SIN_TAYLOR: [f64; 10] = {
     let mut c = [0.0; 10];
     let mut fact = 1.0;
     let mut k = 0;
@@ -47,13 +49,13 @@ pub fn sin_cos_small(x: f64) -> (f64, f64) {
 /// sin/cos of an angle that advances by a fixed increment: exact identities
 /// sin(a + d) = sin a cos d + cos a sin d, cos(a + d) = cos a cos d − sin a sin d.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rotor {
+pub struct Rotor<T = f64> {
     /// Current sine.
-    pub sin: f64,
+    pub sin: T,
     /// Current cosine.
-    pub cos: f64,
-    step_sin: f64,
-    step_cos: f64,
+    pub cos: T,
+    pub(crate) step_sin: T,
+    pub(crate) step_cos: T,
 }
 
 impl Rotor {
@@ -69,11 +71,13 @@ impl Rotor {
             step_cos,
         }
     }
+}
 
+impl<T: Real> Rotor<T> {
     /// Start at the angle with (sin, cos) = `start`, advancing by the angle with
     /// (sin, cos) = `step`.
     #[inline]
-    pub fn from_sin_cos(start: (f64, f64), step: (f64, f64)) -> Self {
+    pub fn from_sin_cos(start: (T, T), step: (T, T)) -> Self {
         Self {
             sin: start.0,
             cos: start.1,
@@ -83,7 +87,7 @@ impl Rotor {
     }
 
     /// Advance by one increment.
-    #[inline]
+    #[inline(always)]
     pub fn advance(&mut self) {
         let s = self.sin * self.step_cos + self.cos * self.step_sin;
         let c = self.cos * self.step_cos - self.sin * self.step_sin;
@@ -102,15 +106,22 @@ pub fn sin_cos_near(sin_a: f64, cos_a: f64, a: f64, delta: f64) -> (f64, f64) {
     if delta.abs() > NEAR_MAX {
         return (a + delta).sin_cos();
     }
+    let (sd, cd) = near_series(delta);
+    (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
+}
+
+/// (sin δ, cos δ) by their Taylor polynomials to δ⁷ and δ⁶ (for |δ| ≤ [`NEAR_MAX`]).
+#[inline(always)]
+pub(crate) fn near_series<T: Real>(delta: T) -> (T, T) {
     const S3: f64 = 1.0 / 6.0;
     const S5: f64 = 1.0 / 120.0;
     const S7: f64 = 1.0 / 5040.0;
     const C4: f64 = 1.0 / 24.0;
     const C6: f64 = 1.0 / 720.0;
     let d2 = delta * delta;
-    let sd = delta - delta * d2 * (S3 - d2 * (S5 - d2 * S7));
-    let cd = 1.0 - d2 * (0.5 - d2 * (C4 - d2 * C6));
-    (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
+    let sd = delta - delta * d2 * (T::splat(S3) - d2 * (T::splat(S5) - d2 * S7));
+    let cd = T::splat(1.0) - d2 * (T::splat(0.5) - d2 * (T::splat(C4) - d2 * C6));
+    (sd, cd)
 }
 
 #[cfg(test)]

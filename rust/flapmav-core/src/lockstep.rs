@@ -1,0 +1,283 @@
+//! Several vehicles integrated in lockstep, one per SIMD lane.
+//!
+//! Each lane follows its own vehicle's interval plan (its own segment
+//! boundaries, step count and step length): the planning and bookkeeping
+//! between intervals are the scalar [`Vehicle`] methods, and the steps of all
+//! lanes run together through the impulse-split step on [`Lanes`]. A lane whose
+//! interval ends is finished and re-planned while the others go on; a lane with
+//! nothing left idles with h = 0 and no motion (its arithmetic is discarded).
+//!
+//! Every lane performs exactly the scalar path's operations (see
+//! [`crate::real`]), so a vehicle's trajectory is bit-identical whether it is
+//! integrated alone, in any lane of any group, on any thread.
+
+use std::borrow::BorrowMut;
+
+use crate::aero::AeroCoeffs;
+use crate::dynamics::{RigidBody, State, attitude_sin_cos};
+use crate::real::{Lanes, Real};
+use crate::sim::{
+    Fidelity, Integrator, Interval, SimConfig, Until, Vehicle, WingNodes, split_step,
+    wing_node_loads,
+};
+use crate::trig::Rotor;
+
+/// Vehicles per lockstep group (8 × f64 = two AVX2 registers).
+pub const LANES: usize = 8;
+
+/// Smallest group worth running in lockstep: idle lanes cost as much as busy
+/// ones, and a group step costs about three scalar steps (measured), so fewer
+/// vehicles go one by one.
+pub const MIN_GROUP: usize = 4;
+
+type V = Lanes<LANES>;
+
+/// The per-lane integration state of one group.
+struct Group {
+    x: [V; 12],
+    sc: [(V, V); 3],
+    integral: [V; 12],
+    wings: [WingNodes<V, 3>; 2],
+    h: V,
+}
+
+impl Group {
+    fn new() -> Self {
+        let z = V::default();
+        let wing = WingNodes {
+            dir: V::splat(1.0),
+            offset: z,
+            amp: z,
+            amp_omega: z,
+            rotors: [Rotor::from_sin_cos((z, V::splat(1.0)), (z, V::splat(1.0))); 3],
+        };
+        Self {
+            x: [z; 12],
+            sc: [(z, V::splat(1.0)); 3],
+            integral: [z; 12],
+            wings: [wing; 2],
+            h: z,
+        }
+    }
+
+    #[inline(always)]
+    fn set_state(&mut self, i: usize, x: &State) {
+        let sc = attitude_sin_cos(x);
+        for ((lx, li), &v) in self.x.iter_mut().zip(&mut self.integral).zip(x) {
+            lx.0[i] = v;
+            li.0[i] = 0.0;
+        }
+        for (lsc, (s, c)) in self.sc.iter_mut().zip(sc) {
+            (lsc.0.0[i], lsc.1.0[i]) = (s, c);
+        }
+    }
+
+    /// Lane `i` starts interval `iv` of vehicle `v` (the scalar path's setup).
+    #[inline(always)]
+    fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval) {
+        let h = iv.dt / f64::from(iv.n);
+        self.set_state(i, v.state());
+        self.h.0[i] = h;
+        let nodes = v.wing_nodes(cfg, iv, crate::impulse::RULE3.nodes.map(|c| c * h), h);
+        for (lw, w) in self.wings.iter_mut().zip(&nodes) {
+            lw.dir.0[i] = w.dir;
+            lw.offset.0[i] = w.offset;
+            lw.amp.0[i] = w.amp;
+            lw.amp_omega.0[i] = w.amp_omega;
+            for (lr, r) in lw.rotors.iter_mut().zip(&w.rotors) {
+                lr.sin.0[i] = r.sin;
+                lr.cos.0[i] = r.cos;
+                lr.step_sin.0[i] = r.step_sin;
+                lr.step_cos.0[i] = r.step_cos;
+            }
+        }
+    }
+
+    /// Lane `i` idles at `x`: no step length, no wing motion.
+    fn idle(&mut self, i: usize, x: &State) {
+        self.set_state(i, x);
+        self.h.0[i] = 0.0;
+        for w in &mut self.wings {
+            w.amp.0[i] = 0.0;
+            w.amp_omega.0[i] = 0.0;
+        }
+    }
+
+    fn lane_x(&self, i: usize) -> State {
+        std::array::from_fn(|j| self.x[j].0[i])
+    }
+
+    fn lane_integral(&self, i: usize) -> State {
+        std::array::from_fn(|j| self.integral[j].0[i])
+    }
+}
+
+/// Whether `cfg` runs in lockstep: the impulse-split integrator with
+/// blade-element loads (the default; the others go one vehicle at a time).
+pub fn lockstep_applies(cfg: &SimConfig) -> bool {
+    cfg.integrator == Integrator::ImpulseRk4 && cfg.fidelity == Fidelity::BladeElement
+}
+
+/// Advance vehicle i of `vehicles` until `until(i, vehicle)`, in lockstep
+/// groups of [`LANES`] where [`lockstep_applies`] (groups of fewer than
+/// [`MIN_GROUP`] and other integrators one by one); either way the result
+/// equals [`Vehicle::advance`] on each, bit for bit.
+pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
+    vehicles: &mut [B],
+    cfg: &SimConfig,
+    until: impl Fn(usize, &Vehicle) -> Until,
+) {
+    for (k, group) in vehicles.chunks_mut(LANES).enumerate() {
+        if lockstep_applies(cfg) && group.len() >= MIN_GROUP {
+            advance_group(group, cfg, |i, v| until(k * LANES + i, v));
+        } else {
+            for (i, b) in group.iter_mut().enumerate() {
+                let v = b.borrow_mut();
+                let u = until(k * LANES + i, v);
+                v.advance(cfg, u, None);
+            }
+        }
+    }
+}
+
+/// Advance each of `vehicles` (1 to [`LANES`]; impulse-split integrator,
+/// blade-element loads) until its own `until(i, vehicle)`.
+///
+/// The lane arithmetic is compiled twice: for the build's baseline target and,
+/// on x86-64, with AVX2 (4 f64 per instruction instead of SSE2's 2), chosen at
+/// run time. Neither version fuses multiply–adds, so both give the same bits.
+fn advance_group<B: BorrowMut<Vehicle>>(
+    vehicles: &mut [B],
+    cfg: &SimConfig,
+    until: impl Fn(usize, &Vehicle) -> Until,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the function only needs AVX2, which the CPU was just found to have.
+        #[allow(unsafe_code)]
+        unsafe {
+            advance_group_avx2(vehicles, cfg, until);
+        }
+        return;
+    }
+    advance_group_lanes(vehicles, cfg, until);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn advance_group_avx2<B: BorrowMut<Vehicle>>(
+    vehicles: &mut [B],
+    cfg: &SimConfig,
+    until: impl Fn(usize, &Vehicle) -> Until,
+) {
+    advance_group_lanes(vehicles, cfg, until);
+}
+
+#[inline(always)]
+fn advance_group_lanes<B: BorrowMut<Vehicle>>(
+    vehicles: &mut [B],
+    cfg: &SimConfig,
+    until: impl Fn(usize, &Vehicle) -> Until,
+) {
+    let n = vehicles.len();
+    assert!(
+        (1..=LANES).contains(&n),
+        "a group holds 1 to {LANES} vehicles"
+    );
+    let lane = |i: usize| vehicles[i.min(n - 1)].borrow();
+    let body = RigidBody::<V>::from_lanes(|i| *lane(i).body());
+    let coeffs = AeroCoeffs::<V>::from_lanes(|i| *lane(i).coeffs());
+    let mut g = Group::new();
+    let mut untils = [Until::RightCycles(0); LANES];
+    let mut starts = [0u64; LANES];
+    let mut plans: [Option<Interval>; LANES] = [None; LANES];
+    let mut left = [0u32; LANES];
+    // Lanes beyond the group's vehicles idle throughout.
+    let mut done: [bool; LANES] = std::array::from_fn(|i| i >= n);
+    for i in 0..LANES {
+        g.idle(i, lane(i).state());
+    }
+    for (i, b) in vehicles.iter_mut().enumerate() {
+        let v = b.borrow_mut();
+        untils[i] = until(i, v);
+        starts[i] = v.begin_advance();
+    }
+    loop {
+        for (i, b) in vehicles.iter_mut().enumerate() {
+            if done[i] || left[i] > 0 {
+                continue;
+            }
+            let v = b.borrow_mut();
+            if let Some(iv) = plans[i].take() {
+                v.finish_interval(&iv, g.lane_x(i), &g.lane_integral(i), untils[i]);
+            }
+            match v.plan_interval(cfg, untils[i], starts[i]) {
+                Some(iv) => {
+                    g.start(i, v, cfg, &iv);
+                    left[i] = iv.n;
+                    plans[i] = Some(iv);
+                }
+                None => {
+                    g.idle(i, v.state());
+                    done[i] = true;
+                }
+            }
+        }
+        if done.iter().all(|&d| d) {
+            break;
+        }
+        let loads = wing_node_loads(&coeffs, &mut g.wings);
+        split_step(&body, &loads, g.h, &mut g.x, &mut g.sc, &mut g.integral);
+        for l in &mut left {
+            *l = l.saturating_sub(1);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::limit_cycle::hover_limit_cycle;
+    use crate::params::VehicleParams;
+    use crate::wingbeat::StrokeRule;
+
+    /// Lockstep groups of every size reproduce the scalar path bit for bit,
+    /// with different parameters, patch widths and inputs per lane (so the
+    /// lanes' segment boundaries and step counts differ), for both stops.
+    #[test]
+    fn groups_equal_scalar_bit_for_bit() {
+        let base = VehicleParams::nominal();
+        let x0 = hover_limit_cycle(&base, base.omega_star_rad_s(), StrokeRule::Physical);
+        let cfg = SimConfig::default();
+        let make = |i: usize| {
+            let mut p = base;
+            p.mass_kg *= 1.0 + 0.03 * i as f64;
+            p.patch_width_rad = [0.0, 0.05, 0.1, 0.2][i % 4];
+            let mut v = Vehicle::new(p, x0).expect("vehicle");
+            let s = (i as f64 * 0.7).sin();
+            v.set_inputs(&[0.05 * s, -0.04 * s, 0.5 + 0.2 * s, 0.5, 0.45, 0.5 - 0.1 * s])
+                .expect("inputs");
+            v
+        };
+        for n in [1, 3, LANES] {
+            let mut group: Vec<Vehicle> = (0..n).map(make).collect();
+            let mut alone: Vec<Vehicle> = (0..n).map(make).collect();
+            for round in 0..4 {
+                if round % 2 == 0 {
+                    advance_group(&mut group, &cfg, |_, _| Until::RightCycles(2));
+                    for v in &mut alone {
+                        v.advance(&cfg, Until::RightCycles(2), None);
+                    }
+                } else {
+                    advance_group(&mut group, &cfg, |_, v| Until::Time(v.time_s() + 0.0057));
+                    for v in &mut alone {
+                        v.advance(&cfg, Until::Time(v.time_s() + 0.0057), None);
+                    }
+                }
+                for (a, b) in group.iter().zip(&alone) {
+                    assert_eq!(a, b, "group of {n}, round {round}");
+                }
+            }
+        }
+    }
+}

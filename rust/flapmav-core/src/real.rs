@@ -1,0 +1,240 @@
+//! One number type for the hot loop, so a single implementation of the
+//! physics runs on one vehicle (`f64`) or on several vehicles in lockstep
+//! ([`Lanes`]: one vehicle per lane, the same IEEE operation per lane).
+//!
+//! Every [`Lanes`] operation is the scalar operation applied lane by lane, in
+//! the same order, with no fused multiply–add (Rust never contracts `a * b + c`),
+//! so a vehicle's result is bit-identical whichever lane, group or thread it
+//! runs in, and identical to the scalar path. The compiler turns the lane loops
+//! into SIMD instructions of whatever width the target offers.
+
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+use crate::trig;
+
+/// The arithmetic the integrator's inner loop needs.
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Add<f64, Output = Self>
+    + Sub<f64, Output = Self>
+    + Mul<f64, Output = Self>
+    + Div<f64, Output = Self>
+    + AddAssign
+    + SubAssign
+{
+    /// Every lane equal to `v`.
+    fn splat(v: f64) -> Self;
+    /// Square root, lane by lane.
+    fn sqrt(self) -> Self;
+    /// [`trig::sin_cos_small`] lane by lane.
+    fn sin_cos_small(self) -> (Self, Self);
+    /// [`trig::sin_cos_near`] lane by lane.
+    fn sin_cos_near(sin_a: Self, cos_a: Self, a: Self, delta: Self) -> (Self, Self);
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn sin_cos_small(self) -> (Self, Self) {
+        trig::sin_cos_small(self)
+    }
+    #[inline(always)]
+    fn sin_cos_near(sin_a: Self, cos_a: Self, a: Self, delta: Self) -> (Self, Self) {
+        trig::sin_cos_near(sin_a, cos_a, a, delta)
+    }
+}
+
+/// `[f(0), …, f(N − 1)]`, always inlined: `std::array::from_fn` is not, and
+/// over arrays of [`Lanes`] the call and its copies cost more than the work.
+#[inline(always)]
+pub fn build<T: Copy, const N: usize>(f: impl Fn(usize) -> T) -> [T; N] {
+    let mut out = [f(0); N];
+    for (i, v) in out.iter_mut().enumerate().skip(1) {
+        *v = f(i);
+    }
+    out
+}
+
+/// `L` vehicles' values of one quantity, side by side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+impl<const L: usize> Default for Lanes<L> {
+    fn default() -> Self {
+        Self([0.0; L])
+    }
+}
+
+impl<const L: usize> Lanes<L> {
+    /// Whether `pred` holds in any lane (branch-free, so it vectorises).
+    #[inline(always)]
+    pub fn any(self, pred: impl Fn(f64) -> bool) -> bool {
+        self.0.iter().fold(false, |acc, &v| acc | pred(v))
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut out = self.0;
+        for v in &mut out {
+            *v = f(*v);
+        }
+        Self(out)
+    }
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut out = self.0;
+        for (v, w) in out.iter_mut().zip(o.0) {
+            *v = f(*v, w);
+        }
+        Self(out)
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $m:ident, $op:tt, $tra:ident, $ma:ident) => {
+        impl<const L: usize> $tr for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $m(self, o: Self) -> Self {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+        impl<const L: usize> $tr<f64> for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $m(self, o: f64) -> Self {
+                self.map(|a| a $op o)
+            }
+        }
+        impl<const L: usize> $tra for Lanes<L> {
+            #[inline(always)]
+            fn $ma(&mut self, o: Self) {
+                *self = self.zip(o, |a, b| a $op b);
+            }
+        }
+    };
+}
+lane_op!(Add, add, +, AddAssign, add_assign);
+lane_op!(Sub, sub, -, SubAssign, sub_assign);
+
+impl<const L: usize> Mul for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.zip(o, |a, b| a * b)
+    }
+}
+impl<const L: usize> Mul<f64> for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: f64) -> Self {
+        self.map(|a| a * o)
+    }
+}
+impl<const L: usize> Div for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self.zip(o, |a, b| a / b)
+    }
+}
+impl<const L: usize> Div<f64> for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: f64) -> Self {
+        self.map(|a| a / o)
+    }
+}
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|a| -a)
+    }
+}
+
+impl<const L: usize> Real for Lanes<L> {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Self([v; L])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+    /// The series for every lane (branch-free, vectorised); the rare lane
+    /// outside its range is redone by the scalar function, which takes the same
+    /// branch, so each lane equals [`trig::sin_cos_small`] exactly.
+    #[inline(always)]
+    fn sin_cos_small(self) -> (Self, Self) {
+        let x2 = self * self;
+        let mut p = Self::splat(trig::SIN_TAYLOR[9]);
+        for k in (0..9).rev() {
+            p = p * x2 + trig::SIN_TAYLOR[k];
+        }
+        let mut s = self * p;
+        let mut c = (Self::splat(1.0) - s * s).sqrt();
+        if self.any(|x| x.abs() > trig::SMALL_ARG_MAX) {
+            for i in 0..L {
+                if self.0[i].abs() > trig::SMALL_ARG_MAX {
+                    (s.0[i], c.0[i]) = trig::sin_cos_small(self.0[i]);
+                }
+            }
+        }
+        (s, c)
+    }
+    /// As [`Real::sin_cos_small`]: series everywhere, scalar redo out of range.
+    #[inline(always)]
+    fn sin_cos_near(sin_a: Self, cos_a: Self, a: Self, delta: Self) -> (Self, Self) {
+        let (sd, cd) = trig::near_series(delta);
+        let mut s = sin_a * cd + cos_a * sd;
+        let mut c = cos_a * cd - sin_a * sd;
+        if delta.any(|d| d.abs() > trig::NEAR_MAX) {
+            for i in 0..L {
+                if delta.0[i].abs() > trig::NEAR_MAX {
+                    (s.0[i], c.0[i]) =
+                        trig::sin_cos_near(sin_a.0[i], cos_a.0[i], a.0[i], delta.0[i]);
+                }
+            }
+        }
+        (s, c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::needless_range_loop)]
+    use super::*;
+
+    #[test]
+    fn lanes_equal_scalar_bit_for_bit() {
+        let xs = [0.3, -1.1, 1.3, -2.0, 0.0, 1e-9, 0.999, -0.5];
+        let v = Lanes(xs);
+        let (s, c) = v.sin_cos_small();
+        for i in 0..8 {
+            assert_eq!((s.0[i], c.0[i]), trig::sin_cos_small(xs[i]), "lane {i}");
+        }
+        let d = Lanes([1e-5, -0.03, 0.019, 0.5, 0.0, -1e-3, 0.02, 0.0201]);
+        let (s, c) = Lanes::sin_cos_near(v.map(f64::sin), v.map(f64::cos), v, d);
+        for i in 0..8 {
+            let want = trig::sin_cos_near(xs[i].sin(), xs[i].cos(), xs[i], d.0[i]);
+            assert_eq!((s.0[i], c.0[i]), want, "lane {i}");
+        }
+        let a = Lanes(xs) * 3.0 - Lanes(xs) / Lanes::splat(7.0) + 1.5;
+        for i in 0..8 {
+            assert_eq!(a.0[i], xs[i] * 3.0 - xs[i] / 7.0 + 1.5);
+        }
+    }
+}
