@@ -322,9 +322,17 @@ def _headline(res: dict[str, Any]) -> list[str]:
         f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
         f"policy crashes where LQI survives in {p['learned_crashes_where_lqi_survives']} draws, and survives where LQI "
         f"crashes in {p['lqi_crashes_where_learned_survives']}.",
-        f"- Thesis nominal mission (gentle prefilters): RMS position LQI {nom['LQI']['mean_rms_position_m'] * 1e3:.2f} mm, "
-        f"LQI + residual {nom['LQI + residual']['mean_rms_position_m'] * 1e3:.2f} mm.",
+        f"- Thesis nominal mission (gentle prefilters): RMS position LQI {_flight(nom['LQI'])}, "
+        f"LQI + residual {_flight(nom['LQI + residual'])}.",
     ]
+
+
+def _flight(s: dict[str, Any]) -> str:
+    """RMS position of one flight, and when it was lost if it was (its RMS then covers only the flown part)."""
+    rms = f"{s['mean_rms_position_m'] * 1e3:.2f} mm"
+    if s["lost_at_s"] is None:
+        return rms
+    return f"**lost at {s['lost_at_s']:.2f} s** ({rms} until then)"
 
 
 def c_grid_draws(res: dict[str, Any]) -> int:

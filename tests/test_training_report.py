@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from baselines.evaluate import LearnedPolicy, bootstrap_ci, run_scenarios
-from baselines.report import HELD_OUT_SEED, ReportConfig, write_report
+from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, write_report
 from flapmav_env.errors import InvalidConfigError
 from train.run import TrainConfig, train
 
@@ -88,6 +88,13 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
     # Same command, same numbers.
     write_report(smoke_run / "best", tmp_path / "again", ReportConfig(held_out_draws=3, quick=True))
     assert (tmp_path / "again" / "results.json").read_text() == (tmp_path / "results.json").read_text()
+
+
+def test_headline_says_when_a_flight_was_lost() -> None:
+    # A lost flight's RMS covers only the flown part; the headline must not pass it off as a full mission.
+    assert _flight({"mean_rms_position_m": 0.01134, "lost_at_s": None}) == "11.34 mm"
+    lost = _flight({"mean_rms_position_m": 0.00224, "lost_at_s": 41.9066})
+    assert lost == "**lost at 41.91 s** (2.24 mm until then)"
 
 
 def test_bootstrap_is_seeded() -> None:
