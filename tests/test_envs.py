@@ -55,7 +55,7 @@ def test_seeding_is_reproducible_and_seeds_differ() -> None:
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_vector_env_equals_single_envs(threads: int) -> None:
-    n, steps = 4, 60
+    n, steps = 11, 60  # one lockstep group of 8 and 3 envs stepped one by one
     venv = gym.make_vec(
         "FlapMAV-Hover-v0",
         num_envs=n,
