@@ -260,22 +260,28 @@ mod tests {
             v
         };
         for n in [1, 3, LANES] {
+            // Run-time dispatch (AVX2 where the CPU has it) and the baseline lane code.
             let mut group: Vec<Vehicle> = (0..n).map(make).collect();
+            let mut baseline: Vec<Vehicle> = (0..n).map(make).collect();
             let mut alone: Vec<Vehicle> = (0..n).map(make).collect();
             for round in 0..4 {
                 if round % 2 == 0 {
                     advance_group(&mut group, &cfg, |_, _| Until::RightCycles(2));
+                    advance_group_lanes(&mut baseline, &cfg, |_, _| Until::RightCycles(2));
                     for v in &mut alone {
                         v.advance(&cfg, Until::RightCycles(2), None);
                     }
                 } else {
-                    advance_group(&mut group, &cfg, |_, v| Until::Time(v.time_s() + 0.0057));
+                    let until = |_: usize, v: &Vehicle| Until::Time(v.time_s() + 0.0057);
+                    advance_group(&mut group, &cfg, until);
+                    advance_group_lanes(&mut baseline, &cfg, until);
                     for v in &mut alone {
                         v.advance(&cfg, Until::Time(v.time_s() + 0.0057), None);
                     }
                 }
-                for (a, b) in group.iter().zip(&alone) {
+                for ((a, b), c) in group.iter().zip(&alone).zip(&baseline) {
                     assert_eq!(a, b, "group of {n}, round {round}");
+                    assert_eq!(c, b, "baseline lanes, group of {n}, round {round}");
                 }
             }
         }
