@@ -504,23 +504,24 @@ fn step_group(
     sim: &SimConfig,
     cfg: &EnvConfig,
 ) {
-    let mut accs: Vec<StepAcc> = group
-        .iter()
-        .map(|s| StepAcc {
-            terms: [0.0; 6],
-            termination: None,
-            saturated: false,
-            beats: 0,
-            inputs: s.last_inputs,
-        })
-        .collect();
-    let mut fly = vec![false; group.len()];
+    // Fixed-size per-group scratch: no allocation in the step.
+    let mut accs = [StepAcc {
+        terms: [0.0; 6],
+        termination: None,
+        saturated: false,
+        beats: 0,
+        inputs: [0.0; 6],
+    }; LANES];
+    for (acc, s) in accs.iter_mut().zip(group.iter()) {
+        acc.inputs = s.last_inputs;
+    }
+    let mut fly = [false; LANES];
     for _ in 0..cfg.wingbeats_per_step {
         for (i, s) in group.iter_mut().enumerate() {
             fly[i] =
                 accs[i].termination.is_none() && begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
         }
-        if !fly.iter().any(|&f| f) {
+        if !fly[..group.len()].iter().any(|&f| f) {
             break;
         }
         advance_vehicles(group, sim, |i, _| Until::RightCycles(u64::from(fly[i])));
@@ -530,7 +531,7 @@ fn step_group(
             }
         }
     }
-    for ((s, a), acc) in group.iter_mut().zip(acts).zip(&accs) {
+    for ((s, a), acc) in group.iter_mut().zip(acts).zip(&accs[..]) {
         finish_step(s, a, cfg, acc);
     }
 }
