@@ -1,6 +1,7 @@
 //! A batch of independent vehicles stepped together, in parallel over
-//! vehicles with rayon, and with the default integrator in SIMD lockstep groups
-//! of [`LANES`] vehicles ([`crate::lockstep`]). Each vehicle is integrated by
+//! vehicles with rayon, and (`step`, `advance_time` with the default
+//! integrator) in SIMD lockstep groups of up to 8 vehicles ([`crate::lockstep`];
+//! recorded steps go one vehicle at a time). Each vehicle is integrated by
 //! exactly the same sequential arithmetic whatever the batch size, grouping or
 //! thread count, so results are bit-identical for a vehicle alone, inside any
 //! batch, on any pool.
@@ -9,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult};
-use crate::lockstep::{LANES, advance_vehicles};
+use crate::lockstep::{MIN_GROUP, advance_vehicles, task_size};
 use crate::params::VehicleParams;
 use crate::sim::{
     Divergence, SimConfig, Until, Vehicle, check_carrier, check_state, validate_inputs,
@@ -163,18 +164,20 @@ impl Batch {
     }
 
     /// Advance every vehicle until `until(vehicle)`, in parallel over groups
-    /// of [`LANES`] (each a lockstep group where the integrator allows).
+    /// of up to [`crate::lockstep::LANES`] (each a lockstep group where the
+    /// integrator allows).
     fn advance_all<U: Fn(&Vehicle) -> Until + Sync + Send>(&mut self, until: U) {
         let cfg = self.cfg;
         let vehicles = &mut self.vehicles;
-        // One group's work is not worth waking a pool for (same arithmetic).
-        if vehicles.len() <= LANES {
+        // A few vehicles' work is not worth waking a pool for (same arithmetic).
+        if vehicles.len() < MIN_GROUP {
             advance_vehicles(vehicles, &cfg, |_, v| until(v));
             return;
         }
+        let size = task_size(vehicles.len());
         let mut work = move || {
             vehicles
-                .par_chunks_mut(LANES)
+                .par_chunks_mut(size)
                 .for_each(|group| advance_vehicles(group, &cfg, |_, v| until(v)));
         };
         match &self.pool {

@@ -17,7 +17,7 @@ use crate::control::{
 };
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult};
-use crate::lockstep::{LANES, advance_vehicles};
+use crate::lockstep::{LANES, advance_vehicles, task_size};
 use crate::mission::{Schedule, measure};
 use crate::params::VehicleParams;
 use crate::sim::{SimConfig, Until, Vehicle};
@@ -458,10 +458,11 @@ impl EnvCore {
         }
         let (design, sim, cfg) = (self.design, self.sim, self.cfg);
         let slots = &mut self.slots;
+        let size = task_size(slots.len());
         let mut work = move || {
             slots
-                .par_chunks_mut(LANES)
-                .zip(actions.par_chunks(LANES))
+                .par_chunks_mut(size)
+                .zip(actions.par_chunks(size))
                 .for_each(|(group, acts)| step_group(group, acts, &design, &sim, &cfg));
         };
         match &self.pool {

@@ -15,8 +15,8 @@
 //! exactly and what is left varies only through products of small oscillations
 //! (ω × v, the attitude wobble in R and E). RK4 on y therefore reaches the
 //! accuracy of classic RK4 with several times fewer steps; Z and W come from
-//! 3-point Gauss–Legendre quadrature on each half step (exact for loads that
-//! are polynomials of degree ≤ 4 in τ), which is where the load evaluations go.
+//! one 3-point Gauss–Legendre rule per step (Z(h) exact for loads that are
+//! polynomials of degree ≤ 5 in τ, W(h) of degree ≤ 4), which is where the load evaluations go.
 
 use crate::dynamics::{KinematicMaps, RigidBody, state_derivative_with};
 use crate::real::{Real, build};

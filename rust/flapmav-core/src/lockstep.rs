@@ -25,6 +25,16 @@ use crate::trig::Rotor;
 /// Vehicles per lockstep group (8 × f64 = two AVX2 registers).
 pub const LANES: usize = 8;
 
+/// Vehicles per parallel task for `n` vehicles: whole lockstep groups, or for
+/// fewer than two groups' worth, halves (so both cores of a small batch work).
+pub fn task_size(n: usize) -> usize {
+    if n >= 2 * LANES {
+        LANES
+    } else {
+        n.div_ceil(2).max(1)
+    }
+}
+
 /// Smallest group worth running in lockstep: idle lanes cost as much as busy
 /// ones, and a group step costs about three scalar steps (measured), so fewer
 /// vehicles go one by one.
@@ -153,7 +163,8 @@ fn advance_group<B: BorrowMut<Vehicle>>(
 ) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the function only needs AVX2, which the CPU was just found to have.
+        // SAFETY: `advance_group_avx2` enables only AVX2 (and the AVX it implies),
+        // which the CPU was just found to have.
         #[allow(unsafe_code)]
         unsafe {
             advance_group_avx2(vehicles, cfg, until);
@@ -164,7 +175,7 @@ fn advance_group<B: BorrowMut<Vehicle>>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2")]
 fn advance_group_avx2<B: BorrowMut<Vehicle>>(
     vehicles: &mut [B],
     cfg: &SimConfig,

@@ -489,7 +489,8 @@ impl Vehicle {
 
     /// Take the interval's end state `x_end` and state integral: cycle
     /// bookkeeping, phases, time, divergence check (a diverged vehicle keeps its
-    /// state from before the interval). Returns false if it diverged.
+    /// flight state from before the interval; time, phases and cycle statistics
+    /// advance as for any interval). Returns false if it diverged.
     #[inline]
     pub(crate) fn finish_interval(
         &mut self,
@@ -770,9 +771,11 @@ pub(crate) fn split_step<T: Real>(
 /// Generator of the summed loads at K node offsets of successive strides of an
 /// interval (RK4: one node per half step; impulse split: the Gauss nodes of
 /// each step).
-struct NodeLoads<const K: usize> {
-    averaged: Option<Loads>,
-    wings: [WingNodes<f64, K>; 2],
+enum NodeLoads<const K: usize> {
+    /// Averaged fidelity: the cycle-averaged loads at every node.
+    Averaged(Loads),
+    /// Blade-element loads of both wings.
+    Wings([WingNodes<f64, K>; 2]),
 }
 
 /// One wing's load nodes inside an interval: μ = offset + amp·sin(λ − shift)
@@ -862,18 +865,18 @@ impl<const K: usize> NodeLoads<K> {
         offsets_s: [f64; K],
         stride_s: f64,
     ) -> Self {
-        Self {
-            averaged: (cfg.fidelity == Fidelity::Averaged).then(|| v.averaged_total()),
-            wings: v.wing_nodes(cfg, iv, offsets_s, stride_s),
+        match cfg.fidelity {
+            Fidelity::Averaged => Self::Averaged(v.averaged_total()),
+            Fidelity::BladeElement => Self::Wings(v.wing_nodes(cfg, iv, offsets_s, stride_s)),
         }
     }
 
     /// Loads at the current stride's K nodes, then step to the next stride.
     #[inline]
     fn next(&mut self, coeffs: &AeroCoeffs) -> [Loads; K] {
-        match self.averaged {
-            Some(l) => [l; K],
-            None => wing_node_loads(coeffs, &mut self.wings),
+        match self {
+            Self::Averaged(l) => [*l; K],
+            Self::Wings(w) => wing_node_loads(coeffs, w),
         }
     }
 }
