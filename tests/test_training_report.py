@@ -30,6 +30,8 @@ def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
         eval_every_steps=1024,
         eval_episodes=4,
         eval_duration_s=0.5,
+        mission_eval_episodes=2,
+        mission_eval_duration_s=0.5,
         checkpoint_every_steps=1024,
     )
     return train(cfg, tmp_path_factory.mktemp("run"), progress=False)
@@ -51,9 +53,11 @@ def test_training_smoke_writes_a_complete_run(smoke_run: Path) -> None:
     assert cfg["algo"] == "ppo" and cfg["total_timesteps"] == 2048
     rows = (smoke_run / "eval.csv").read_text().splitlines()
     assert rows[1].startswith("0,")  # the untrained residual is evaluated too
-    # The untrained residual head is zero: exactly the thesis controller.
+    # The untrained residual head is zero: exactly the thesis controller (on both
+    # validation tasks: hover RMS and crash rate, mission crash rate).
+    assert rows[0].endswith(",mission_crash_rate,lqi_mission_crash_rate")
     first = [float(v) for v in rows[1].split(",")]
-    assert first[2] == first[4] and first[3] == first[5]
+    assert first[2] == first[4] and first[3] == first[5] and first[6] == first[7]
 
 
 def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
@@ -72,6 +76,10 @@ def test_config_validation() -> None:
         TrainConfig.from_dict({"learning_rat": 1e-3})
     with pytest.raises(InvalidConfigError, match="lr_schedule"):
         TrainConfig(lr_schedule="cosine")
+    with pytest.raises(InvalidConfigError, match="mission_eval_episodes"):
+        TrainConfig(mission_eval_episodes=-1)
+    with pytest.raises(InvalidConfigError, match="mission_eval_duration_s"):
+        TrainConfig(mission_eval_duration_s=0.0)
 
 
 def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:

@@ -54,6 +54,11 @@ class TrainConfig:
     eval_seed: int = 900_000
     """Validation draws: seeds eval_seed .. eval_seed + eval_episodes − 1 (never the report's)."""
     eval_duration_s: float = 10.0
+    mission_eval_episodes: int = 0
+    """If > 0, every validation also flies this many randomised Mission-task draws (same
+    seeds), and their crash rate joins the score that picks the best checkpoint: a policy
+    trained on one task is then also ranked on how it flies the waypoint mission."""
+    mission_eval_duration_s: float = 60.0
     residual_scale: tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005)
     obs_mask: tuple[int, ...] = ()
     """Observation components the policy does not see (set to 0), e.g. the absolute heading
@@ -76,6 +81,14 @@ class TrainConfig:
             raise InvalidConfigError(f"`control` must be 'residual' or 'direct', got {self.control!r}")
         if self.task not in ("hover", "track", "mission"):
             raise InvalidConfigError(f"`task` must be hover, track or mission, got {self.task!r}")
+        if self.mission_eval_episodes < 0:
+            raise InvalidConfigError(
+                f"`mission_eval_episodes` must be >= 0, got {self.mission_eval_episodes}"
+            )
+        if not self.mission_eval_duration_s > 0:
+            raise InvalidConfigError(
+                f"`mission_eval_duration_s` must be > 0 s, got {self.mission_eval_duration_s}"
+            )
         for name in ("num_envs", "total_timesteps", "n_steps", "batch_size", "n_epochs", "eval_episodes"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v > 0):
@@ -244,12 +257,27 @@ def train(
     eval_csv = out / "eval.csv"
     if not eval_csv.exists():
         eval_csv.write_text(
-            "timesteps,wall_s,mean_rms_position_m,crash_rate,lqi_mean_rms_position_m,lqi_crash_rate\n"
+            "timesteps,wall_s,mean_rms_position_m,crash_rate,lqi_mean_rms_position_m,lqi_crash_rate"
+            + (",mission_crash_rate,lqi_mission_crash_rate" if cfg.mission_eval_episodes else "")
+            + "\n"
         )
     lqi = run_scenarios(
         "lqi", cfg.task, cfg.eval_seed, cfg.eval_episodes, cfg.randomize, duration_s=cfg.eval_duration_s
     )
     lqi_rms, lqi_crash = float(lqi.rms_position.mean()), float(lqi.crashed.mean())
+
+    def mission_crash_rate(policy: str | LearnedPolicy) -> float:
+        m = run_scenarios(
+            policy,
+            "mission",
+            cfg.eval_seed,
+            cfg.mission_eval_episodes,
+            cfg.randomize,
+            duration_s=cfg.mission_eval_duration_s,
+        )
+        return float(m.crashed.mean())
+
+    lqi_mission_crash = mission_crash_rate("lqi") if cfg.mission_eval_episodes else float("nan")
     t0 = time.perf_counter()
 
     class Periodic(BaseCallback):
@@ -269,13 +297,17 @@ def train(
                 pol, cfg.task, cfg.eval_seed, cfg.eval_episodes, cfg.randomize, duration_s=cfg.eval_duration_s
             )
             rms, crash = float(m.rms_position.mean()), float(m.crashed.mean())
+            row = [self.num_timesteps, round(time.perf_counter() - t0, 1), rms, crash, lqi_rms, lqi_crash]
+            score = rms + crash  # a crash costs as much as a metre of RMS error
+            if cfg.mission_eval_episodes:
+                mission_crash = mission_crash_rate(pol)
+                row += [mission_crash, lqi_mission_crash]
+                score += mission_crash
+                self.logger.record("eval/mission_crash_rate", mission_crash)
             with eval_csv.open("a", newline="") as f:
-                csv.writer(f).writerow(
-                    [self.num_timesteps, round(time.perf_counter() - t0, 1), rms, crash, lqi_rms, lqi_crash]
-                )
+                csv.writer(f).writerow(row)
             self.logger.record("eval/mean_rms_position_m", rms)
             self.logger.record("eval/crash_rate", crash)
-            score = rms + crash  # a crash costs as much as a metre of RMS error
             if score < self.best:
                 self.best = score
                 if (out / "best").exists():
