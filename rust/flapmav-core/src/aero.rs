@@ -39,15 +39,15 @@ impl<const L: usize> AeroCoeffs<Lanes<L>> {
     /// Lane i holds `coeffs(i)`.
     pub fn from_lanes(coeffs: impl Fn(usize) -> AeroCoeffs) -> Self {
         let c: [AeroCoeffs; L] = std::array::from_fn(coeffs);
-        let lanes = |f: &dyn Fn(&AeroCoeffs) -> f64| Lanes(std::array::from_fn(|i| f(&c[i])));
+        let root = |w: usize, k: usize| Lanes::gather(&c, |c| c.roots_m[w][k]);
         Self {
-            k_lift: lanes(&|c| c.k_lift),
-            k_drag: lanes(&|c| c.k_drag),
-            x_cp_m: lanes(&|c| c.x_cp_m),
-            y_cp_m: lanes(&|c| c.y_cp_m),
-            sin_alpha: lanes(&|c| c.sin_alpha),
-            cos_alpha: lanes(&|c| c.cos_alpha),
-            roots_m: std::array::from_fn(|w| std::array::from_fn(|k| lanes(&|c| c.roots_m[w][k]))),
+            k_lift: Lanes::gather(&c, |c| c.k_lift),
+            k_drag: Lanes::gather(&c, |c| c.k_drag),
+            x_cp_m: Lanes::gather(&c, |c| c.x_cp_m),
+            y_cp_m: Lanes::gather(&c, |c| c.y_cp_m),
+            sin_alpha: Lanes::gather(&c, |c| c.sin_alpha),
+            cos_alpha: Lanes::gather(&c, |c| c.cos_alpha),
+            roots_m: std::array::from_fn(|w| std::array::from_fn(|k| root(w, k))),
         }
     }
 }

@@ -35,13 +35,12 @@ impl<const L: usize> RigidBody<Lanes<L>> {
     /// Lane i holds `body(i)`.
     pub fn from_lanes(body: impl Fn(usize) -> RigidBody) -> Self {
         let b: [RigidBody; L] = std::array::from_fn(body);
-        let lanes = |f: &dyn Fn(&RigidBody) -> f64| Lanes(std::array::from_fn(|i| f(&b[i])));
         Self {
-            mass_kg: lanes(&|b| b.mass_kg),
-            gravity_m_s2: lanes(&|b| b.gravity_m_s2),
-            inertia_kg_m2: std::array::from_fn(|k| lanes(&|b| b.inertia_kg_m2[k])),
-            inv_mass: lanes(&|b| b.inv_mass),
-            inv_inertia: std::array::from_fn(|k| lanes(&|b| b.inv_inertia[k])),
+            mass_kg: Lanes::gather(&b, |b| b.mass_kg),
+            gravity_m_s2: Lanes::gather(&b, |b| b.gravity_m_s2),
+            inertia_kg_m2: std::array::from_fn(|k| Lanes::gather(&b, |b| b.inertia_kg_m2[k])),
+            inv_mass: Lanes::gather(&b, |b| b.inv_mass),
+            inv_inertia: std::array::from_fn(|k| Lanes::gather(&b, |b| b.inv_inertia[k])),
         }
     }
 }

@@ -85,7 +85,7 @@ impl Group {
     /// Lane `i` starts interval `iv` of vehicle `v` (the scalar path's setup).
     #[inline(always)]
     fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval) {
-        let h = iv.dt / f64::from(iv.n);
+        let h = iv.step_s();
         self.set_state(i, v.state());
         self.h.0[i] = h;
         let nodes = v.wing_nodes(cfg, iv, crate::impulse::RULE3.nodes.map(|c| c * h), h);

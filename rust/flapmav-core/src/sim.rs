@@ -570,8 +570,7 @@ impl Vehicle {
         sample_taus: &[f64],
     ) -> (State, State, Vec<(f64, State)>) {
         let mut samples = Samples::new(sample_taus);
-        let (dt, n) = (iv.dt, iv.n);
-        let h = dt / f64::from(n);
+        let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let mut node = NodeLoads::new(self, cfg, iv, RULE3.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
@@ -672,8 +671,7 @@ impl Vehicle {
         sample_taus: &[f64],
     ) -> (State, State, Vec<(f64, State)>) {
         let mut samples = Samples::new(sample_taus);
-        let (dt, n) = (iv.dt, iv.n);
-        let h = dt / f64::from(n);
+        let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let mut x = self.state;
         let mut integral = [0.0; 12];
         // Loads at the 2n + 1 nodes τ = j·h/2. For the blade-element model each
@@ -741,6 +739,14 @@ pub(crate) struct Interval {
     hits_end: bool,
     /// Steps.
     pub(crate) n: u32,
+}
+
+impl Interval {
+    /// Step length dt / n (s); the one definition the scalar and lockstep paths share.
+    #[inline]
+    pub(crate) fn step_s(&self) -> f64 {
+        self.dt / f64::from(self.n)
+    }
 }
 
 /// One impulse-split step of an interval from the summed `loads` at the rule's
