@@ -101,3 +101,71 @@ class FlapMAVVecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._indices(indices)]
+
+
+class ConcatVecEnv(VecEnv):
+    """Several FlapMAV VecEnvs (e.g. different tasks) seen by SB3 as one, in order.
+
+    Seeding ``s`` gives part ``k`` the seeds ``s + offset_k + i`` (``offset_k`` = the
+    number of envs in the parts before it), so every env has its own seed as in one
+    FlapMAVVecEnv."""
+
+    def __init__(self, parts: Sequence[FlapMAVVecEnv]) -> None:
+        if not parts:
+            raise ValueError("ConcatVecEnv needs at least one part")
+        self.parts = list(parts)
+        self._bounds = np.cumsum([0] + [p.num_envs for p in self.parts])
+        self.render_mode = None
+        super().__init__(int(self._bounds[-1]), parts[0].observation_space, parts[0].action_space)
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        for k, p in enumerate(self.parts):
+            p.seed(None if seed is None else seed + int(self._bounds[k]))
+        return [None] * self.num_envs
+
+    def reset(self) -> VecEnvObs:
+        obs = [p.reset() for p in self.parts]
+        self.reset_infos = [info for p in self.parts for info in p.reset_infos]
+        return np.concatenate(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 6)
+        for k, p in enumerate(self.parts):
+            p.step_async(actions[self._bounds[k] : self._bounds[k + 1]])
+
+    def step_wait(self) -> VecEnvStepReturn:
+        out = [p.step_wait() for p in self.parts]
+        obs = np.concatenate([o[0] for o in out])
+        reward = np.concatenate([o[1] for o in out])
+        dones = np.concatenate([o[2] for o in out])
+        infos = [info for o in out for info in o[3]]
+        return obs, reward, dones, infos
+
+    def close(self) -> None:
+        return None
+
+    def _where(self, indices: VecEnvIndices) -> list[tuple[FlapMAVVecEnv, int]]:
+        idx = range(self.num_envs) if indices is None else [indices] if isinstance(indices, int) else indices
+        out = []
+        for i in idx:
+            k = int(np.searchsorted(self._bounds, i, side="right")) - 1
+            out.append((self.parts[k], int(i - self._bounds[k])))
+        return out
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [p.get_attr(attr_name, j)[0] for p, j in self._where(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for p, j in self._where(indices):
+            p.set_attr(attr_name, value, j)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        return [
+            p.env_method(method_name, *method_args, indices=j, **method_kwargs)[0]
+            for p, j in self._where(indices)
+        ]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._where(indices)]

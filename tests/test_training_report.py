@@ -80,6 +80,33 @@ def test_config_validation() -> None:
         TrainConfig(mission_eval_episodes=-1)
     with pytest.raises(InvalidConfigError, match="mission_eval_duration_s"):
         TrainConfig(mission_eval_duration_s=0.0)
+    with pytest.raises(InvalidConfigError, match=r"mission_envs.*\[0, num_envs - 1 = 7\]"):
+        TrainConfig(num_envs=8, mission_envs=8)
+
+
+def test_concat_vec_env_equals_its_parts() -> None:
+    """Hover and Mission envs trained side by side (``mission_envs``) step exactly as
+    they would apart, each with its own seed."""
+    from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
+
+    both = ConcatVecEnv([FlapMAVVecEnv(3, task="hover"), FlapMAVVecEnv(2, task="mission")])
+    both.seed(5)
+    parts = [FlapMAVVecEnv(3, task="hover", seed=5), FlapMAVVecEnv(2, task="mission", seed=8)]
+    assert both.num_envs == 5
+    np.testing.assert_array_equal(both.reset(), np.concatenate([p.reset() for p in parts]))
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        a = rng.uniform(-0.5, 0.5, (5, 6)).astype(np.float32)
+        both.step_async(a)
+        obs, rew, done, infos = both.step_wait()
+        parts[0].step_async(a[:3])
+        parts[1].step_async(a[3:])
+        split = [p.step_wait() for p in parts]
+        np.testing.assert_array_equal(obs, np.concatenate([s[0] for s in split]))
+        np.testing.assert_array_equal(rew, np.concatenate([s[1] for s in split]))
+        np.testing.assert_array_equal(done, np.concatenate([s[2] for s in split]))
+        assert len(infos) == 5
+    assert both.get_attr("task", [0, 4]) == [parts[0].driver.task, parts[1].driver.task]
 
 
 def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:

@@ -59,6 +59,9 @@ class TrainConfig:
     seeds), and their crash rate joins the score that picks the best checkpoint: a policy
     trained on one task is then also ranked on how it flies the waypoint mission."""
     mission_eval_duration_s: float = 60.0
+    mission_envs: int = 0
+    """How many of the ``num_envs`` training envs fly the randomised Mission task instead of
+    ``task`` (0: none), so that the policy also meets the waypoint legs' reference speeds."""
     residual_scale: tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005)
     obs_mask: tuple[int, ...] = ()
     """Observation components the policy does not see (set to 0), e.g. the absolute heading
@@ -88,6 +91,11 @@ class TrainConfig:
         if not self.mission_eval_duration_s > 0:
             raise InvalidConfigError(
                 f"`mission_eval_duration_s` must be > 0 s, got {self.mission_eval_duration_s}"
+            )
+        if not (isinstance(self.mission_envs, int) and 0 <= self.mission_envs < self.num_envs):
+            raise InvalidConfigError(
+                f"`mission_envs` must be an integer in [0, num_envs - 1 = {self.num_envs - 1}], "
+                f"got {self.mission_envs!r}"
             )
         for name in ("num_envs", "total_timesteps", "n_steps", "batch_size", "n_epochs", "eval_episodes"):
             v = getattr(self, name)
@@ -176,21 +184,22 @@ def train(
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from baselines.evaluate import LearnedPolicy, run_scenarios
-    from flapmav_env.sb3 import FlapMAVVecEnv
+    from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
 
     torch.set_num_threads(cfg.torch_threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    env = FlapMAVVecEnv(
-        cfg.num_envs,
-        task=cfg.task,
-        control=cfg.control,
-        randomize=cfg.randomize,
-        residual_scale=cfg.residual_scale,
-        reward=cfg.reward or None,
-        seed=cfg.seed,
-    )
+    env_kwargs = {
+        "control": cfg.control,
+        "randomize": cfg.randomize,
+        "residual_scale": cfg.residual_scale,
+        "reward": cfg.reward or None,
+    }
+    env: Any = FlapMAVVecEnv(cfg.num_envs - cfg.mission_envs, task=cfg.task, **env_kwargs)
+    if cfg.mission_envs:
+        env = ConcatVecEnv([env, FlapMAVVecEnv(cfg.mission_envs, task="mission", **env_kwargs)])
+    env.seed(cfg.seed)
     venv: Any = VecMonitor(env)
     if cfg.obs_mask:
         venv = mask_observation(venv, cfg.obs_mask)

@@ -935,7 +935,8 @@ fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> St
 fn diverged(x: &State) -> Option<Divergence> {
     if x.iter().any(|v| !v.is_finite()) {
         Some(Divergence::NonFinite)
-    } else if x[4].cos().abs() < 1e-6 {
+    } else if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
+        // (|θ| < 1.5 has |cos θ| > 0.07: the library cosine only near the singularity.)
         Some(Divergence::GimbalLock)
     } else {
         None
