@@ -343,10 +343,15 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     lines = ["# flapmav benchmark: thesis LQI vs LQI + learned residual", ""]
     lines += ["## Headline", "", *_headline(res), ""]
     tc = res["training_config"]
+    rule = (
+        "the evaluation with the lowest validation RMS among those that lose no validation draw the LQI flies"
+        if tc.get("selection") == "no_new_crashes"
+        else "the checkpoint that scored best on the validation draws"
+    )
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
-        f"`{tc['randomize']}`, a run of {tc['total_timesteps']} steps, seed {tc['seed']}; the policy is the run's "
-        "checkpoint that scored best on the validation draws, see the training curve).",
+        f"`{tc['randomize']}`, a run of {tc['total_timesteps']} steps, seed {tc['seed']}; the policy is {rule}, "
+        "see the training curve).",
         "",
         "## (a) Held-out uncertainty draws",
         "",

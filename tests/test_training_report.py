@@ -80,8 +80,50 @@ def test_config_validation() -> None:
         TrainConfig(mission_eval_episodes=-1)
     with pytest.raises(InvalidConfigError, match="mission_eval_duration_s"):
         TrainConfig(mission_eval_duration_s=0.0)
+    with pytest.raises(InvalidConfigError, match="selection"):
+        TrainConfig(selection="best_rms")
+    with pytest.raises(InvalidConfigError, match="extra_eval_sets"):
+        TrainConfig(extra_eval_sets=((700_000, 0),))
     with pytest.raises(InvalidConfigError, match=r"mission_envs.*\[0, num_envs - 1 = 7\]"):
         TrainConfig(num_envs=8, mission_envs=8)
+
+
+def test_no_new_crashes_selection(tmp_path: Path) -> None:
+    """The "no_new_crashes" rule: every evaluation counts the validation draws (hover
+    sets and missions) lost where LQI flies; the untrained residual (= LQI) has none and
+    qualifies, so a kept model always exists."""
+    cfg = TrainConfig(
+        task="hover",
+        num_envs=4,
+        total_timesteps=512,
+        n_steps=64,
+        batch_size=256,
+        n_epochs=1,
+        eval_every_steps=256,
+        eval_episodes=2,
+        eval_duration_s=0.3,
+        mission_eval_episodes=1,
+        mission_eval_duration_s=0.3,
+        extra_eval_sets=((700_000, 3),),
+        selection="no_new_crashes",
+        checkpoint_every_steps=10**9,
+    )
+    run = train(cfg, tmp_path / "run", progress=False)
+    rows = [r.split(",") for r in (run / "eval.csv").read_text().splitlines()]
+    assert rows[0][-5:] == [
+        "rms_700000_m",
+        "crash_rate_700000",
+        "new_crashes",
+        "mean_rms_all_sets_m",
+        "eligible",
+    ]
+    first = dict(zip(rows[0], rows[1], strict=True))
+    assert first["new_crashes"] == "0" and first["eligible"] == "1"
+    rms = [float(first["mean_rms_position_m"]), float(first["rms_700000_m"])]
+    assert float(first["mean_rms_all_sets_m"]) == pytest.approx(np.mean(rms), rel=1e-12)
+    assert (run / "best" / "model.zip").exists()
+    saved = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
+    assert saved.extra_eval_sets == ((700_000, 3),) and saved.selection == "no_new_crashes"
 
 
 def test_concat_vec_env_equals_its_parts() -> None:

@@ -59,6 +59,16 @@ class TrainConfig:
     seeds), and their crash rate joins the score that picks the best checkpoint: a policy
     trained on one task is then also ranked on how it flies the waypoint mission."""
     mission_eval_duration_s: float = 60.0
+    extra_eval_sets: tuple[tuple[int, int], ...] = ()
+    """More validation sets of the training task, (first seed, draws) each, flown at every
+    evaluation (e.g. ((700000, 256),)); used by ``selection = "no_new_crashes"``."""
+    selection: str = "score"
+    """How the kept checkpoint ("best/") is chosen among the evaluations: "score" (lowest
+    hover RMS + hover crash rate + mission crash rate, on the main validation set) or
+    "no_new_crashes" (among the evaluations that crash no validation draw the LQI flies, on
+    every validation set including the missions, and no more missions than the LQI: the
+    lowest hover RMS averaged over the sets; the untrained residual, which is the LQI,
+    always qualifies)."""
     mission_envs: int = 0
     """How many of the ``num_envs`` training envs fly the randomised Mission task instead of
     ``task`` (0: none), so that the policy also meets the waypoint legs' reference speeds."""
@@ -92,6 +102,15 @@ class TrainConfig:
             raise InvalidConfigError(
                 f"`mission_eval_duration_s` must be > 0 s, got {self.mission_eval_duration_s}"
             )
+        if self.selection not in ("score", "no_new_crashes"):
+            raise InvalidConfigError(
+                f"`selection` must be 'score' or 'no_new_crashes', got {self.selection!r}"
+            )
+        for s in self.extra_eval_sets:
+            if not (len(s) == 2 and all(isinstance(v, int) and v > 0 for v in s)):
+                raise InvalidConfigError(
+                    f"`extra_eval_sets` entries must be [seed, draws] with positive integers, got {list(s)!r}"
+                )
         if not (isinstance(self.mission_envs, int) and 0 <= self.mission_envs < self.num_envs):
             raise InvalidConfigError(
                 f"`mission_envs` must be an integer in [0, num_envs - 1 = {self.num_envs - 1}], "
@@ -112,6 +131,8 @@ class TrainConfig:
         for key in ("net_arch", "residual_scale", "obs_mask"):
             if key in d:
                 d[key] = tuple(d[key])
+        if "extra_eval_sets" in d:
+            d["extra_eval_sets"] = tuple(tuple(s) for s in d["extra_eval_sets"])
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
@@ -119,6 +140,7 @@ class TrainConfig:
         d["net_arch"] = list(self.net_arch)
         d["residual_scale"] = list(self.residual_scale)
         d["obs_mask"] = list(self.obs_mask)
+        d["extra_eval_sets"] = [list(s) for s in self.extra_eval_sets]
         return d
 
 
@@ -264,19 +286,26 @@ def train(
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(exist_ok=True)
     eval_csv = out / "eval.csv"
+    checked = cfg.selection == "no_new_crashes"
     if not eval_csv.exists():
         eval_csv.write_text(
             "timesteps,wall_s,mean_rms_position_m,crash_rate,lqi_mean_rms_position_m,lqi_crash_rate"
             + (",mission_crash_rate,lqi_mission_crash_rate" if cfg.mission_eval_episodes else "")
+            + "".join(f",rms_{seed}_m,crash_rate_{seed}" for seed, _ in cfg.extra_eval_sets)
+            + (",new_crashes,mean_rms_all_sets_m,eligible" if checked else "")
             + "\n"
         )
-    lqi = run_scenarios(
-        "lqi", cfg.task, cfg.eval_seed, cfg.eval_episodes, cfg.randomize, duration_s=cfg.eval_duration_s
-    )
+    hover_sets = [(cfg.eval_seed, cfg.eval_episodes), *cfg.extra_eval_sets]
+
+    def hover(policy: str | LearnedPolicy, seed: int, n: int) -> Any:
+        return run_scenarios(policy, cfg.task, seed, n, cfg.randomize, duration_s=cfg.eval_duration_s)
+
+    lqi_sets = [hover("lqi", seed, n) for seed, n in hover_sets]
+    lqi = lqi_sets[0]
     lqi_rms, lqi_crash = float(lqi.rms_position.mean()), float(lqi.crashed.mean())
 
-    def mission_crash_rate(policy: str | LearnedPolicy) -> float:
-        m = run_scenarios(
+    def mission(policy: str | LearnedPolicy) -> Any:
+        return run_scenarios(
             policy,
             "mission",
             cfg.eval_seed,
@@ -284,9 +313,9 @@ def train(
             cfg.randomize,
             duration_s=cfg.mission_eval_duration_s,
         )
-        return float(m.crashed.mean())
 
-    lqi_mission_crash = mission_crash_rate("lqi") if cfg.mission_eval_episodes else float("nan")
+    lqi_mission = mission("lqi") if cfg.mission_eval_episodes else None
+    lqi_mission_crash = float(lqi_mission.crashed.mean()) if lqi_mission is not None else float("nan")
     t0 = time.perf_counter()
 
     class Periodic(BaseCallback):
@@ -302,17 +331,38 @@ def train(
             _save_norm(out / "tmp" / "obs_norm.npz", self.model.get_env())
             shutil.copy(out / "config.json", out / "tmp" / "config.json")
             pol = LearnedPolicy.load(out / "tmp")
-            m = run_scenarios(
-                pol, cfg.task, cfg.eval_seed, cfg.eval_episodes, cfg.randomize, duration_s=cfg.eval_duration_s
-            )
+            sets = [hover(pol, seed, n) for seed, n in hover_sets]
+            m = sets[0]
             rms, crash = float(m.rms_position.mean()), float(m.crashed.mean())
-            row = [self.num_timesteps, round(time.perf_counter() - t0, 1), rms, crash, lqi_rms, lqi_crash]
+            row: list[Any] = [
+                self.num_timesteps,
+                round(time.perf_counter() - t0, 1),
+                rms,
+                crash,
+                lqi_rms,
+                lqi_crash,
+            ]
             score = rms + crash  # a crash costs as much as a metre of RMS error
-            if cfg.mission_eval_episodes:
-                mission_crash = mission_crash_rate(pol)
+            # Validation draws this policy loses although the LQI flies them.
+            new_crashes = sum(
+                int((s.crashed & ~lq.crashed).sum()) for s, lq in zip(sets, lqi_sets, strict=True)
+            )
+            mission_ok = True
+            if lqi_mission is not None:
+                mm = mission(pol)
+                mission_crash = float(mm.crashed.mean())
                 row += [mission_crash, lqi_mission_crash]
                 score += mission_crash
+                new_crashes += int((mm.crashed & ~lqi_mission.crashed).sum())
+                mission_ok = mission_crash <= lqi_mission_crash
                 self.logger.record("eval/mission_crash_rate", mission_crash)
+            for s in sets[1:]:
+                row += [float(s.rms_position.mean()), float(s.crashed.mean())]
+            if checked:
+                mean_rms = float(np.mean([s.rms_position.mean() for s in sets]))
+                eligible = new_crashes == 0 and mission_ok
+                row += [new_crashes, mean_rms, int(eligible)]
+                score = mean_rms if eligible else np.inf
             with eval_csv.open("a", newline="") as f:
                 csv.writer(f).writerow(row)
             self.logger.record("eval/mean_rms_position_m", rms)
