@@ -119,9 +119,10 @@ class ConcatVecEnv(VecEnv):
         super().__init__(int(self._bounds[-1]), parts[0].observation_space, parts[0].action_space)
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        out: list[int | None] = []
         for k, p in enumerate(self.parts):
-            p.seed(None if seed is None else seed + int(self._bounds[k]))
-        return [None] * self.num_envs
+            out += p.seed(None if seed is None else seed + int(self._bounds[k]))
+        return out
 
     def reset(self) -> VecEnvObs:
         obs = [p.reset() for p in self.parts]
@@ -145,7 +146,12 @@ class ConcatVecEnv(VecEnv):
         return None
 
     def _where(self, indices: VecEnvIndices) -> list[tuple[FlapMAVVecEnv, int]]:
-        idx = range(self.num_envs) if indices is None else [indices] if isinstance(indices, int) else indices
+        if indices is None:
+            idx: Sequence[int] = range(self.num_envs)
+        elif isinstance(indices, int | np.integer):
+            idx = [int(indices)]
+        else:
+            idx = [int(i) for i in indices]
         out = []
         for i in idx:
             k = int(np.searchsorted(self._bounds, i, side="right")) - 1
@@ -156,6 +162,7 @@ class ConcatVecEnv(VecEnv):
         return [p.get_attr(attr_name, j)[0] for p, j in self._where(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        # (Attributes live on each part's shared driver: setting one env's sets its part's.)
         for p, j in self._where(indices):
             p.set_attr(attr_name, value, j)
 

@@ -11,7 +11,7 @@ import pytest
 from baselines.evaluate import LearnedPolicy, bootstrap_ci, run_scenarios
 from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, write_report
 from flapmav_env.errors import InvalidConfigError
-from train.run import TrainConfig, train
+from train.run import TrainConfig, eval_columns, new_crashes, selection_score, train
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "models" / "residual_ppo_hover"
@@ -69,6 +69,24 @@ def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> 
     assert (out / "model.zip").exists()
 
 
+def test_resume_refuses_a_different_validation(smoke_run: Path, tmp_path: Path) -> None:
+    """Resuming into a run whose eval.csv has other columns would mix validations: refused."""
+    import shutil
+
+    run = tmp_path / "copy"
+    shutil.copytree(smoke_run, run)
+    ckpt = sorted((run / "checkpoints").glob("step_*.zip"))[0]
+    cfg = TrainConfig.from_dict(
+        {
+            **json.loads((run / "config.json").read_text()),
+            "selection": "no_new_crashes",
+            "total_timesteps": 512,
+        }
+    )
+    with pytest.raises(InvalidConfigError, match="cannot resume into"):
+        train(cfg, run, resume=ckpt, progress=False)
+
+
 def test_config_validation() -> None:
     with pytest.raises(InvalidConfigError, match="algo"):
         TrainConfig(algo="dqn")
@@ -82,10 +100,43 @@ def test_config_validation() -> None:
         TrainConfig(mission_eval_duration_s=0.0)
     with pytest.raises(InvalidConfigError, match="selection"):
         TrainConfig(selection="best_rms")
+    for bad in (((700_000, 0),), ((700_000, True),), 700_000):
+        with pytest.raises(InvalidConfigError, match="extra_eval_sets"):
+            TrainConfig(extra_eval_sets=bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidConfigError, match="extra_eval_sets"):
-        TrainConfig(extra_eval_sets=((700_000, 0),))
+        TrainConfig.from_dict({"extra_eval_sets": [700_000, 256]})
+    with pytest.raises(InvalidConfigError, match="num_envs"):
+        TrainConfig(num_envs="8")  # type: ignore[arg-type]
     with pytest.raises(InvalidConfigError, match=r"mission_envs.*\[0, num_envs - 1 = 7\]"):
         TrainConfig(num_envs=8, mission_envs=8)
+
+
+def test_selection_rules_on_synthetic_validations() -> None:
+    """The two rules on hand-made validations: "score" adds hover RMS, hover crash rate
+    and mission crash rate; "no_new_crashes" disqualifies any validation that loses a
+    draw the LQI flies (on any set, missions included), then ranks by the mean RMS."""
+    lqi = np.array([False, True, False, False])
+    assert new_crashes([(np.array([False, True, True, False]), lqi)]) == 1
+    assert new_crashes([(np.array([False, False, False, False]), lqi), (lqi, lqi)]) == 0
+    assert new_crashes([(lqi, lqi), (np.array([True, True]), np.array([False, True]))]) == 1
+    row = {"mean_rms_position_m": 0.004, "crash_rate": 0.02, "mission_crash_rate": 0.1}
+    assert selection_score(TrainConfig(), row) == pytest.approx(0.124, rel=1e-12)
+    hover_only = {k: row[k] for k in ("mean_rms_position_m", "crash_rate")}
+    assert selection_score(TrainConfig(), hover_only) == pytest.approx(0.024, rel=1e-12)
+    rule = TrainConfig(selection="no_new_crashes", extra_eval_sets=((700_000, 8),))
+    good = {**row, "mean_rms_all_sets_m": 0.0042, "eligible": 1.0}
+    assert selection_score(rule, good) == 0.0042
+    assert selection_score(rule, {**good, "eligible": 0.0}) == np.inf
+    tail = ["rms_700000_m", "crash_rate_700000", "new_crashes", "mean_rms_all_sets_m", "eligible"]
+    assert eval_columns(rule)[-5:] == tail
+    assert eval_columns(TrainConfig(mission_eval_episodes=0)) == [
+        "timesteps",
+        "wall_s",
+        "mean_rms_position_m",
+        "crash_rate",
+        "lqi_mean_rms_position_m",
+        "lqi_crash_rate",
+    ]
 
 
 def test_no_new_crashes_selection(tmp_path: Path) -> None:
@@ -132,7 +183,7 @@ def test_concat_vec_env_equals_its_parts() -> None:
     from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
 
     both = ConcatVecEnv([FlapMAVVecEnv(3, task="hover"), FlapMAVVecEnv(2, task="mission")])
-    both.seed(5)
+    assert list(both.seed(5)) == [5, 6, 7, 8, 9]
     parts = [FlapMAVVecEnv(3, task="hover", seed=5), FlapMAVVecEnv(2, task="mission", seed=8)]
     assert both.num_envs == 5
     np.testing.assert_array_equal(both.reset(), np.concatenate([p.reset() for p in parts]))

@@ -66,9 +66,9 @@ class TrainConfig:
     """How the kept checkpoint ("best/") is chosen among the evaluations: "score" (lowest
     hover RMS + hover crash rate + mission crash rate, on the main validation set) or
     "no_new_crashes" (among the evaluations that crash no validation draw the LQI flies, on
-    every validation set including the missions, and no more missions than the LQI: the
-    lowest hover RMS averaged over the sets; the untrained residual, which is the LQI,
-    always qualifies)."""
+    every validation set including the missions: the lowest hover RMS averaged over the
+    hover sets, each set's mean counting once; the untrained residual, which is the LQI,
+    always qualifies). On resume the kept model is replaced only by a better one."""
     mission_envs: int = 0
     """How many of the ``num_envs`` training envs fly the randomised Mission task instead of
     ``task`` (0: none), so that the policy also meets the waypoint legs' reference speeds."""
@@ -106,20 +106,28 @@ class TrainConfig:
             raise InvalidConfigError(
                 f"`selection` must be 'score' or 'no_new_crashes', got {self.selection!r}"
             )
-        for s in self.extra_eval_sets:
-            if not (len(s) == 2 and all(isinstance(v, int) and v > 0 for v in s)):
-                raise InvalidConfigError(
-                    f"`extra_eval_sets` entries must be [seed, draws] with positive integers, got {list(s)!r}"
-                )
-        if not (isinstance(self.mission_envs, int) and 0 <= self.mission_envs < self.num_envs):
-            raise InvalidConfigError(
-                f"`mission_envs` must be an integer in [0, num_envs - 1 = {self.num_envs - 1}], "
-                f"got {self.mission_envs!r}"
-            )
+
+        def positive_int(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool) and v > 0
+
         for name in ("num_envs", "total_timesteps", "n_steps", "batch_size", "n_epochs", "eval_episodes"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v > 0):
+            if not positive_int(v):
                 raise InvalidConfigError(f"`{name}` must be a positive integer, got {v!r}")
+        if not isinstance(self.extra_eval_sets, tuple | list):
+            raise InvalidConfigError(
+                f"`extra_eval_sets` must be a list of [seed, draws] pairs, got {self.extra_eval_sets!r}"
+            )
+        for s in self.extra_eval_sets:
+            if not (isinstance(s, tuple | list) and len(s) == 2 and all(positive_int(v) for v in s)):
+                raise InvalidConfigError(
+                    f"`extra_eval_sets` must be a list of [seed, draws] pairs of positive integers, got {s!r}"
+                )
+        m = self.mission_envs
+        if not (isinstance(m, int) and not isinstance(m, bool) and 0 <= m < self.num_envs):
+            raise InvalidConfigError(
+                f"`mission_envs` must be an integer in [0, num_envs - 1 = {self.num_envs - 1}], got {m!r}"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
@@ -131,8 +139,9 @@ class TrainConfig:
         for key in ("net_arch", "residual_scale", "obs_mask"):
             if key in d:
                 d[key] = tuple(d[key])
-        if "extra_eval_sets" in d:
-            d["extra_eval_sets"] = tuple(tuple(s) for s in d["extra_eval_sets"])
+        sets = d.get("extra_eval_sets")
+        if isinstance(sets, list | tuple):
+            d["extra_eval_sets"] = tuple(tuple(s) if isinstance(s, list | tuple) else s for s in sets)
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
@@ -193,6 +202,47 @@ def _save_norm(path: Path, vec: Any) -> None:
     if hasattr(vec, "obs_rms"):
         mean, var, clip = _obs_stats(vec)
         np.savez(path, mean=mean, var=var, clip_obs=clip)
+
+
+def eval_columns(cfg: TrainConfig) -> list[str]:
+    """The columns of a run's ``eval.csv`` (one row per validation)."""
+    cols = [
+        "timesteps",
+        "wall_s",
+        "mean_rms_position_m",
+        "crash_rate",
+        "lqi_mean_rms_position_m",
+        "lqi_crash_rate",
+    ]
+    if cfg.mission_eval_episodes:
+        cols += ["mission_crash_rate", "lqi_mission_crash_rate"]
+    for seed, _ in cfg.extra_eval_sets:
+        cols += [f"rms_{seed}_m", f"crash_rate_{seed}"]
+    if cfg.selection == "no_new_crashes":
+        cols += ["new_crashes", "mean_rms_all_sets_m", "eligible"]
+    return cols
+
+
+def new_crashes(pairs: list[tuple[np.ndarray, np.ndarray]]) -> int:
+    """Validation draws the policy loses although the LQI flies them, summed over
+    (policy crashed, LQI crashed) pairs of boolean arrays (one pair per validation set)."""
+    return sum(int((mine & ~lqi).sum()) for mine, lqi in pairs)
+
+
+def selection_score(cfg: TrainConfig, row: dict[str, float]) -> float:
+    """The score of one validation (an ``eval.csv`` row by column name) under
+    ``cfg.selection``; the kept model has the lowest, ``inf`` never qualifies.
+
+    "score": hover RMS + hover crash rate (+ mission crash rate), a crash costing as much
+    as a metre of RMS error. "no_new_crashes": the RMS averaged over the hover sets if the
+    policy lost no validation draw the LQI flies (so it crashed no more missions than the
+    LQI either), else ``inf``."""
+    if cfg.selection == "no_new_crashes":
+        return row["mean_rms_all_sets_m"] if row["eligible"] else float("inf")
+    score = row["mean_rms_position_m"] + row["crash_rate"]
+    if "mission_crash_rate" in row:
+        score += row["mission_crash_rate"]
+    return score
 
 
 def train(
@@ -287,14 +337,22 @@ def train(
     ckpt_dir.mkdir(exist_ok=True)
     eval_csv = out / "eval.csv"
     checked = cfg.selection == "no_new_crashes"
+    columns = eval_columns(cfg)
+    best_so_far = np.inf
     if not eval_csv.exists():
-        eval_csv.write_text(
-            "timesteps,wall_s,mean_rms_position_m,crash_rate,lqi_mean_rms_position_m,lqi_crash_rate"
-            + (",mission_crash_rate,lqi_mission_crash_rate" if cfg.mission_eval_episodes else "")
-            + "".join(f",rms_{seed}_m,crash_rate_{seed}" for seed, _ in cfg.extra_eval_sets)
-            + (",new_crashes,mean_rms_all_sets_m,eligible" if checked else "")
-            + "\n"
-        )
+        eval_csv.write_text(",".join(columns) + "\n")
+    else:
+        # Resuming into a run: same validation, and the kept model stays unless beaten.
+        lines = eval_csv.read_text().splitlines()
+        if lines[0].split(",") != columns:
+            raise InvalidConfigError(
+                f"cannot resume into {out}: its eval.csv has columns {lines[0]!r}, this config's "
+                f"validation writes {','.join(columns)!r} (same extra_eval_sets, selection and "
+                "mission_eval_episodes needed)"
+            )
+        for line in lines[1:]:
+            values = dict(zip(columns, map(float, line.split(",")), strict=True))
+            best_so_far = min(best_so_far, selection_score(cfg, values))
     hover_sets = [(cfg.eval_seed, cfg.eval_episodes), *cfg.extra_eval_sets]
 
     def hover(policy: str | LearnedPolicy, seed: int, n: int) -> Any:
@@ -321,7 +379,7 @@ def train(
     class Periodic(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
-            self.best = np.inf
+            self.best = best_so_far
             self.next_eval = cfg.eval_every_steps
             self.next_ckpt = cfg.checkpoint_every_steps
 
@@ -342,27 +400,20 @@ def train(
                 lqi_rms,
                 lqi_crash,
             ]
-            score = rms + crash  # a crash costs as much as a metre of RMS error
-            # Validation draws this policy loses although the LQI flies them.
-            new_crashes = sum(
-                int((s.crashed & ~lq.crashed).sum()) for s, lq in zip(sets, lqi_sets, strict=True)
-            )
-            mission_ok = True
+            pairs = [(s.crashed, lq.crashed) for s, lq in zip(sets, lqi_sets, strict=True)]
             if lqi_mission is not None:
                 mm = mission(pol)
                 mission_crash = float(mm.crashed.mean())
                 row += [mission_crash, lqi_mission_crash]
-                score += mission_crash
-                new_crashes += int((mm.crashed & ~lqi_mission.crashed).sum())
-                mission_ok = mission_crash <= lqi_mission_crash
+                pairs.append((mm.crashed, lqi_mission.crashed))
                 self.logger.record("eval/mission_crash_rate", mission_crash)
             for s in sets[1:]:
                 row += [float(s.rms_position.mean()), float(s.crashed.mean())]
             if checked:
+                lost = new_crashes(pairs)
                 mean_rms = float(np.mean([s.rms_position.mean() for s in sets]))
-                eligible = new_crashes == 0 and mission_ok
-                row += [new_crashes, mean_rms, int(eligible)]
-                score = mean_rms if eligible else np.inf
+                row += [lost, mean_rms, int(lost == 0)]
+            score = selection_score(cfg, dict(zip(columns, map(float, row), strict=True)))
             with eval_csv.open("a", newline="") as f:
                 csv.writer(f).writerow(row)
             self.logger.record("eval/mean_rms_position_m", rms)
