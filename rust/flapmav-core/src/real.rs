@@ -15,6 +15,7 @@ use crate::trig;
 /// The arithmetic the integrator's inner loop needs.
 pub trait Real:
     Copy
+    + Default
     + Add<Output = Self>
     + Sub<Output = Self>
     + Mul<Output = Self>
@@ -59,9 +60,11 @@ impl Real for f64 {
 /// `[f(0), …, f(N − 1)]`, always inlined: `std::array::from_fn` is not, and
 /// over arrays of [`Lanes`] the call and its copies cost more than the work.
 #[inline(always)]
-pub fn build<T: Copy, const N: usize>(f: impl Fn(usize) -> T) -> [T; N] {
-    let mut out = [f(0); N];
-    for (i, v) in out.iter_mut().enumerate().skip(1) {
+pub fn build<T: Copy + Default, const N: usize>(f: impl Fn(usize) -> T) -> [T; N] {
+    // (Starting from `[f(0); N]` made the compiler copy f(0) into every slot with a
+    // library memcpy before overwriting them; default slots are dead stores it drops.)
+    let mut out = [T::default(); N];
+    for (i, v) in out.iter_mut().enumerate() {
         *v = f(i);
     }
     out

@@ -21,7 +21,7 @@ use crate::impulse::{
     Impulses, RULE3, SplitStep, impulse_state, near_attitude, split_rate_end, split_rk4_step,
 };
 use crate::params::VehicleParams;
-use crate::real::{Real, build};
+use crate::real::Real;
 use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
 use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
 
@@ -762,7 +762,12 @@ pub(crate) fn split_step<T: Real>(
     sc: &mut [(T, T); 3],
     integral: &mut [T; 12],
 ) -> (SplitStep<T>, Impulses<T>) {
-    let acc = build(|i| body.accelerations(&loads[i]));
+    // (An array literal, not `build`: that closure was not inlined.)
+    let acc = [
+        body.accelerations(&loads[0]),
+        body.accelerations(&loads[1]),
+        body.accelerations(&loads[2]),
+    ];
     let imp = Impulses::from_nodes(&RULE3, h, &acc);
     let step = split_rk4_step(body, x, sc, h, &imp);
     let x_old = *x;
