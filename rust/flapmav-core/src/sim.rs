@@ -402,7 +402,11 @@ impl Vehicle {
         offsets_s: [f64; K],
         stride_s: f64,
     ) -> [WingNodes<f64, K>; 2] {
-        std::array::from_fn(|w| WingNodes::new(self, cfg, iv, w, offsets_s, stride_s))
+        // (An array literal: `std::array::from_fn`'s closure was not inlined.)
+        [
+            WingNodes::new(self, cfg, iv, 0, offsets_s, stride_s),
+            WingNodes::new(self, cfg, iv, 1, offsets_s, stride_s),
+        ]
     }
 
     /// Start an advance: clears the wrap flags; returns the right wing's cycle count.
