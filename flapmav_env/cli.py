@@ -170,7 +170,7 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--measurement", choices=["lag_compensated", "beat_mean", "instantaneous"], default="lag_compensated"
     )
-    p.add_argument("--timing", choices=["right_wing", "per_wing"], default="right_wing")
+    p.add_argument("--timing", choices=["per_wing", "right_wing"], default="per_wing")
     p.add_argument("--y-law", dest="y_law", choices=["printed", "lqr"], default="printed")
     p.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
     p.add_argument(

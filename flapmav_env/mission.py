@@ -11,7 +11,8 @@ time histories; :func:`fly_missions` flies many in parallel in Rust. Options
 - ``eps``: the plant's patch width ε (rad) [0.1];
 - ``prefilter``: ``"gentle"`` [ω_x = ω_z = 0.5] or ``"thesis"`` (Table 6.1);
 - ``measurement``: ``"lag_compensated"`` [default], ``"beat_mean"``, ``"instantaneous"``;
-- ``timing``: ``"right_wing"`` [one update per right-wing cycle] or ``"per_wing"``;
+- ``timing``: ``"per_wing"`` [an update at each wing's own cycle start] or
+  ``"right_wing"`` (one update per right-wing cycle);
 - ``y_law``: ``"printed"`` [Λ2 = (y⁽⁴⁾_ref − Ky e_y)/g] or ``"lqr"``;
 - ``integrator`` [``"impulse_rk4"``] or ``"rk4"``; ``steps_per_beat`` [the integrator's:
   20 / 80], ``stroke_rule`` [``"physical"``], ``duration_s`` [120],

@@ -70,10 +70,12 @@ pub enum Measurement {
 /// When the controller updates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Timing {
-    /// Once per right-wing cycle; the left wing takes the latest inputs at its own cycle start. Default.
-    #[default]
+    /// Once per right-wing cycle; the left wing takes the latest inputs at its own cycle start.
     RightWing,
-    /// At each wing's own cycle start.
+    /// At each wing's own cycle start, from a measurement over that wing's last
+    /// cycle. Default: on the truth model it holds the heading 4–8× tighter than
+    /// [`Timing::RightWing`] at the same cost (see `docs/model.md`).
+    #[default]
     PerWing,
 }
 
@@ -156,7 +158,7 @@ impl Default for ControllerConfig {
             prefilter: PrefilterParams::GENTLE,
             y_law: YLaw::Printed,
             measurement: Measurement::LagCompensated,
-            timing: Timing::RightWing,
+            timing: Timing::PerWing,
             limits: InputLimits::default(),
         }
     }

@@ -99,7 +99,7 @@ fn averaged_model_meets_thesis_envelopes() {
 
 #[test]
 fn truth_model_flies_the_mission_with_gentle_prefilters() {
-    let cfg = ControllerConfig::default(); // gentle, lag-compensated mean, right-wing timing
+    let cfg = ControllerConfig::default(); // gentle, lag-compensated mean, per-wing timing
     let plant = VehicleParams::nominal();
     let specs = [
         spec(plant, VehicleParams::nominal(), Fidelity::BladeElement, cfg),
@@ -163,6 +163,89 @@ fn truth_model_with_thesis_prefilters_is_lost_in_the_climb() {
     for r in &results {
         let t = r.metrics.lost_at_s.expect("lost");
         assert!((20.5..24.0).contains(&t), "lost at {t}");
+    }
+}
+
+#[test]
+fn perturbed_design_survives_the_thesis_climb_at_eps_0_1_but_not_0_05() {
+    // Measured outcome (docs/model.md): the climb's ~1.6 s above the critical
+    // speed multiplies any seed oscillation by ~e^7 in the linearised loop, so
+    // the outcome depends on what the limit cycle seeds; the perturbed design
+    // (carrier 207 Hz, larger G1⁺) completes at ε = 0.1 but not at ε = 0.05.
+    let cfg = ControllerConfig {
+        prefilter: PrefilterParams::THESIS,
+        ..ControllerConfig::default()
+    };
+    let specs: Vec<_> = [0.1, 0.05]
+        .iter()
+        .map(|&eps| {
+            let plant = VehicleParams {
+                patch_width_rad: eps,
+                ..VehicleParams::nominal()
+            };
+            spec(
+                plant,
+                VehicleParams::perturbed(),
+                Fidelity::BladeElement,
+                cfg,
+            )
+        })
+        .collect();
+    let results = fly_all(&specs, None).expect("flights");
+    for r in &results {
+        eprintln!("perturbed, thesis prefilters: {:?}", r.metrics);
+    }
+    let m = &results[0].metrics;
+    assert!(m.lost_at_s.is_none(), "{m:?}");
+    assert!(m.max_abs_error[0] <= 0.02 && m.max_abs_error[1] <= 0.05 && m.max_abs_error[2] <= 0.15);
+    assert!(
+        m.max_abs_error[3] <= 0.02 && m.max_abs_pitch_rad <= 0.04,
+        "{m:?}"
+    );
+    assert!(results[1].metrics.lost_at_s.is_some());
+}
+
+#[test]
+fn per_wing_timing_holds_the_heading_tighter_than_right_wing_timing() {
+    // Right-wing timing: the left wing flies inputs computed at the right wing's
+    // cycle start (up to a beat stale once the wings' phases drift apart); the
+    // heading error it costs appears in WP3 → WP4, where the z-loop's amplitude
+    // splits change fastest. Measured: per-wing e_φ 0.0067 / 0.0146 rad,
+    // right-wing 0.053 / 0.057 (nominal / perturbed); same on the averaged model.
+    let per_wing = ControllerConfig::default();
+    assert_eq!(per_wing.timing, Timing::PerWing);
+    let right_wing = ControllerConfig {
+        timing: Timing::RightWing,
+        ..per_wing
+    };
+    let plant = VehicleParams::nominal();
+    let mut specs = Vec::new();
+    for cfg in [per_wing, right_wing] {
+        for design in [VehicleParams::nominal(), VehicleParams::perturbed()] {
+            specs.push(spec(plant, design, Fidelity::BladeElement, cfg));
+        }
+    }
+    let results = fly_all(&specs, None).expect("flights");
+    let phi: Vec<f64> = results.iter().map(|r| r.metrics.max_abs_error[3]).collect();
+    eprintln!(
+        "max |e_phi| per-wing {:?}, right-wing {:?}",
+        &phi[..2],
+        &phi[2..]
+    );
+    for r in &results {
+        assert!(r.metrics.lost_at_s.is_none());
+    }
+    assert!(phi[0] <= 0.01 && phi[1] <= 0.02, "{phi:?}");
+    assert!(phi[2] >= 0.04 && phi[3] >= 0.04, "{phi:?}");
+    // The other axes are equal to within a few mm.
+    for k in 0..3 {
+        for c in 0..2 {
+            let (a, b) = (
+                results[c].metrics.max_abs_error[k],
+                results[c + 2].metrics.max_abs_error[k],
+            );
+            assert!((a - b).abs() <= 0.003, "axis {k}: {a} vs {b}");
+        }
     }
 }
 

@@ -168,11 +168,7 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
                 .as_deref()
                 .unwrap_or("lag_compensated"),
         )?,
-        timing: timing(
-            get::<String>(d, "timing")?
-                .as_deref()
-                .unwrap_or("right_wing"),
-        )?,
+        timing: timing(get::<String>(d, "timing")?.as_deref().unwrap_or("per_wing"))?,
         y_law: y_law(get::<String>(d, "y_law")?.as_deref().unwrap_or("printed"))?,
         limits,
     };
