@@ -10,7 +10,11 @@ Policies:
 - ``"lqi"``: the thesis controller alone (residual env with zero action, which is
   exactly the thesis controller);
 - a :class:`LearnedPolicy` (SB3 model + saved observation normalisation) for a
-  residual or a direct env.
+  residual or a direct env;
+- an :class:`EnsemblePolicy`: the mean action of several learned policies (a
+  checkpoint ensemble, a directory with ``ensemble.json``).
+
+:func:`load_policy` loads either from a directory.
 """
 
 from __future__ import annotations
@@ -85,6 +89,56 @@ class LearnedPolicy:
         return np.asarray(action, dtype=np.float32)
 
 
+ENSEMBLE_FILE = "ensemble.json"
+"""Marks a policy directory as an ensemble: ``{"members": [subdir, ...]}``."""
+
+
+@dataclass
+class EnsemblePolicy:
+    """The mean action of several learned policies, each with its own observation
+    normalisation (e.g. checkpoints of one run at different training stages: their
+    errors differ, and averaging them keeps the gains while cutting the rare
+    draws a single checkpoint loses; ``docs/envs.md``)."""
+
+    path: Path
+    members: list[LearnedPolicy]
+
+    def __post_init__(self) -> None:
+        if not self.members:
+            raise ValueError(f"ensemble {self.path} has no members")
+        kinds = {(m.control, m.residual_scale) for m in self.members}
+        if len(kinds) != 1:
+            raise ValueError(f"ensemble {self.path}: members differ in control or residual_scale: {kinds}")
+
+    @property
+    def control(self) -> str:
+        return self.members[0].control
+
+    @property
+    def residual_scale(self) -> tuple[float, ...] | None:
+        return self.members[0].residual_scale
+
+    @classmethod
+    def load(cls, path: str | Path) -> EnsemblePolicy:
+        """Load the members listed in ``path/ensemble.json`` (subdirectories of `path`)."""
+        p = Path(path)
+        spec = json.loads((p / ENSEMBLE_FILE).read_text())
+        return cls(p, [LearnedPolicy.load(p / m) for m in spec["members"]])
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.mean([m.act(obs) for m in self.members], axis=0).astype(np.float32)
+
+
+Policy = LearnedPolicy | EnsemblePolicy
+"""A learned policy: one network or an ensemble."""
+
+
+def load_policy(path: str | Path) -> Policy:
+    """An :class:`EnsemblePolicy` if `path` holds ``ensemble.json``, else a :class:`LearnedPolicy`."""
+    p = Path(path)
+    return EnsemblePolicy.load(p) if (p / ENSEMBLE_FILE).exists() else LearnedPolicy.load(p)
+
+
 @dataclass
 class EpisodeMetrics:
     """Per-episode metrics of one scenario set (arrays over episodes)."""
@@ -116,7 +170,7 @@ TRIM = np.array([0.0, 0.0, 0.5, 0.5, 0.5, 0.5])
 
 
 def run_scenarios(
-    policy: str | LearnedPolicy,
+    policy: str | Policy,
     task: str,
     seed: int,
     num_episodes: int,
@@ -128,7 +182,7 @@ def run_scenarios(
     """Fly `num_episodes` episodes (seeds ``seed .. seed + n − 1``) with `policy`, all
     in one vector env; each env is stopped at the end of its first episode."""
     control = "residual" if policy == "lqi" else policy.control  # type: ignore[union-attr]
-    if isinstance(policy, LearnedPolicy) and policy.residual_scale is not None and control == "residual":
+    if not isinstance(policy, str) and policy.residual_scale is not None and control == "residual":
         env_kwargs.setdefault("residual_scale", policy.residual_scale)
     venv = FlapMAVVectorEnv(num_episodes, task=task, control=control, randomize=randomize, **env_kwargs)
     obs, info = venv.reset(seed=seed)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluate import AXES, EpisodeMetrics, LearnedPolicy, bootstrap_ci, run_scenarios
+from baselines.evaluate import AXES, EnsemblePolicy, EpisodeMetrics, bootstrap_ci, load_policy, run_scenarios
 from flapmav_env.randomization import PRESETS, Randomization
 
 HELD_OUT_SEED = 30_000_000
@@ -218,10 +218,13 @@ def build(
 ) -> dict[str, Any]:
     """Run every evaluation and return the results (no files written)."""
     c = cfg.effective()
-    policies: dict[str, Any] = {"LQI": "lqi", "LQI + residual": LearnedPolicy.load(policy_dir)}
+    learned = load_policy(policy_dir)
+    policies: dict[str, Any] = {"LQI": "lqi", "LQI + residual": learned}
     if direct_policy is not None:
-        policies["direct"] = LearnedPolicy.load(direct_policy)
+        policies["direct"] = load_policy(direct_policy)
     res: dict[str, Any] = {"config": asdict(c), "policy": str(policy_dir)}
+    if isinstance(learned, EnsemblePolicy):
+        res["ensemble_members"] = [m.path.name for m in learned.members]
     train_cfg = json.loads((Path(policy_dir) / "config.json").read_text())
     res["training_config"] = train_cfg
     task = train_cfg["task"]
@@ -348,6 +351,9 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         if tc.get("selection") == "no_new_crashes"
         else "the checkpoint that scored best on the validation draws"
     )
+    if "ensemble_members" in res:
+        steps = ", ".join(f"{int(m.removeprefix('step_')) / 1e6:g}M" for m in res["ensemble_members"])
+        rule = f"the mean action of the run's checkpoints at {steps} steps (a checkpoint ensemble)"
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
         f"`{tc['randomize']}`, a run of {tc['total_timesteps']} steps, seed {tc['seed']}; the policy is {rule}, "

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.evaluate import LearnedPolicy, bootstrap_ci, run_scenarios
+from baselines.evaluate import EnsemblePolicy, LearnedPolicy, bootstrap_ci, load_policy, run_scenarios
 from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, write_report
 from flapmav_env.errors import InvalidConfigError
-from train.run import TrainConfig, eval_columns, new_crashes, selection_score, train
+from train.run import TrainConfig, ensemble_members, eval_columns, new_crashes, selection_score, train
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "models" / "residual_ppo_hover"
@@ -33,6 +33,7 @@ def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
         mission_eval_episodes=2,
         mission_eval_duration_s=0.5,
         checkpoint_every_steps=1024,
+        ensemble_steps=(1024, 2048),
     )
     return train(cfg, tmp_path_factory.mktemp("run"), progress=False)
 
@@ -60,12 +61,55 @@ def test_training_smoke_writes_a_complete_run(smoke_run: Path) -> None:
     assert first[2] == first[4] and first[3] == first[5] and first[6] == first[7]
 
 
+def test_checkpoint_ensemble_is_the_mean_of_its_members(smoke_run: Path) -> None:
+    ens_dir = smoke_run / "ensemble"
+    spec = json.loads((ens_dir / "ensemble.json").read_text())
+    assert spec["members"] == ["step_1024", "step_2048"]
+    ens = load_policy(ens_dir)
+    assert isinstance(ens, EnsemblePolicy) and ens.control == "residual"
+    members = [LearnedPolicy.load(ens_dir / m) for m in spec["members"]]
+    # Each member is its checkpoint with that checkpoint's observation statistics.
+    assert not np.array_equal(members[0].obs_mean, members[1].obs_mean)
+    obs = np.random.default_rng(1).standard_normal((6, 35)).astype(np.float32) * 0.1
+    want = np.mean([m.act(obs) for m in members], axis=0).astype(np.float32)
+    np.testing.assert_array_equal(ens.act(obs), want)
+    assert not np.array_equal(members[0].act(obs), members[1].act(obs))
+    # Validated on the run's validation sets, with its draws lost where the LQI flies.
+    val = json.loads((ens_dir / "validation.json").read_text())
+    assert [s["seed"] for s in val["hover_sets"]] == [900_000] and val["hover_sets"][0]["draws"] == 4
+    assert val["new_crashes"] >= 0 and 0.0 <= val["mission_crash_rate"] <= 1.0
+    # It flies through the Gymnasium API like any learned policy.
+    m = run_scenarios(ens, "hover", 5, 2, "default", duration_s=0.2)
+    assert m.rms_position.shape == (2,)
+    single = EnsemblePolicy(ens_dir, members[:1])
+    np.testing.assert_array_equal(single.act(obs), members[0].act(obs))
+
+
+def test_ensemble_members_and_config() -> None:
+    assert ensemble_members((1000, 2000), [512, 2048, 1024]) == [1024, 2048]
+    assert ensemble_members((1024,), [1024, 2048]) == [1024]
+    with pytest.raises(InvalidConfigError, match="twice"):
+        ensemble_members((1000, 1024), [1024, 2048])
+    with pytest.raises(InvalidConfigError, match="no checkpoint at or after step 3000"):
+        ensemble_members((3000,), [1024, 2048])
+    ok = TrainConfig(total_timesteps=2_000_000, ensemble_steps=(500_000, 2_000_000))
+    assert TrainConfig.from_dict(ok.to_dict()) == ok
+    for bad in ((250_000,), (500_000, 500_000), (0,), 500_000):
+        with pytest.raises(InvalidConfigError, match="ensemble_steps"):
+            TrainConfig(total_timesteps=2_000_000, ensemble_steps=bad)  # type: ignore[arg-type]
+
+
 def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
     ckpt = sorted((smoke_run / "checkpoints").glob("step_*.zip"))[0]
-    cfg = TrainConfig.from_dict(
-        {**json.loads((smoke_run / "config.json").read_text()), "total_timesteps": 1024}
-    )
-    out = train(cfg, tmp_path / "resumed", resume=ckpt, progress=False)
+    saved = json.loads((smoke_run / "config.json").read_text())
+    cfg = TrainConfig.from_dict({**saved, "total_timesteps": 1024})
+    # The resumed run's own checkpoints (1024 more steps: only 2048) cannot form the
+    # 1024 + 2048 ensemble: refused after everything else is saved.
+    with pytest.raises(InvalidConfigError, match="map to checkpoint 2048 twice"):
+        train(cfg, tmp_path / "resumed", resume=ckpt, progress=False)
+    assert (tmp_path / "resumed" / "model.zip").exists()
+    cfg = TrainConfig.from_dict({**saved, "total_timesteps": 1024, "ensemble_steps": []})
+    out = train(cfg, tmp_path / "resumed2", resume=ckpt, progress=False)
     assert (out / "model.zip").exists()
 
 
@@ -216,6 +260,10 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
     # Same command, same numbers.
     write_report(smoke_run / "best", tmp_path / "again", ReportConfig(held_out_draws=3, quick=True))
     assert (tmp_path / "again" / "results.json").read_text() == (tmp_path / "results.json").read_text()
+    # An ensemble reports like a single policy and says what it is.
+    write_report(smoke_run / "ensemble", tmp_path / "ens", ReportConfig(held_out_draws=2, quick=True))
+    md = (tmp_path / "ens" / "report.md").read_text()
+    assert "checkpoints at 0.001024M, 0.002048M steps (a checkpoint ensemble)" in md
 
 
 def test_headline_says_when_a_flight_was_lost() -> None:
@@ -238,7 +286,7 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     held = res["held_out"]
     k = 4
     lqi = run_scenarios("lqi", held["task"], held["seed"], k, "default")
-    learned = run_scenarios(LearnedPolicy.load(SHIPPED), held["task"], held["seed"], k, "default")
+    learned = run_scenarios(load_policy(SHIPPED), held["task"], held["seed"], k, "default")
     # The vector env seeds env i with seed + i, so the first k draws of the report's
     # 200 are these k: per-draw numbers must match exactly.
     want_lqi = np.array(held["per_draw"]["LQI"]["rms_position"][:k])

@@ -4,7 +4,9 @@ parametric uncertainty, on the native SB3 VecEnv (all envs in one Rust call).
 Each run directory holds ``config.json`` (the typed config), ``model.zip`` (last),
 ``best/`` (best on the validation draws: ``model.zip``, ``obs_norm.npz``,
 ``config.json``), ``checkpoints/``, ``eval.csv`` (validation curve), TensorBoard logs
-in ``tb/`` and ``obs_norm.npz``. ``resume`` continues from a checkpoint.
+in ``tb/`` and ``obs_norm.npz``; with ``ensemble_steps``, ``ensemble/`` (the mean action
+of those checkpoints, with its validation in ``validation.json``). ``resume`` continues
+from a checkpoint.
 """
 
 from __future__ import annotations
@@ -79,6 +81,10 @@ class TrainConfig:
     reward: dict[str, float] = field(default_factory=dict)
     """Overrides of the env's reward weights (``flapmav_env`` ``reward=``), e.g. {"effort_weight": 0.2}."""
     checkpoint_every_steps: int = 500_000
+    ensemble_steps: tuple[int, ...] = ()
+    """If set, the run also writes ``ensemble/``: the mean action of the checkpoints saved at
+    these step counts (each the first checkpoint at or after it), flown on the same
+    validation sets. A checkpoint ensemble spans training stages whose rare failures differ."""
     torch_threads: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
     """More keyword arguments for the SB3 algorithm's constructor (e.g. {"use_sde": true})."""
@@ -123,6 +129,18 @@ class TrainConfig:
                 raise InvalidConfigError(
                     f"`extra_eval_sets` must be a list of [seed, draws] pairs of positive integers, got {s!r}"
                 )
+        steps = self.ensemble_steps
+        if not isinstance(steps, tuple | list) or not all(positive_int(v) for v in steps):
+            raise InvalidConfigError(f"`ensemble_steps` must be a list of positive integers, got {steps!r}")
+        for v in steps:
+            # (Not checked against total_timesteps: on resume that counts the added steps.)
+            if v % self.checkpoint_every_steps:
+                raise InvalidConfigError(
+                    f"`ensemble_steps` must be multiples of checkpoint_every_steps = "
+                    f"{self.checkpoint_every_steps}, got {v}"
+                )
+        if len(set(steps)) != len(steps):
+            raise InvalidConfigError(f"`ensemble_steps` must not repeat a step, got {steps!r}")
         m = self.mission_envs
         if not (isinstance(m, int) and not isinstance(m, bool) and 0 <= m < self.num_envs):
             raise InvalidConfigError(
@@ -136,7 +154,7 @@ class TrainConfig:
         if unknown:
             raise InvalidConfigError(f"unknown training options: {sorted(unknown)}")
         d = dict(d)
-        for key in ("net_arch", "residual_scale", "obs_mask"):
+        for key in ("net_arch", "residual_scale", "obs_mask", "ensemble_steps"):
             if key in d:
                 d[key] = tuple(d[key])
         sets = d.get("extra_eval_sets")
@@ -149,6 +167,7 @@ class TrainConfig:
         d["net_arch"] = list(self.net_arch)
         d["residual_scale"] = list(self.residual_scale)
         d["obs_mask"] = list(self.obs_mask)
+        d["ensemble_steps"] = list(self.ensemble_steps)
         d["extra_eval_sets"] = [list(s) for s in self.extra_eval_sets]
         return d
 
@@ -245,6 +264,56 @@ def selection_score(cfg: TrainConfig, row: dict[str, float]) -> float:
     return score
 
 
+def ensemble_members(wanted: tuple[int, ...], saved: list[int]) -> list[int]:
+    """For each wanted step count, the first saved checkpoint step at or after it."""
+    out = []
+    for w in wanted:
+        later = [s for s in sorted(saved) if s >= w]
+        if not later:
+            raise InvalidConfigError(f"no checkpoint at or after step {w} (saved: {sorted(saved)})")
+        if later[0] in out:
+            raise InvalidConfigError(
+                f"ensemble steps {wanted} map to checkpoint {later[0]} twice (saved: {sorted(saved)})"
+            )
+        out.append(later[0])
+    return out
+
+
+def build_ensemble(run_dir: str | Path, steps: tuple[int, ...], out_dir: str | Path | None = None) -> Path:
+    """Write the ensemble of `run_dir`'s checkpoints at `steps` (see
+    ``TrainConfig.ensemble_steps``) to `out_dir` (default ``run_dir/ensemble``): one
+    member directory per checkpoint (model, its observation statistics, the run's
+    config), ``ensemble.json``, and the run's ``config.json`` and ``eval.csv``."""
+    import pickle
+
+    from baselines.evaluate import ENSEMBLE_FILE
+
+    run = Path(run_dir)
+    out = Path(out_dir) if out_dir is not None else run / "ensemble"
+    ckpts = run / "checkpoints"
+    saved = [int(z.stem.removeprefix("step_")) for z in ckpts.glob("step_*.zip")]
+    members = ensemble_members(tuple(steps), saved)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    names = []
+    for step in members:
+        name = f"step_{step}"
+        (out / name).mkdir()
+        shutil.copy(ckpts / f"{name}.zip", out / name / "model.zip")
+        shutil.copy(run / "config.json", out / name / "config.json")
+        norm = ckpts / f"{name}_vecnormalize.pkl"
+        if norm.exists():
+            with norm.open("rb") as f:
+                _save_norm(out / name / "obs_norm.npz", pickle.load(f))
+        names.append(name)
+    (out / ENSEMBLE_FILE).write_text(json.dumps({"members": names, "requested_steps": list(steps)}, indent=2))
+    for f in ("config.json", "eval.csv"):
+        if (run / f).exists():
+            shutil.copy(run / f, out / f)
+    return out
+
+
 def train(
     cfg: TrainConfig, out_dir: str | Path, resume: str | Path | None = None, progress: bool = True
 ) -> Path:
@@ -255,7 +324,7 @@ def train(
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from baselines.evaluate import LearnedPolicy, run_scenarios
+    from baselines.evaluate import LearnedPolicy, Policy, load_policy, run_scenarios
     from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
 
     torch.set_num_threads(cfg.torch_threads)
@@ -355,14 +424,14 @@ def train(
             best_so_far = min(best_so_far, selection_score(cfg, values))
     hover_sets = [(cfg.eval_seed, cfg.eval_episodes), *cfg.extra_eval_sets]
 
-    def hover(policy: str | LearnedPolicy, seed: int, n: int) -> Any:
+    def hover(policy: str | Policy, seed: int, n: int) -> Any:
         return run_scenarios(policy, cfg.task, seed, n, cfg.randomize, duration_s=cfg.eval_duration_s)
 
     lqi_sets = [hover("lqi", seed, n) for seed, n in hover_sets]
     lqi = lqi_sets[0]
     lqi_rms, lqi_crash = float(lqi.rms_position.mean()), float(lqi.crashed.mean())
 
-    def mission(policy: str | LearnedPolicy) -> Any:
+    def mission(policy: str | Policy) -> Any:
         return run_scenarios(
             policy,
             "mission",
@@ -459,4 +528,29 @@ def train(
     if isinstance(model.get_env(), VecNormalize):
         model.get_env().save(str(out / "vecnormalize.pkl"))
     shutil.rmtree(out / "tmp", ignore_errors=True)
+    if cfg.ensemble_steps:
+        ens_dir = build_ensemble(out, cfg.ensemble_steps)
+        ens = load_policy(ens_dir)
+        sets = [hover(ens, seed, n) for seed, n in hover_sets]
+        pairs = [(s.crashed, lq.crashed) for s, lq in zip(sets, lqi_sets, strict=True)]
+        report: dict[str, Any] = {
+            "hover_sets": [
+                {
+                    "seed": seed,
+                    "draws": n,
+                    "mean_rms_position_m": float(s.rms_position.mean()),
+                    "crash_rate": float(s.crashed.mean()),
+                    "lqi_mean_rms_position_m": float(lq.rms_position.mean()),
+                    "lqi_crash_rate": float(lq.crashed.mean()),
+                }
+                for (seed, n), s, lq in zip(hover_sets, sets, lqi_sets, strict=True)
+            ]
+        }
+        if lqi_mission is not None:
+            mm = mission(ens)
+            pairs.append((mm.crashed, lqi_mission.crashed))
+            report["mission_crash_rate"] = float(mm.crashed.mean())
+            report["lqi_mission_crash_rate"] = lqi_mission_crash
+        report["new_crashes"] = new_crashes(pairs)
+        (ens_dir / "validation.json").write_text(json.dumps(report, indent=2))
     return out
