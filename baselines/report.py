@@ -352,7 +352,7 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         else "the checkpoint that scored best on the validation draws"
     )
     if "ensemble_members" in res:
-        steps = ", ".join(f"{int(m.removeprefix('step_')) / 1e6:g}M" for m in res["ensemble_members"])
+        steps = ", ".join(f"{int(m.removeprefix('step_')):,}" for m in res["ensemble_members"])
         rule = f"the mean action of the run's checkpoints at {steps} steps (a checkpoint ensemble)"
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "

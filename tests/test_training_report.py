@@ -263,7 +263,7 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
     # An ensemble reports like a single policy and says what it is.
     write_report(smoke_run / "ensemble", tmp_path / "ens", ReportConfig(held_out_draws=2, quick=True))
     md = (tmp_path / "ens" / "report.md").read_text()
-    assert "checkpoints at 0.001024M, 0.002048M steps (a checkpoint ensemble)" in md
+    assert "checkpoints at 1,024, 2,048 steps (a checkpoint ensemble)" in md
 
 
 def test_headline_says_when_a_flight_was_lost() -> None:
