@@ -106,6 +106,9 @@ class EnsemblePolicy:
     def __post_init__(self) -> None:
         if not self.members:
             raise ValueError(f"ensemble {self.path} has no members")
+        paths = [m.path for m in self.members]
+        if len(set(paths)) != len(paths):
+            raise ValueError(f"ensemble {self.path} lists a member twice: {[str(q) for q in paths]}")
         kinds = {(m.control, m.residual_scale) for m in self.members}
         if len(kinds) != 1:
             raise ValueError(f"ensemble {self.path}: members differ in control or residual_scale: {kinds}")

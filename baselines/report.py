@@ -352,8 +352,12 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         else "the checkpoint that scored best on the validation draws"
     )
     if "ensemble_members" in res:
-        steps = ", ".join(f"{int(m.removeprefix('step_')):,}" for m in res["ensemble_members"])
-        rule = f"the mean action of the run's checkpoints at {steps} steps (a checkpoint ensemble)"
+        names = res["ensemble_members"]
+        if all(m.startswith("step_") and m[5:].isdigit() for m in names):
+            steps = ", ".join(f"{int(m[5:]):,}" for m in names)
+            rule = f"the mean action of the run's checkpoints at {steps} steps (a checkpoint ensemble)"
+        else:
+            rule = f"the mean action of the ensemble {', '.join(names)}"
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
         f"`{tc['randomize']}`, a run of {tc['total_timesteps']} steps, seed {tc['seed']}; the policy is {rule}, "

@@ -213,7 +213,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=_train)
     rep = sub.add_parser("report", help="LQI-vs-learned benchmark report (Markdown + HTML + PNG)")
-    rep.add_argument("--policy", default="models/residual_ppo_track", help="run dir of the residual policy")
+    rep.add_argument(
+        "--policy",
+        default="models/residual_ppo_hover",
+        help="policy dir of the residual policy (a run's best/ or ensemble/, or models/...)",
+    )
     rep.add_argument("--direct-policy", default=None, help="run dir of a direct policy (optional)")
     rep.add_argument("--out", default="report", help="output directory")
     rep.add_argument("--draws", type=int, default=200, help="held-out uncertainty draws")

@@ -77,7 +77,8 @@ def test_truth_model_missions_meet_envelopes() -> None:
     for r in (nominal, perturbed):
         assert not r["lost"]
         e = r["max_abs_error"]
-        assert e["x"] <= 0.02 and e["y"] <= 0.05 and e["z"] <= 0.1 and e["phi"] <= 0.06
+        # Envelope e_phi <= 0.06 rad; the default per-wing timing holds 0.02 (right-wing: 0.057).
+        assert e["x"] <= 0.02 and e["y"] <= 0.05 and e["z"] <= 0.1 and e["phi"] <= 0.02
         assert r["max_abs_pitch_rad"] <= THESIS_ENVELOPE["theta"]
     assert perturbed["carrier_hz"] == pytest.approx(207.446, abs=1e-3)
     # The integrators absorb the carrier mismatch with faster, larger strokes.

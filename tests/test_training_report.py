@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -74,24 +75,39 @@ def test_checkpoint_ensemble_is_the_mean_of_its_members(smoke_run: Path) -> None
     want = np.mean([m.act(obs) for m in members], axis=0).astype(np.float32)
     np.testing.assert_array_equal(ens.act(obs), want)
     assert not np.array_equal(members[0].act(obs), members[1].act(obs))
-    # Validated on the run's validation sets, with its draws lost where the LQI flies.
+    # Validated on the run's validation sets, with its draws lost where the LQI flies:
+    # the same numbers as flying it again.
     val = json.loads((ens_dir / "validation.json").read_text())
     assert [s["seed"] for s in val["hover_sets"]] == [900_000] and val["hover_sets"][0]["draws"] == 4
-    assert val["new_crashes"] >= 0 and 0.0 <= val["mission_crash_rate"] <= 1.0
+    hov = run_scenarios(ens, "hover", 900_000, 4, "default", duration_s=0.5)
+    lqi = run_scenarios("lqi", "hover", 900_000, 4, "default", duration_s=0.5)
+    mis = run_scenarios(ens, "mission", 900_000, 2, "default", duration_s=0.5)
+    mis_lqi = run_scenarios("lqi", "mission", 900_000, 2, "default", duration_s=0.5)
+    assert val["hover_sets"][0]["mean_rms_position_m"] == float(hov.rms_position.mean())
+    assert val["hover_sets"][0]["lqi_mean_rms_position_m"] == float(lqi.rms_position.mean())
+    assert val["mission_crash_rate"] == float(mis.crashed.mean())
+    assert val["new_crashes"] == new_crashes([(hov.crashed, lqi.crashed), (mis.crashed, mis_lqi.crashed)])
     # It flies through the Gymnasium API like any learned policy.
     m = run_scenarios(ens, "hover", 5, 2, "default", duration_s=0.2)
     assert m.rms_position.shape == (2,)
     single = EnsemblePolicy(ens_dir, members[:1])
     np.testing.assert_array_equal(single.act(obs), members[0].act(obs))
+    with pytest.raises(ValueError, match="differ in control or residual_scale"):
+        EnsemblePolicy(ens_dir, [members[0], replace(members[1], residual_scale=(1.0,) * 6)])
+    with pytest.raises(ValueError, match="twice"):
+        EnsemblePolicy(ens_dir, [members[0], members[0]])
 
 
 def test_ensemble_members_and_config() -> None:
-    assert ensemble_members((1000, 2000), [512, 2048, 1024]) == [1024, 2048]
-    assert ensemble_members((1024,), [1024, 2048]) == [1024]
+    assert ensemble_members((1000, 2000), [512, 2048, 1024], 100) == [1024, 2048]
+    assert ensemble_members((1024,), [1024, 2048], 1024) == [1024]
     with pytest.raises(InvalidConfigError, match="twice"):
-        ensemble_members((1000, 1024), [1024, 2048])
-    with pytest.raises(InvalidConfigError, match="no checkpoint at or after step 3000"):
-        ensemble_members((3000,), [1024, 2048])
+        ensemble_members((1000, 1024), [1024, 2048], 100)
+    with pytest.raises(InvalidConfigError, match=r"no checkpoint in \[3000, 3100\)"):
+        ensemble_members((3000,), [1024, 2048], 100)
+    # A checkpoint from a later stage never stands in for a missing one.
+    with pytest.raises(InvalidConfigError, match=r"no checkpoint in \[2500000, 3000000\)"):
+        ensemble_members((2_500_000, 7_000_000), [5_500_032, 6_000_000, 7_000_000], 500_000)
     ok = TrainConfig(total_timesteps=2_000_000, ensemble_steps=(500_000, 2_000_000))
     assert TrainConfig.from_dict(ok.to_dict()) == ok
     for bad in ((250_000,), (500_000, 500_000), (0,), 500_000):
@@ -103,11 +119,11 @@ def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> 
     ckpt = sorted((smoke_run / "checkpoints").glob("step_*.zip"))[0]
     saved = json.loads((smoke_run / "config.json").read_text())
     cfg = TrainConfig.from_dict({**saved, "total_timesteps": 1024})
-    # The resumed run's own checkpoints (1024 more steps: only 2048) cannot form the
-    # 1024 + 2048 ensemble: refused after everything else is saved.
-    with pytest.raises(InvalidConfigError, match="map to checkpoint 2048 twice"):
+    # The resumed run saves only its own checkpoints (steps 1024..2048, so only 2048):
+    # the 1024 + 2048 ensemble is refused before any training.
+    with pytest.raises(InvalidConfigError, match=r"ensemble_steps.*must lie in \(1024, 2048\]"):
         train(cfg, tmp_path / "resumed", resume=ckpt, progress=False)
-    assert (tmp_path / "resumed" / "model.zip").exists()
+    assert not (tmp_path / "resumed" / "model.zip").exists()
     cfg = TrainConfig.from_dict({**saved, "total_timesteps": 1024, "ensemble_steps": []})
     out = train(cfg, tmp_path / "resumed2", resume=ckpt, progress=False)
     assert (out / "model.zip").exists()
@@ -125,6 +141,7 @@ def test_resume_refuses_a_different_validation(smoke_run: Path, tmp_path: Path) 
             **json.loads((run / "config.json").read_text()),
             "selection": "no_new_crashes",
             "total_timesteps": 512,
+            "ensemble_steps": [],
         }
     )
     with pytest.raises(InvalidConfigError, match="cannot resume into"):

@@ -264,13 +264,17 @@ def selection_score(cfg: TrainConfig, row: dict[str, float]) -> float:
     return score
 
 
-def ensemble_members(wanted: tuple[int, ...], saved: list[int]) -> list[int]:
-    """For each wanted step count, the first saved checkpoint step at or after it."""
+def ensemble_members(wanted: tuple[int, ...], saved: list[int], within: int) -> list[int]:
+    """For each wanted step count, the first saved checkpoint step at or after it (and
+    less than `within` steps later: a checkpoint is saved at the first rollout past
+    every multiple of ``checkpoint_every_steps``)."""
     out = []
     for w in wanted:
-        later = [s for s in sorted(saved) if s >= w]
+        later = [s for s in sorted(saved) if w <= s < w + within]
         if not later:
-            raise InvalidConfigError(f"no checkpoint at or after step {w} (saved: {sorted(saved)})")
+            raise InvalidConfigError(
+                f"no checkpoint in [{w}, {w + within}) for ensemble_steps (saved: {sorted(saved)})"
+            )
         if later[0] in out:
             raise InvalidConfigError(
                 f"ensemble steps {wanted} map to checkpoint {later[0]} twice (saved: {sorted(saved)})"
@@ -279,20 +283,20 @@ def ensemble_members(wanted: tuple[int, ...], saved: list[int]) -> list[int]:
     return out
 
 
-def build_ensemble(run_dir: str | Path, steps: tuple[int, ...], out_dir: str | Path | None = None) -> Path:
-    """Write the ensemble of `run_dir`'s checkpoints at `steps` (see
-    ``TrainConfig.ensemble_steps``) to `out_dir` (default ``run_dir/ensemble``): one
-    member directory per checkpoint (model, its observation statistics, the run's
-    config), ``ensemble.json``, and the run's ``config.json`` and ``eval.csv``."""
+def build_ensemble(run_dir: str | Path, cfg: TrainConfig) -> Path:
+    """Write the ensemble of `run_dir`'s checkpoints at ``cfg.ensemble_steps`` to
+    ``run_dir/ensemble``: one member directory per checkpoint (model, its observation
+    statistics, the run's config), ``ensemble.json``, and the run's ``config.json`` and
+    ``eval.csv``."""
     import pickle
 
     from baselines.evaluate import ENSEMBLE_FILE
 
     run = Path(run_dir)
-    out = Path(out_dir) if out_dir is not None else run / "ensemble"
+    out = run / "ensemble"
     ckpts = run / "checkpoints"
     saved = [int(z.stem.removeprefix("step_")) for z in ckpts.glob("step_*.zip")]
-    members = ensemble_members(tuple(steps), saved)
+    members = ensemble_members(cfg.ensemble_steps, saved, cfg.checkpoint_every_steps)
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
@@ -306,8 +310,11 @@ def build_ensemble(run_dir: str | Path, steps: tuple[int, ...], out_dir: str | P
         if norm.exists():
             with norm.open("rb") as f:
                 _save_norm(out / name / "obs_norm.npz", pickle.load(f))
+        elif cfg.normalize_obs:
+            # Without its statistics the member would act on unnormalised observations.
+            raise InvalidConfigError(f"checkpoint {name} of {run} has no {norm.name}")
         names.append(name)
-    (out / ENSEMBLE_FILE).write_text(json.dumps({"members": names, "requested_steps": list(steps)}, indent=2))
+    (out / ENSEMBLE_FILE).write_text(json.dumps({"members": names}, indent=2))
     for f in ("config.json", "eval.csv"):
         if (run / f).exists():
             shutil.copy(run / f, out / f)
@@ -402,6 +409,14 @@ def train(
         net = model.policy.action_net if cfg.algo == "ppo" else model.policy.actor.mu
         torch.nn.init.zeros_(net.weight)
         torch.nn.init.zeros_(net.bias)
+    # The ensemble's checkpoints must be among the ones this run will save: refuse now
+    # rather than after the training.
+    start, end = model.num_timesteps, model.num_timesteps + cfg.total_timesteps
+    if cfg.ensemble_steps and not all(start < s <= end for s in cfg.ensemble_steps):
+        raise InvalidConfigError(
+            f"`ensemble_steps` {list(cfg.ensemble_steps)} must lie in ({start}, {end}], the steps "
+            "this run saves checkpoints in (a resumed run saves only its own)"
+        )
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(exist_ok=True)
     eval_csv = out / "eval.csv"
@@ -529,7 +544,7 @@ def train(
         model.get_env().save(str(out / "vecnormalize.pkl"))
     shutil.rmtree(out / "tmp", ignore_errors=True)
     if cfg.ensemble_steps:
-        ens_dir = build_ensemble(out, cfg.ensemble_steps)
+        ens_dir = build_ensemble(out, cfg)
         ens = load_policy(ens_dir)
         sets = [hover(ens, seed, n) for seed, n in hover_sets]
         pairs = [(s.crashed, lq.crashed) for s, lq in zip(sets, lqi_sets, strict=True)]

@@ -127,7 +127,7 @@ fn truth_model_flies_the_mission_with_gentle_prefilters() {
             "{m:?}"
         );
         assert!(
-            m.max_abs_error[3] <= 0.06 && m.max_abs_pitch_rad <= 0.04,
+            m.max_abs_error[3] <= 0.02 && m.max_abs_pitch_rad <= 0.04, // envelope 0.06; per-wing timing holds 0.02
             "{m:?}"
         );
     }
@@ -167,16 +167,17 @@ fn truth_model_with_thesis_prefilters_is_lost_in_the_climb() {
 }
 
 #[test]
-fn perturbed_design_survives_the_thesis_climb_at_eps_0_1_but_not_0_05() {
+fn perturbed_design_flies_the_thesis_prefilters_at_eps_0_1_and_0_2_not_0_05() {
     // Measured outcome (docs/model.md): the climb's ~1.6 s above the critical
     // speed multiplies any seed oscillation by ~e^7 in the linearised loop, so
     // the outcome depends on what the limit cycle seeds; the perturbed design
-    // (carrier 207 Hz, larger G1⁺) completes at ε = 0.1 but not at ε = 0.05.
+    // (carrier 207 Hz, larger G1⁺) survives the climb at ε = 0.05, 0.1 and 0.2
+    // and completes at 0.1 and 0.2; at 0.05 it is lost later, in WP3 → WP4.
     let cfg = ControllerConfig {
         prefilter: PrefilterParams::THESIS,
         ..ControllerConfig::default()
     };
-    let specs: Vec<_> = [0.1, 0.05]
+    let specs: Vec<_> = [0.1, 0.2, 0.05]
         .iter()
         .map(|&eps| {
             let plant = VehicleParams {
@@ -195,14 +196,19 @@ fn perturbed_design_survives_the_thesis_climb_at_eps_0_1_but_not_0_05() {
     for r in &results {
         eprintln!("perturbed, thesis prefilters: {:?}", r.metrics);
     }
-    let m = &results[0].metrics;
-    assert!(m.lost_at_s.is_none(), "{m:?}");
-    assert!(m.max_abs_error[0] <= 0.02 && m.max_abs_error[1] <= 0.05 && m.max_abs_error[2] <= 0.15);
-    assert!(
-        m.max_abs_error[3] <= 0.02 && m.max_abs_pitch_rad <= 0.04,
-        "{m:?}"
-    );
-    assert!(results[1].metrics.lost_at_s.is_some());
+    for r in &results[..2] {
+        let m = &r.metrics;
+        assert!(m.lost_at_s.is_none(), "{m:?}");
+        assert!(
+            m.max_abs_error[0] <= 0.02 && m.max_abs_error[1] <= 0.05 && m.max_abs_error[2] <= 0.15
+        );
+        assert!(
+            m.max_abs_error[3] <= 0.02 && m.max_abs_pitch_rad <= 0.04,
+            "{m:?}"
+        );
+    }
+    let t = results[2].metrics.lost_at_s.expect("lost at eps 0.05");
+    assert!((55.0..65.0).contains(&t), "lost at {t}");
 }
 
 #[test]
