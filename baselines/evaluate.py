@@ -59,6 +59,7 @@ class LearnedPolicy:
         cfg = json.loads((p / "config.json").read_text())
         algo = {"ppo": PPO, "sac": SAC}[cfg["algo"]]
         model = algo.load(p / "model.zip", device="cpu")
+        model.policy.set_training_mode(False)
         norm = p / "obs_norm.npz"
         mean = var = None
         clip = 10.0
@@ -77,7 +78,8 @@ class LearnedPolicy:
             obs_mask=tuple(cfg.get("obs_mask", ())),
         )
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """The network's input for env observations `obs`: masked, normalised, float32."""
         if self.obs_mask:
             obs = obs.copy()
             obs[..., list(self.obs_mask)] = 0.0
@@ -85,8 +87,25 @@ class LearnedPolicy:
             obs = np.clip(
                 (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon), -self.clip_obs, self.clip_obs
             )
-        action, _ = self.model.predict(obs.astype(np.float32), deterministic=True)
-        return np.asarray(action, dtype=np.float32)
+        return obs.astype(np.float32)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic action: ``model.predict(normalize(obs), deterministic=True)``
+        without its per-call checks and mode switches (the same arithmetic, tested; about
+        half the cost per call, which matters for single-env missions)."""
+        import torch
+
+        x = self.normalize(obs)
+        pol = self.model.policy
+        single = x.ndim == 1
+        with torch.no_grad():
+            a = pol._predict(torch.as_tensor(x.reshape(1, -1) if single else x), deterministic=True)
+        out = a.cpu().numpy().reshape((-1, *pol.action_space.shape))
+        if pol.squash_output:
+            out = pol.unscale_action(out)
+        else:
+            out = np.clip(out, pol.action_space.low, pol.action_space.high)
+        return np.asarray(out[0] if single else out, dtype=np.float32)
 
 
 ENSEMBLE_FILE = "ensemble.json"

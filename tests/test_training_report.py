@@ -69,6 +69,8 @@ def test_checkpoint_ensemble_is_the_mean_of_its_members(smoke_run: Path) -> None
     ens = load_policy(ens_dir)
     assert isinstance(ens, EnsemblePolicy) and ens.control == "residual"
     members = [LearnedPolicy.load(ens_dir / m) for m in spec["members"]]
+    for m in members:
+        _assert_act_is_predict(m)  # PPO with gSDE
     # Each member is its checkpoint with that checkpoint's observation statistics.
     assert not np.array_equal(members[0].obs_mean, members[1].obs_mean)
     obs = np.random.default_rng(1).standard_normal((6, 35)).astype(np.float32) * 0.1
@@ -330,6 +332,17 @@ def test_sac_smoke(tmp_path: Path) -> None:
     pol = LearnedPolicy.load(out / "best")
     m = run_scenarios(pol, "hover", 5, 2, "default", duration_s=0.2)
     assert m.rms_position.shape == (2,)
+    _assert_act_is_predict(pol)
+
+
+def _assert_act_is_predict(pol: LearnedPolicy) -> None:
+    """`act` is SB3's deterministic `predict` on the normalised observation, bit for bit."""
+    obs = np.random.default_rng(7).standard_normal((9, 35)).astype(np.float32)
+    want, _ = pol.model.predict(pol.normalize(obs), deterministic=True)
+    np.testing.assert_array_equal(pol.act(obs), want)
+    one, _ = pol.model.predict(pol.normalize(obs[0]), deterministic=True)
+    assert pol.act(obs[0]).shape == (6,)
+    np.testing.assert_array_equal(pol.act(obs[0]), one)
 
 
 def test_gsde_and_observation_mask(tmp_path: Path) -> None:
