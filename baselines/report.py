@@ -72,6 +72,11 @@ def _summary(m: EpisodeMetrics, seed: int) -> dict[str, Any]:
         out[f"mean_rms_{a}"] = float(m.rms_error[:, k].mean())
         out[f"mean_rms_{a}_ci95"] = bootstrap_ci(m.rms_error[:, k], seed + 2 + k)
         out[f"mean_max_{a}"] = float(m.max_error[:, k].mean())
+    # (Seeds after the ones above, so adding these left every earlier interval unchanged.)
+    for k, a in enumerate(AXES):
+        out[f"mean_max_{a}_ci95"] = bootstrap_ci(m.max_error[:, k], seed + 6 + k)
+    out["mean_effort_ci95"] = bootstrap_ci(m.effort, seed + 10)
+    out["mean_saturation_fraction_ci95"] = bootstrap_ci(m.saturation_fraction, seed + 11)
     return out
 
 
@@ -378,6 +383,21 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
             f"{_fmt_ci(s['mean_rms_position_m'], s['mean_rms_position_ci95'], 1e3)} | "
             + " | ".join(_fmt_ci(s[f"mean_rms_{a}"], s[f"mean_rms_{a}_ci95"], 1e3) for a in AXES)
             + f" | {s['mean_effort']:.4f} | {100 * s['mean_saturation_fraction']:.2f} |"
+        )
+    lines += [
+        "",
+        "Maximum tracking error per axis (each episode's max |e| until its end or crash, mean over draws), control "
+        "effort (mean |input − trim|) and time at the input limits, with 95 % bootstrap intervals:",
+        "",
+        "| policy | max x (mm) | max y (mm) | max z (mm) | max φ (mrad) | effort | saturated (%) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, s in res["held_out"]["summary"].items():
+        lines.append(
+            f"| {name} | "
+            + " | ".join(_fmt_ci(s[f"mean_max_{a}"], s[f"mean_max_{a}_ci95"], 1e3) for a in AXES)
+            + f" | {_fmt_ci(s['mean_effort'], s['mean_effort_ci95'], 1.0, 4)}"
+            + f" | {_fmt_ci(s['mean_saturation_fraction'], s['mean_saturation_fraction_ci95'], 100, 2)} |"
         )
     lines += ["", "Paired with LQI on the same draws:", ""]
     for name, p in res["held_out"]["paired_with_lqi"].items():

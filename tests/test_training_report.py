@@ -269,6 +269,7 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
     paths = write_report(smoke_run / "best", tmp_path, ReportConfig(held_out_draws=3, quick=True))
     md = (tmp_path / "report.md").read_text()
     assert "## (a) Held-out uncertainty draws" in md and "## (e) Patch width" in md
+    assert "| policy | max x (mm) | max y (mm) | max z (mm) | max φ (mrad) | effort | saturated (%) |" in md
     html = (tmp_path / "report.html").read_text()
     assert html.startswith("<!doctype html>") and "data:image/png;base64," in html
     res = json.loads((tmp_path / "results.json").read_text())
