@@ -460,6 +460,16 @@ def train(
     lqi_mission_crash = float(lqi_mission.crashed.mean()) if lqi_mission is not None else float("nan")
     t0 = time.perf_counter()
 
+    def validate(policy: Policy) -> tuple[list[Any], Any, list[tuple[np.ndarray, np.ndarray]]]:
+        """Fly every validation set: the hover sets, the missions (or None), and the
+        (policy crashed, LQI crashed) pairs of all of them."""
+        sets = [hover(policy, seed, n) for seed, n in hover_sets]
+        pairs = [(s.crashed, lq.crashed) for s, lq in zip(sets, lqi_sets, strict=True)]
+        mm = mission(policy) if lqi_mission is not None else None
+        if mm is not None and lqi_mission is not None:
+            pairs.append((mm.crashed, lqi_mission.crashed))
+        return sets, mm, pairs
+
     class Periodic(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
@@ -473,7 +483,7 @@ def train(
             _save_norm(out / "tmp" / "obs_norm.npz", self.model.get_env())
             shutil.copy(out / "config.json", out / "tmp" / "config.json")
             pol = LearnedPolicy.load(out / "tmp")
-            sets = [hover(pol, seed, n) for seed, n in hover_sets]
+            sets, mm, pairs = validate(pol)
             m = sets[0]
             rms, crash = float(m.rms_position.mean()), float(m.crashed.mean())
             row: list[Any] = [
@@ -484,12 +494,9 @@ def train(
                 lqi_rms,
                 lqi_crash,
             ]
-            pairs = [(s.crashed, lq.crashed) for s, lq in zip(sets, lqi_sets, strict=True)]
-            if lqi_mission is not None:
-                mm = mission(pol)
+            if mm is not None:
                 mission_crash = float(mm.crashed.mean())
                 row += [mission_crash, lqi_mission_crash]
-                pairs.append((mm.crashed, lqi_mission.crashed))
                 self.logger.record("eval/mission_crash_rate", mission_crash)
             for s in sets[1:]:
                 row += [float(s.rms_position.mean()), float(s.crashed.mean())]
@@ -545,9 +552,7 @@ def train(
     shutil.rmtree(out / "tmp", ignore_errors=True)
     if cfg.ensemble_steps:
         ens_dir = build_ensemble(out, cfg)
-        ens = load_policy(ens_dir)
-        sets = [hover(ens, seed, n) for seed, n in hover_sets]
-        pairs = [(s.crashed, lq.crashed) for s, lq in zip(sets, lqi_sets, strict=True)]
+        sets, mm, pairs = validate(load_policy(ens_dir))
         report: dict[str, Any] = {
             "hover_sets": [
                 {
@@ -561,9 +566,7 @@ def train(
                 for (seed, n), s, lq in zip(hover_sets, sets, lqi_sets, strict=True)
             ]
         }
-        if lqi_mission is not None:
-            mm = mission(ens)
-            pairs.append((mm.crashed, lqi_mission.crashed))
+        if mm is not None:
             report["mission_crash_rate"] = float(mm.crashed.mean())
             report["lqi_mission_crash_rate"] = lqi_mission_crash
         report["new_crashes"] = new_crashes(pairs)
