@@ -155,22 +155,32 @@ def test_recording_samples_the_cycle() -> None:
 
 
 def test_gil_is_released_while_stepping() -> None:
+    # If the step held the GIL, no Python bytecode could run in another thread between the
+    # worker's entry into the native call and its return, so no timestamp taken by this thread
+    # could fall in the middle half of that interval. With the GIL released, the OS schedules
+    # this thread many times in ~0.1 s even on a loaded 2-core machine; counting ticks in a
+    # short window instead (as before) was flaky there.
     b = Batch(VehicleParams.nominal(), num_vehicles=64, num_threads=1)
-    ticks = 0
-    stop = False
+    span: list[float] = []
+    entered = threading.Event()
 
-    def count() -> None:
-        nonlocal ticks
-        while not stop:
-            ticks += 1
-            time.sleep(0)
+    def work() -> None:
+        entered.set()
+        t0 = time.perf_counter()
+        b.step(400)
+        span.extend([t0, time.perf_counter()])
 
-    t = threading.Thread(target=count)
+    t = threading.Thread(target=work)
     t.start()
-    time.sleep(0.01)
-    before = ticks
-    b.step(40)
-    during = ticks - before
-    stop = True
+    entered.wait()
+    stamps = []
+    while t.is_alive():
+        stamps.append(time.perf_counter())
+        time.sleep(0.0002)
     t.join()
-    assert during > 10, f"the other Python thread ran only {during} times while stepping"
+    t0, t1 = span
+    lo, hi = t0 + 0.25 * (t1 - t0), t1 - 0.25 * (t1 - t0)
+    inside = sum(lo < s < hi for s in stamps)
+    assert inside >= 3, (
+        f"this thread ran only {inside} times in the middle half of a {1e3 * (t1 - t0):.0f} ms step"
+    )
