@@ -130,6 +130,55 @@ fn impulse_split_rk4_is_fourth_order_and_default_meets_1e_minus_6() {
     assert!(e <= 1e-6, "default error {e:e}");
 }
 
+/// Position after 0.25 s of a mild 3-D hover: small roll, pitch and yaw with
+/// rates of 0.1 rad/s, and phase rates u = ±0.001 (so the wings' cycles drift apart).
+fn mild_3d_hover(integrator: Integrator, steps_per_beat: u32) -> [f64; 3] {
+    let cfg = SimConfig {
+        steps_per_beat,
+        integrator,
+        ..SimConfig::default()
+    };
+    let x0 = [
+        0.0, 0.0, 0.0, 0.02, 0.01, -0.01, 0.0, 0.0, 0.0, 0.1, -0.1, 0.1,
+    ];
+    let mut v = Vehicle::new(VehicleParams::nominal(), x0).expect("vehicle");
+    v.set_inputs(&[0.001, -0.001, 0.5, 0.5, 0.5, 0.5])
+        .expect("inputs");
+    v.advance(&cfg, Until::Time(0.25), None);
+    let x = v.state();
+    [x[0], x[1], x[2]]
+}
+
+/// The accuracy test above is the planar hover; off the symmetry plane the
+/// default is 4th order too but slightly above 1e-6 (docs/model.md,
+/// "Integration": the attitude and rate equations and ω × v set it). Pinned so
+/// that a change of scheme has to update the documented figures.
+#[test]
+fn impulse_split_in_a_mild_3d_hover_is_fourth_order_with_the_documented_error() {
+    let reference = mild_3d_hover(Integrator::Rk4, 2048);
+    let ns = [16u32, 20, 24, 32];
+    let errs: Vec<f64> = ns
+        .iter()
+        .map(|&n| rel_err(mild_3d_hover(Integrator::ImpulseRk4, n), reference))
+        .collect();
+    for (n, e) in ns.iter().zip(&errs) {
+        eprintln!("mild 3-D hover, steps/beat {n}: relative position error {e:.3e}");
+    }
+    for k in 0..3 {
+        let order = (errs[k] / errs[k + 1]).ln() / (f64::from(ns[k + 1]) / f64::from(ns[k])).ln();
+        assert!(
+            (3.5..4.6).contains(&order),
+            "order {order} between {} and {}",
+            ns[k],
+            ns[k + 1]
+        );
+    }
+    // Measured 1.19e-6 at the default 20 steps/beat, 5.7e-7 at 24.
+    assert_eq!(SimConfig::default().steps_per_beat, 20);
+    assert!((1.0e-6..1.4e-6).contains(&errs[1]), "default {:e}", errs[1]);
+    assert!(errs[2] <= 1e-6, "24 steps/beat {:e}", errs[2]);
+}
+
 #[test]
 fn limit_cycle_start_stays_near_hover_while_rest_start_tumbles() {
     let cfg = SimConfig::default();
