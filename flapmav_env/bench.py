@@ -93,14 +93,14 @@ def env_rates(num_envs: int) -> tuple[float, float]:
     return vec, _rate(single, 200, 1.0)
 
 
-def mission_time(rounds: int = 3) -> float:
+def mission_time(rounds: int = 3, integrator: str = "impulse_rk4") -> float:
     """Best of `rounds` wall times of the 120-s nominal mission on one thread."""
     from flapmav_env.mission import fly_missions
 
     best = float("inf")
     for _ in range(rounds):
         t0 = time.perf_counter()
-        fly_missions([{"record": False}], num_threads=1)
+        fly_missions([{"record": False, "integrator": integrator}], num_threads=1)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -128,6 +128,11 @@ def main(quick: bool = False) -> int:
         f"classic RK4 (80 steps/beat, same accuracy), N={n_ref}, 2 threads: {rk4:,.0f} beats/s "
         f"(impulse split is {rates[n_ref] / rk4:.1f}x faster)"
     )
+    frame = batch_rate(n_ref, 2, t, integrator="frame_split")
+    print(
+        f"frame split (6 steps/beat, <= 1e-6 off the symmetry plane too), N={n_ref}, 2 threads: "
+        f"{frame:,.0f} beats/s ({frame / rates[n_ref]:.2f}x the default)"
+    )
     npr = numpy_rate(n_ref)
     if npr is not None:
         print(
@@ -140,4 +145,5 @@ def main(quick: bool = False) -> int:
     )
     print(f"single env step(): {single:,.0f} steps/s")
     print(f"120-s thesis mission, LQI, 1 thread: {mission_time():.2f} s")
+    print(f"  the same with the frame split: {mission_time(integrator='frame_split'):.2f} s")
     return 0

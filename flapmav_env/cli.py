@@ -172,7 +172,7 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--timing", choices=["per_wing", "right_wing"], default="per_wing")
     p.add_argument("--y-law", dest="y_law", choices=["printed", "lqr"], default="printed")
-    p.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
+    p.add_argument("--integrator", choices=["impulse_rk4", "rk4", "frame_split"], default="impulse_rk4")
     p.add_argument(
         "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)"
     )
@@ -185,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="print the hover trim and an open-loop flight summary")
     demo.add_argument("--eps", type=float, default=0.1, help="continuity-patch width (rad), default 0.1")
     demo.add_argument("--seconds", type=float, default=1.0, help="open-loop flight time (s), default 1")
-    demo.add_argument("--integrator", choices=["impulse_rk4", "rk4"], default="impulse_rk4")
+    demo.add_argument("--integrator", choices=["impulse_rk4", "rk4", "frame_split"], default="impulse_rk4")
     demo.add_argument(
         "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)"
     )

@@ -401,8 +401,10 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``prefilter``: ``"gentle"`` (default) or ``"thesis"`` (Table 6.1).
     - ``measurement``: ``"lag_compensated"`` (default), ``"beat_mean"``, ``"instantaneous"``.
     - ``integrator``: ``"impulse_rk4"`` (default: RK4 on the state minus the exactly
-      integrated load impulse, 20 steps/beat) or ``"rk4"`` (classic, 80 steps/beat);
-      ``steps_per_beat`` overrides the step count (both meet ≤ 1e-6 relative
+      integrated load impulse, 20 steps/beat), ``"rk4"`` (classic, 80 steps/beat) or
+      ``"frame_split"`` (translation and angular momentum in the step-start body frame,
+      6 steps/beat, ≤ 1e-6 off the symmetry plane too; one vehicle at a time);
+      ``steps_per_beat`` overrides the step count (all meet ≤ 1e-6 relative
       position error after 0.25 s of hover at their defaults).
     - ``reward``: overrides of the reward weights, e.g. ``{"effort_weight": 0.2}``
       (names: ``position_scale_m``, ``heading_weight``, ``heading_scale_rad``,

@@ -14,8 +14,8 @@ time histories; :func:`fly_missions` flies many in parallel in Rust. Options
 - ``timing``: ``"per_wing"`` [an update at each wing's own cycle start] or
   ``"right_wing"`` (one update per right-wing cycle);
 - ``y_law``: ``"printed"`` [Λ2 = (y⁽⁴⁾_ref − Ky e_y)/g] or ``"lqr"``;
-- ``integrator`` [``"impulse_rk4"``] or ``"rk4"``; ``steps_per_beat`` [the integrator's:
-  20 / 80], ``stroke_rule`` [``"physical"``], ``duration_s`` [120],
+- ``integrator`` [``"impulse_rk4"``], ``"rk4"`` or ``"frame_split"``; ``steps_per_beat``
+  [the integrator's: 20 / 80 / 6], ``stroke_rule`` [``"physical"``], ``duration_s`` [120],
   ``schedule`` (list of ``(t_s, [x_d, y_d, z_d, phi_d])``, default the thesis
   mission), ``initial_state`` (12 floats; default the hover limit cycle),
   ``phase_rate_max`` [0.9], ``record`` [True].

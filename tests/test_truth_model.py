@@ -184,3 +184,38 @@ def test_gil_is_released_while_stepping() -> None:
     assert inside >= 3, (
         f"this thread ran only {inside} times in the middle half of a {1e3 * (t1 - t0):.0f} ms step"
     )
+
+
+def test_frame_split_records_means_and_threads_consistently() -> None:
+    """The opt-in frame split (6 steps/beat): recording leaves the trajectory
+    bit-identical and its samples equal a vehicle stopped there; the beat mean
+    equals the impulse split's at 64 steps/beat; thread count changes no bit."""
+    p = VehicleParams.nominal()
+    x0 = hover_limit_cycle(p)
+    rec = Batch(p, initial_state=x0, integrator="frame_split")
+    plain = Batch(p, initial_state=x0, integrator="frame_split")
+    assert rec.steps_per_beat == 6
+    times, states = rec.step_recorded(2, samples_per_beat=16)
+    plain.step(2)
+    assert np.array_equal(rec.states, plain.states)
+    probe = Batch(p, initial_state=x0, integrator="frame_split")
+    probe.advance(float(times[0, 4]))
+    scale = np.abs(states[0]).max(axis=0) + 1e-30
+    # (A sample is one step of the same scheme from its step's start; the probe
+    # reaches the time through different steps, so they agree to the scheme's accuracy.)
+    assert np.all(np.abs(states[0, 4] - probe.states[0]) <= 1e-7 * scale)
+    fine = Batch(p, initial_state=x0, steps_per_beat=128)
+    fine.step(2)
+    # Relative to each component's within-beat range: measured 2.8e-8 (the
+    # impulse split at its default 20 steps/beat: 1.5e-7).
+    span = np.ptp(states[0], axis=0) + 1e-30
+    err = np.abs(plain.last_beat_mean[0] - fine.last_beat_mean[0]) / span
+    assert np.all(err <= 5e-8), err
+    outs = []
+    for threads in (1, 2):
+        b = _mixed(24, threads)
+        b2 = Batch(b.params, integrator="frame_split", num_threads=threads)
+        b2.set_inputs(b.inputs.copy())
+        b2.step(3)
+        outs.append(b2.states)
+    assert np.array_equal(outs[0], outs[1])

@@ -33,6 +33,7 @@ pub mod control;
 pub mod dynamics;
 pub mod env;
 pub mod error;
+pub mod frame;
 pub mod impulse;
 pub mod limit_cycle;
 pub mod lockstep;

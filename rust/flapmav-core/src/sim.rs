@@ -17,6 +17,7 @@ use crate::dynamics::{
     RigidBody, State, attitude_sin_cos, state_derivative, state_derivative_with,
 };
 use crate::error::{CoreError, CoreResult};
+use crate::frame;
 use crate::impulse::{
     Impulses, RULE3, SplitStep, impulse_state, near_attitude, split_rate_end, split_rk4_step,
 };
@@ -48,12 +49,18 @@ pub enum Integrator {
     /// 2 load evaluations and 4 right-hand sides per step; needs
     /// [`RK4_STEPS_PER_BEAT`] steps for the same accuracy.
     Rk4,
+    /// Translation and angular momentum integrated in the step-start body
+    /// frame ([`crate::frame`]): 5 load nodes per step, ≤ 1e-6 off the symmetry
+    /// plane too at [`FRAME_STEPS_PER_BEAT`] steps; one vehicle at a time.
+    FrameSplit,
 }
 
 /// Default steps per wingbeat of [`Integrator::ImpulseRk4`].
 pub const IMPULSE_STEPS_PER_BEAT: u32 = 20;
 /// Steps per wingbeat at which [`Integrator::Rk4`] meets the same 1e-6 accuracy.
 pub const RK4_STEPS_PER_BEAT: u32 = 80;
+/// Steps per wingbeat at which [`Integrator::FrameSplit`] meets it (planar and 3-D).
+pub const FRAME_STEPS_PER_BEAT: u32 = 6;
 
 /// Integrator and model options shared by every vehicle of a batch.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -561,7 +568,48 @@ impl Vehicle {
         match cfg.integrator {
             Integrator::Rk4 => self.integrate_interval_rk4(cfg, iv, sample_taus),
             Integrator::ImpulseRk4 => self.integrate_interval_split(cfg, iv, sample_taus),
+            Integrator::FrameSplit => self.integrate_interval_frame(cfg, iv, sample_taus),
         }
+    }
+
+    /// [`Integrator::FrameSplit`] over one interval (see [`crate::frame`]).
+    /// Samples: a step of the same scheme from the step start to the sample
+    /// (its own Gauss nodes), so sampling never changes the trajectory.
+    fn integrate_interval_frame(
+        &self,
+        cfg: &SimConfig,
+        iv: &Interval,
+        sample_taus: &[f64],
+    ) -> (State, State, Vec<(f64, State)>) {
+        let mut samples = Samples::new(sample_taus);
+        let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
+        let rule = &frame::GAUSS5;
+        let mut node = NodeLoads::new(self, cfg, iv, rule.nodes.map(|c| c * h), h);
+        let mut x = self.state;
+        let mut integral = [0.0; 12];
+        let mut sc = attitude_sin_cos(&x);
+        for i in 0..n {
+            let t0 = f64::from(i) * h;
+            let acc = node.next(&self.coeffs).map(|l| self.body.accelerations(&l));
+            let (x_old, sc_old) = (x, sc);
+            let step = frame::frame_step(&self.body, &x, &sc, h, &acc);
+            (x, sc) = (step.x_end, step.sc_end);
+            for (a, v) in integral.iter_mut().zip(&step.integral) {
+                *a += v;
+            }
+            let t1 = if i + 1 == n { dt } else { t0 + h };
+            if samples.due(t1) {
+                samples.take(t1, &x, |tau| {
+                    let hs = tau - t0;
+                    let acc_s = rule.nodes.map(|c| {
+                        self.body
+                            .accelerations(&self.loads_at(cfg, iv, t0 + c * hs))
+                    });
+                    frame::frame_step(&self.body, &x_old, &sc_old, hs, &acc_s).x_end
+                });
+            }
+        }
+        (x, integral, samples.out)
     }
 
     /// [`Integrator::ImpulseRk4`] over one interval (see [`crate::impulse`]).

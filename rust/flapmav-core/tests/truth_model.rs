@@ -3,9 +3,10 @@
 use flapmav_core::aero::AeroCoeffs;
 use flapmav_core::averaging::cycle_average_numeric;
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::sim::RK4_STEPS_PER_BEAT;
+use flapmav_core::sim::{FRAME_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
 use flapmav_core::{
-    Batch, Integrator, SimConfig, StrokeRule, Until, Vehicle, VehicleParams, Wing, WingInputs,
+    Batch, Integrator, SimConfig, State, StrokeRule, Until, Vehicle, VehicleParams, Wing,
+    WingInputs,
 };
 
 const TRIM: [f64; 6] = [0.0, 0.0, 0.5, 0.5, 0.5, 0.5];
@@ -177,6 +178,66 @@ fn impulse_split_in_a_mild_3d_hover_is_fourth_order_with_the_documented_error() 
     assert_eq!(SimConfig::default().steps_per_beat, 20);
     assert!((1.0e-6..1.4e-6).contains(&errs[1]), "default {:e}", errs[1]);
     assert!(errs[2] <= 1e-6, "24 steps/beat {:e}", errs[2]);
+}
+
+/// Position and attitude after 0.25 s of a tumble from a tilted, spinning start
+/// under strongly asymmetric inputs (rates reach ~34 rad/s).
+fn tumble(integrator: Integrator, steps_per_beat: u32) -> State {
+    let cfg = SimConfig {
+        steps_per_beat,
+        integrator,
+        ..SimConfig::default()
+    };
+    let x0 = [
+        0.0, 0.0, 0.0, 0.05, -0.03, 0.1, 0.02, -0.01, 0.03, 2.0, -1.0, 3.0,
+    ];
+    let mut v = Vehicle::new(VehicleParams::nominal(), x0).expect("vehicle");
+    v.set_inputs(&[0.02, -0.015, 0.55, 0.47, 0.45, 0.52])
+        .expect("inputs");
+    v.advance(&cfg, Until::Time(0.25), None);
+    *v.state()
+}
+
+/// The frame split meets 1e-6 at its default 6 steps per beat in all three
+/// cases, where the impulse split needs 20 (planar) to 24 (3-D) steps.
+#[test]
+fn frame_split_meets_1e_minus_6_at_6_steps_per_beat_in_plane_3d_and_tumble() {
+    let n = FRAME_STEPS_PER_BEAT;
+    assert_eq!(n, 6);
+    let planar = error_at(Integrator::FrameSplit, n);
+    let mild = rel_err(
+        mild_3d_hover(Integrator::FrameSplit, n),
+        mild_3d_hover(Integrator::Rk4, 2048),
+    );
+    let reference = tumble(Integrator::Rk4, 2048);
+    let got = tumble(Integrator::FrameSplit, n);
+    let wild = rel_err(
+        [got[0], got[1], got[2]],
+        [reference[0], reference[1], reference[2]],
+    );
+    let attitude = (3..6)
+        .map(|k| (got[k] - reference[k]).abs())
+        .fold(0.0, f64::max);
+    let impulse_wild = {
+        let x = tumble(Integrator::ImpulseRk4, 20);
+        rel_err(
+            [x[0], x[1], x[2]],
+            [reference[0], reference[1], reference[2]],
+        )
+    };
+    eprintln!(
+        "frame split at {n} steps/beat: planar {planar:.2e}, 3-D {mild:.2e}, tumble {wild:.2e} \
+         (attitude {attitude:.1e} rad; impulse split at 20: {impulse_wild:.2e})"
+    );
+    // Measured 3.4e-7, 1.3e-7, 4.7e-9 (6.3e-8 rad).
+    assert!(
+        planar <= 1e-6 && mild <= 1e-6 && wild <= 1e-7,
+        "{planar:e} {mild:e} {wild:e}"
+    );
+    assert!(attitude <= 1e-6, "tumble attitude error {attitude:e}");
+    // Converges fast: at 12 steps/beat the planar error is ≥ 1000× smaller.
+    let planar12 = error_at(Integrator::FrameSplit, 12);
+    assert!(planar12 * 1000.0 < planar, "{planar12:e} vs {planar:e}");
 }
 
 #[test]

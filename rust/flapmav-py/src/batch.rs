@@ -2,7 +2,7 @@
 //! the GIL; the stepping itself runs in `py.detach` (GIL released), in parallel.
 
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::sim::{IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
+use flapmav_core::sim::{FRAME_STEPS_PER_BEAT, IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
 use flapmav_core::{Batch, Divergence, Fidelity, Integrator, SimConfig, State, StrokeRule};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
@@ -27,7 +27,7 @@ pub fn stroke_rule(name: &str) -> PyResult<StrokeRule> {
 
 /// The simulator options shared by `Batch`, `EnvCore` and `fly_missions`:
 /// `steps_per_beat` (None: the integrator's default), `integrator`
-/// ('impulse_rk4' or 'rk4'), `stroke_rule`, `fidelity`.
+/// ('impulse_rk4', 'rk4' or 'frame_split'), `stroke_rule`, `fidelity`.
 pub fn sim_config(
     steps_per_beat: Option<i64>,
     integrator: &str,
@@ -37,16 +37,20 @@ pub fn sim_config(
     let integrator = match integrator {
         "impulse_rk4" => Integrator::ImpulseRk4,
         "rk4" => Integrator::Rk4,
+        "frame_split" => Integrator::FrameSplit,
         other => {
             return Err(error(
                 Kind::InvalidConfig,
-                format!("`integrator` must be 'impulse_rk4' or 'rk4', got {other:?}"),
+                format!(
+                    "`integrator` must be 'impulse_rk4', 'rk4' or 'frame_split', got {other:?}"
+                ),
             ));
         }
     };
     let default_steps = match integrator {
         Integrator::ImpulseRk4 => IMPULSE_STEPS_PER_BEAT,
         Integrator::Rk4 => RK4_STEPS_PER_BEAT,
+        Integrator::FrameSplit => FRAME_STEPS_PER_BEAT,
     };
     let steps = match steps_per_beat {
         None => default_steps,
@@ -72,6 +76,7 @@ pub fn integrator_name(i: Integrator) -> &'static str {
     match i {
         Integrator::ImpulseRk4 => "impulse_rk4",
         Integrator::Rk4 => "rk4",
+        Integrator::FrameSplit => "frame_split",
     }
 }
 
@@ -215,7 +220,7 @@ impl PyBatch {
         self.inner.config().steps_per_beat
     }
 
-    /// Time-stepping scheme: 'impulse_rk4' or 'rk4'.
+    /// Time-stepping scheme: 'impulse_rk4', 'rk4' or 'frame_split'.
     #[getter]
     fn integrator(&self) -> &'static str {
         integrator_name(self.inner.config().integrator)
