@@ -4,7 +4,7 @@
 //!
 //! Over a step [0, h] let B₀ be the body frame at τ = 0 (an inertial frame for
 //! the step) and Q(τ) the rotation taking body(τ) coordinates to B₀ ones,
-//! Q̇ = Q [ω]×, Q(τ) = exp([δ(τ)]×). In B₀ the flight equations lose their
+//! Q̇ = Q \[ω\]×, Q(τ) = exp(\[δ(τ)\]×). In B₀ the flight equations lose their
 //! transport terms: the velocity V = Q v and the angular momentum H = Q J ω obey
 //!
 //! V̇ = Q a_v + R₀ g_I,   Ḣ = Q M,   ṗ = R₀ᵀ V,
@@ -41,8 +41,8 @@ pub const SWEEPS: usize = 2;
 type V3 = [f64; 3];
 
 /// The 5-point Gauss–Legendre rule on [0, 1] with its integration matrices:
-/// for node values fᵢ of a function f, Σⱼ a[i][j] fⱼ = ∫₀^{cᵢ} p and
-/// Σⱼ b[i][j] fⱼ = ∫₀^{cᵢ} (cᵢ − s) p(s) ds, p the degree-4 interpolant.
+/// for node values fᵢ of a function f, `Σⱼ a[i][j] fⱼ` = ∫₀^{cᵢ} p and
+/// `Σⱼ b[i][j] fⱼ` = ∫₀^{cᵢ} (cᵢ − s) p(s) ds, p the degree-4 interpolant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeRule {
     /// Nodes cᵢ.
@@ -168,7 +168,7 @@ fn cross(a: V3, b: V3) -> V3 {
     ]
 }
 
-/// Rodrigues coefficients (sin |δ| / |δ|, (1 − cos |δ|) / |δ|²) of exp([δ]×).
+/// Rodrigues coefficients (sin |δ| / |δ|, (1 − cos |δ|) / |δ|²) of exp(\[δ\]×).
 #[inline(always)]
 fn rodrigues(d: V3) -> (f64, f64) {
     let n2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -189,7 +189,7 @@ fn rodrigues(d: V3) -> (f64, f64) {
     }
 }
 
-/// exp([δ]×) v (or its transpose, exp(−[δ]×) v) with Rodrigues coefficients `ab`.
+/// exp(\[δ\]×) v (or its transpose, exp(−\[δ\]×) v) with Rodrigues coefficients `ab`.
 #[inline(always)]
 fn rotate(d: V3, ab: (f64, f64), v: V3, transpose: bool) -> V3 {
     let d = if transpose { [-d[0], -d[1], -d[2]] } else { d };
