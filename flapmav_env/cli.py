@@ -174,7 +174,7 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--y-law", dest="y_law", choices=["printed", "lqr"], default="printed")
     p.add_argument("--integrator", choices=["impulse_rk4", "rk4", "frame_split"], default="impulse_rk4")
     p.add_argument(
-        "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)"
+        "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80 / 6)"
     )
     p.add_argument("--duration", type=float, default=120.0, help="flight time (s)")
 
@@ -187,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seconds", type=float, default=1.0, help="open-loop flight time (s), default 1")
     demo.add_argument("--integrator", choices=["impulse_rk4", "rk4", "frame_split"], default="impulse_rk4")
     demo.add_argument(
-        "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80)"
+        "--steps", type=int, default=None, help="steps per wingbeat (default: the integrator's, 20 / 80 / 6)"
     )
     demo.set_defaults(func=_demo)
     mission = sub.add_parser("mission", help="fly the chapter-7 mission with the thesis LQI controller")

@@ -164,10 +164,15 @@ def test_gil_is_released_while_stepping() -> None:
     span: list[float] = []
     entered = threading.Event()
 
+    failure: list[BaseException] = []
+
     def work() -> None:
         entered.set()
         t0 = time.perf_counter()
-        b.step(400)
+        try:
+            b.step(400)
+        except BaseException as e:  # re-raised below, in the test's thread
+            failure.append(e)
         span.extend([t0, time.perf_counter()])
 
     t = threading.Thread(target=work)
@@ -178,6 +183,8 @@ def test_gil_is_released_while_stepping() -> None:
         stamps.append(time.perf_counter())
         time.sleep(0.0002)
     t.join()
+    if failure:
+        raise failure[0]
     t0, t1 = span
     lo, hi = t0 + 0.25 * (t1 - t0), t1 - 0.25 * (t1 - t0)
     inside = sum(lo < s < hi for s in stamps)
@@ -189,7 +196,7 @@ def test_gil_is_released_while_stepping() -> None:
 def test_frame_split_records_means_and_threads_consistently() -> None:
     """The opt-in frame split (6 steps/beat): recording leaves the trajectory
     bit-identical and its samples equal a vehicle stopped there; the beat mean
-    equals the impulse split's at 64 steps/beat; thread count changes no bit."""
+    equals the impulse split's at 128 steps/beat; thread count changes no bit."""
     p = VehicleParams.nominal()
     x0 = hover_limit_cycle(p)
     rec = Batch(p, initial_state=x0, integrator="frame_split")

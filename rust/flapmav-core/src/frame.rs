@@ -34,8 +34,8 @@ use crate::real::build;
 /// Gauss–Legendre nodes per step.
 pub const NODES: usize = 5;
 
-/// Collocation sweeps for δ at the nodes (3: the tumble test converges; 2 leaves
-/// ~5e-6 rad of attitude error there at 6 steps per beat).
+/// Collocation sweeps for δ at the nodes (2: converged in the tumble test, a
+/// third changes the attitude by < 3e-9 rad; 1 leaves ~2e-6 rad there).
 pub const SWEEPS: usize = 2;
 
 type V3 = [f64; 3];
@@ -155,7 +155,7 @@ pub struct FrameStep {
     pub x_end: State,
     /// (sin, cos) of the end attitude's φ, θ, ψ (from R, no library trigonometry).
     pub sc_end: [(f64, f64); 3],
-    /// ∫₀^h x dτ (position exactly for the step's loads; the rest by the Gauss rule).
+    /// ∫₀^h x dτ (position from the same rotated-load quadrature as p; the rest by the Gauss rule at the nodes).
     pub integral: State,
 }
 
@@ -254,16 +254,30 @@ fn attitude_of(
     let c2 = rotate(d, ab, rt0[2], true);
     // Eq. (5.2): R[2][0] = sin θ, R[2][1] = −cos θ sin φ, R[2][2] = cos θ cos φ,
     // R[1][0] = −sin ψ cos θ, R[0][0] = cos ψ cos θ.
+    // R fixes (φ, θ, ψ) up to the branch (φ ± π, π − θ, ψ ± π), i.e. the sign of
+    // cos θ. Keep the start's branch away from the singularity; near it take the
+    // branch with the smaller change, so a pitch through ±π/2 continues as θ > π/2
+    // (as RK4 on the Euler rates does) instead of jumping.
     let st = c0[2];
-    let ct = (1.0 - st * st).sqrt();
-    let inv_ct = 1.0 / ct;
-    let sc = [
-        (-c1[2] * inv_ct, c2[2] * inv_ct),
-        (st, ct),
-        (-c0[1] * inv_ct, c0[0] * inv_ct),
-    ];
-    let ang = build(|k| x0[3 + k] + angle_increment(sc[k].0, sc[k].1, sc0[k].0, sc0[k].1));
-    (ang, sc)
+    let ct_abs = c0[0].hypot(c0[1]);
+    let branch = |ct: f64| {
+        let inv_ct = 1.0 / ct;
+        let sc = [
+            (-c1[2] * inv_ct, c2[2] * inv_ct),
+            (st, ct),
+            (-c0[1] * inv_ct, c0[0] * inv_ct),
+        ];
+        let dang: [f64; 3] = build(|k| angle_increment(sc[k].0, sc[k].1, sc0[k].0, sc0[k].1));
+        (dang, sc)
+    };
+    let (dang, sc) = if ct_abs > 0.3 {
+        branch(ct_abs.copysign(sc0[1].1))
+    } else {
+        let (a, b) = (branch(ct_abs), branch(-ct_abs));
+        let size = |d: &[f64; 3]| d[0].abs() + d[1].abs() + d[2].abs();
+        if size(&b.0) < size(&a.0) { b } else { a }
+    };
+    (build(|k| x0[3 + k] + dang[k]), sc)
 }
 
 /// Rodrigues coefficients, the rotated moments Q M and the body rates
@@ -378,7 +392,7 @@ pub fn frame_step(
         x_end[9 + k] = hb[k] / j[k];
     }
 
-    // ∫x: position exactly; attitude, velocity and rates by the Gauss rule at the
+    // ∫x: position from the rotated-load quadrature (third impulse); attitude, velocity and rates by the Gauss rule at the
     // nodes (attitude read back from R at each node; v = Qᵀ V_B₀).
     let mut integral = [0.0; 12];
     for k in 0..3 {

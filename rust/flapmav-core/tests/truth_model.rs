@@ -229,7 +229,7 @@ fn frame_split_meets_1e_minus_6_at_6_steps_per_beat_in_plane_3d_and_tumble() {
         "frame split at {n} steps/beat: planar {planar:.2e}, 3-D {mild:.2e}, tumble {wild:.2e} \
          (attitude {attitude:.1e} rad; impulse split at 20: {impulse_wild:.2e})"
     );
-    // Measured 3.4e-7, 1.3e-7, 4.7e-9 (6.3e-8 rad).
+    // Measured 3.4e-7, 1.3e-7, 4.7e-9 (6.9e-8 rad).
     assert!(
         planar <= 1e-6 && mild <= 1e-6 && wild <= 1e-7,
         "{planar:e} {mild:e} {wild:e}"
@@ -238,6 +238,71 @@ fn frame_split_meets_1e_minus_6_at_6_steps_per_beat_in_plane_3d_and_tumble() {
     // Converges fast: at 12 steps/beat the planar error is ≥ 1000× smaller.
     let planar12 = error_at(Integrator::FrameSplit, 12);
     assert!(planar12 * 1000.0 < planar, "{planar12:e} vs {planar:e}");
+}
+
+/// The frame split's beat means (its own quadrature at the Gauss nodes) in the
+/// tumble, and a pitch-over through θ = π/2 (Euler angles read back from R must
+/// continue on RK4's branch, θ > π/2, not jump to (φ ± π, π − θ, ψ ± π)).
+#[test]
+fn frame_split_beat_means_in_a_tumble_and_pitch_over_follow_rk4() {
+    let run = |integrator: Integrator, steps_per_beat: u32, x0: State, t: f64| {
+        let cfg = SimConfig {
+            steps_per_beat,
+            integrator,
+            ..SimConfig::default()
+        };
+        let mut v = Vehicle::new(VehicleParams::nominal(), x0).expect("vehicle");
+        let inputs = if x0[10] == 30.0 {
+            TRIM
+        } else {
+            [0.02, -0.015, 0.55, 0.47, 0.45, 0.52]
+        };
+        v.set_inputs(&inputs).expect("inputs");
+        v.advance(&cfg, Until::Time(t), None);
+        v
+    };
+    let x0 = [
+        0.0, 0.0, 0.0, 0.05, -0.03, 0.1, 0.02, -0.01, 0.03, 2.0, -1.0, 3.0,
+    ];
+    let reference = run(Integrator::Rk4, 2048, x0, 0.25);
+    let got = run(Integrator::FrameSplit, FRAME_STEPS_PER_BEAT, x0, 0.25);
+    let (m_ref, m) = (
+        reference.last_cycle_mean(Wing::Right).expect("mean"),
+        got.last_cycle_mean(Wing::Right).expect("mean"),
+    );
+    // Per component group, relative to the group's size (rates reach ~34 rad/s).
+    for (k0, name) in [
+        (0, "position"),
+        (3, "attitude"),
+        (6, "velocity"),
+        (9, "rates"),
+    ] {
+        let scale = (k0..k0 + 3).map(|k| m_ref[k].abs()).fold(1e-3, f64::max);
+        let err = (k0..k0 + 3)
+            .map(|k| (m[k] - m_ref[k]).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "tumble beat mean, {name}: {:.1e} of {scale:.2e}",
+            err / scale
+        );
+        assert!(err <= 1e-6 * scale, "{name}: {err:e} of {scale:e}");
+    }
+    // Pitch-over at trim: θ0 = 1.45 rad, q = 30 rad/s; θ passes π/2 within 5 ms.
+    let mut x1 = [0.0; 12];
+    x1[4] = 1.45;
+    x1[10] = 30.0;
+    let reference = run(Integrator::Rk4, 2048, x1, 0.005);
+    let got = run(Integrator::FrameSplit, FRAME_STEPS_PER_BEAT, x1, 0.005);
+    let (r, g) = (reference.state(), got.state());
+    assert!(r[4] > std::f64::consts::FRAC_PI_2, "reference θ {}", r[4]);
+    for k in 3..6 {
+        assert!(
+            (g[k] - r[k]).abs() < 1e-6,
+            "angle {k}: {} vs {}",
+            g[k],
+            r[k]
+        );
+    }
 }
 
 #[test]
