@@ -245,18 +245,13 @@ fn frame_split_meets_1e_minus_6_at_6_steps_per_beat_in_plane_3d_and_tumble() {
 /// continue on RK4's branch, θ > π/2, not jump to (φ ± π, π − θ, ψ ± π)).
 #[test]
 fn frame_split_beat_means_in_a_tumble_and_pitch_over_follow_rk4() {
-    let run = |integrator: Integrator, steps_per_beat: u32, x0: State, t: f64| {
+    let run = |integrator: Integrator, steps_per_beat: u32, x0: State, inputs: [f64; 6], t: f64| {
         let cfg = SimConfig {
             steps_per_beat,
             integrator,
             ..SimConfig::default()
         };
         let mut v = Vehicle::new(VehicleParams::nominal(), x0).expect("vehicle");
-        let inputs = if x0[10] == 30.0 {
-            TRIM
-        } else {
-            [0.02, -0.015, 0.55, 0.47, 0.45, 0.52]
-        };
         v.set_inputs(&inputs).expect("inputs");
         v.advance(&cfg, Until::Time(t), None);
         v
@@ -264,8 +259,15 @@ fn frame_split_beat_means_in_a_tumble_and_pitch_over_follow_rk4() {
     let x0 = [
         0.0, 0.0, 0.0, 0.05, -0.03, 0.1, 0.02, -0.01, 0.03, 2.0, -1.0, 3.0,
     ];
-    let reference = run(Integrator::Rk4, 2048, x0, 0.25);
-    let got = run(Integrator::FrameSplit, FRAME_STEPS_PER_BEAT, x0, 0.25);
+    let tumbling = [0.02, -0.015, 0.55, 0.47, 0.45, 0.52];
+    let reference = run(Integrator::Rk4, 2048, x0, tumbling, 0.25);
+    let got = run(
+        Integrator::FrameSplit,
+        FRAME_STEPS_PER_BEAT,
+        x0,
+        tumbling,
+        0.25,
+    );
     let (m_ref, m) = (
         reference.last_cycle_mean(Wing::Right).expect("mean"),
         got.last_cycle_mean(Wing::Right).expect("mean"),
@@ -291,8 +293,14 @@ fn frame_split_beat_means_in_a_tumble_and_pitch_over_follow_rk4() {
     let mut x1 = [0.0; 12];
     x1[4] = 1.45;
     x1[10] = 30.0;
-    let reference = run(Integrator::Rk4, 2048, x1, 0.005);
-    let got = run(Integrator::FrameSplit, FRAME_STEPS_PER_BEAT, x1, 0.005);
+    let reference = run(Integrator::Rk4, 2048, x1, TRIM, 0.005);
+    let got = run(
+        Integrator::FrameSplit,
+        FRAME_STEPS_PER_BEAT,
+        x1,
+        TRIM,
+        0.005,
+    );
     let (r, g) = (reference.state(), got.state());
     assert!(r[4] > std::f64::consts::FRAC_PI_2, "reference θ {}", r[4]);
     for k in 3..6 {
