@@ -72,7 +72,11 @@ impl Group {
 
     #[inline(always)]
     fn set_state(&mut self, i: usize, x: &State) {
-        let sc = attitude_sin_cos(x);
+        self.set_state_with(i, x, attitude_sin_cos(x));
+    }
+
+    #[inline(always)]
+    fn set_state_with(&mut self, i: usize, x: &State, sc: [(f64, f64); 3]) {
         for ((lx, li), &v) in self.x.iter_mut().zip(&mut self.integral).zip(x) {
             lx.0[i] = v;
             li.0[i] = 0.0;
@@ -103,9 +107,11 @@ impl Group {
         }
     }
 
-    /// Lane `i` idles at `x`: no step length, no wing motion.
+    /// Lane `i` idles at `x`: no step length, no wing motion. Its results are
+    /// never read, so its attitude trig need not match `x` (zero angles save
+    /// three library calls; h = 0 keeps the lane's arithmetic finite).
     fn idle(&mut self, i: usize, x: &State) {
-        self.set_state(i, x);
+        self.set_state_with(i, x, [(0.0, 1.0); 3]);
         self.h.0[i] = 0.0;
         for w in &mut self.wings {
             w.amp.0[i] = 0.0;

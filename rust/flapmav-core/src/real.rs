@@ -70,6 +70,23 @@ pub fn build<T: Copy + Default, const N: usize>(f: impl Fn(usize) -> T) -> [T; N
     out
 }
 
+/// Capacity of [`sin_cos_small_each`]: up to this many angles per call.
+pub const SMALL_EACH_MAX: usize = 16;
+
+/// [`trig::sin_cos_small`] of `x[..n]` (n ≤ [`SMALL_EACH_MAX`]), four lanes at a
+/// time: each value equals the scalar function's bit for bit.
+#[inline(always)]
+pub fn sin_cos_small_each(x: &[f64; SMALL_EACH_MAX], n: usize) -> [(f64, f64); SMALL_EACH_MAX] {
+    let mut out = [(0.0, 1.0); SMALL_EACH_MAX];
+    for c in (0..n.min(SMALL_EACH_MAX)).step_by(4) {
+        let (s, co) = Lanes::<4>([x[c], x[c + 1], x[c + 2], x[c + 3]]).sin_cos_small();
+        for i in 0..4 {
+            out[c + i] = (s.0[i], co.0[i]);
+        }
+    }
+    out
+}
+
 /// `L` vehicles' values of one quantity, side by side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(64))]
@@ -240,6 +257,15 @@ mod tests {
         for i in 0..8 {
             let want = trig::sin_cos_near(xs[i].sin(), xs[i].cos(), xs[i], d.0[i]);
             assert_eq!((s.0[i], c.0[i]), want, "lane {i}");
+        }
+        let mut many = [0.0; SMALL_EACH_MAX];
+        many[..8].copy_from_slice(&xs);
+        many[8..].copy_from_slice(&d.0);
+        for n in [1, 5, 8, SMALL_EACH_MAX] {
+            let got = sin_cos_small_each(&many, n);
+            for i in 0..n {
+                assert_eq!(got[i], trig::sin_cos_small(many[i]), "{i} of {n}");
+            }
         }
         let a = Lanes(xs) * 3.0 - Lanes(xs) / Lanes::splat(7.0) + 1.5;
         for i in 0..8 {

@@ -22,9 +22,9 @@ use crate::impulse::{
     Impulses, RULE3, SplitStep, impulse_state, near_attitude, split_rate_end, split_rk4_step,
 };
 use crate::params::VehicleParams;
-use crate::real::Real;
-use crate::trig::{Rotor, sin_cos_near, sin_cos_small};
-use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
+use crate::real::{Real, SMALL_EACH_MAX, sin_cos_small_each};
+use crate::trig::{Rotor, sin_cos_near};
+use crate::wingbeat::{CycleShape, PatchTrig, StrokeRule, Wing, WingInputs};
 
 /// Which load model drives the flight equations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -202,6 +202,8 @@ pub struct Vehicle {
     params: VehicleParams,
     coeffs: AeroCoeffs,
     body: RigidBody,
+    /// The patch width's trigonometry (derived from the parameters).
+    patch: PatchTrig,
     state: State,
     time_s: f64,
     carrier_rad_s: f64,
@@ -218,6 +220,7 @@ impl Vehicle {
         let mut v = Self {
             coeffs: AeroCoeffs::new(&params),
             body: RigidBody::new(&params),
+            patch: PatchTrig::new(params.patch_width_rad),
             carrier_rad_s: params.omega_star_rad_s(),
             params,
             state,
@@ -268,8 +271,9 @@ impl Vehicle {
         self.params = params;
         self.coeffs = AeroCoeffs::new(&params);
         self.body = RigidBody::new(&params);
+        self.patch = PatchTrig::new(params.patch_width_rad);
         for w in &mut self.wings {
-            w.shape = CycleShape::new(w.active.a1, w.active.a2, params.patch_width_rad);
+            w.shape = CycleShape::with_trig(w.active.a1, w.active.a2, &self.patch);
         }
         Ok(())
     }
@@ -354,10 +358,9 @@ impl Vehicle {
     }
 
     fn latch(&mut self, w: usize, cfg: &SimConfig) {
-        let eps = self.params.patch_width_rad;
         let ws = &mut self.wings[w];
         ws.active = ws.pending;
-        ws.shape = CycleShape::new(ws.active.a1, ws.active.a2, eps);
+        ws.shape = CycleShape::with_trig(ws.active.a1, ws.active.a2, &self.patch);
         if cfg.fidelity == Fidelity::Averaged {
             let wing = Wing::BOTH[w];
             ws.averaged =
@@ -401,7 +404,7 @@ impl Vehicle {
     }
 
     /// Both wings' load nodes in interval `iv`, at `offsets_s[i] + j·stride_s` (s).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn wing_nodes<const K: usize>(
         &self,
         cfg: &SimConfig,
@@ -409,10 +412,24 @@ impl Vehicle {
         offsets_s: [f64; K],
         stride_s: f64,
     ) -> [WingNodes<f64, K>; 2] {
+        const { assert!(2 * (K + 1) <= SMALL_EACH_MAX) };
+        // The stride and the node offsets are short angles: their sin/cos by the
+        // series, both wings' at once in SIMD lanes (each lane is the scalar
+        // function's exact arithmetic).
+        let per_wing = K + 1;
+        let mut angles = [0.0; SMALL_EACH_MAX];
+        for w in 0..2 {
+            let a = &mut angles[w * per_wing..(w + 1) * per_wing];
+            a[0] = stride_s * iv.omega[w];
+            for (ai, o) in a[1..].iter_mut().zip(offsets_s) {
+                *ai = iv.omega[w] * o;
+            }
+        }
+        let sc = sin_cos_small_each(&angles, 2 * per_wing);
         // (An array literal: `std::array::from_fn`'s closure was not inlined.)
         [
-            WingNodes::new(self, cfg, iv, 0, offsets_s, stride_s),
-            WingNodes::new(self, cfg, iv, 1, offsets_s, stride_s),
+            WingNodes::new(self, cfg, iv, 0, &sc[..per_wing]),
+            WingNodes::new(self, cfg, iv, 1, &sc[per_wing..2 * per_wing]),
         ]
     }
 
@@ -466,7 +483,7 @@ impl Vehicle {
             }
         }
         let h_max = (TAU / omega[0].max(omega[1])) / f64::from(cfg.steps_per_beat);
-        let n = ((dt / h_max) - 1e-9).ceil().max(1.0) as u32;
+        let n = ceil_at_least_one((dt / h_max) - 1e-9);
         Some(Interval {
             seg,
             omega,
@@ -559,7 +576,40 @@ impl Vehicle {
     /// discrete solution) and the states at the offsets `sample_taus`
     /// (ascending, in (0, dt]) by interpolation inside each step, so sampling
     /// never changes the trajectory.
+    ///
+    /// Compiled twice, like the lockstep lanes: for the build's baseline target
+    /// and, on x86-64, with AVX2 (the 12-component state updates run 4 f64 wide
+    /// instead of 2), chosen at run time. Neither fuses multiply–adds, so both
+    /// give the same bits.
     fn integrate_interval(
+        &self,
+        cfg: &SimConfig,
+        iv: &Interval,
+        sample_taus: &[f64],
+    ) -> (State, State, Vec<(f64, State)>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `integrate_interval_avx2` enables only AVX2 (and the AVX it
+            // implies), which the CPU was just found to have.
+            #[allow(unsafe_code)]
+            return unsafe { self.integrate_interval_avx2(cfg, iv, sample_taus) };
+        }
+        self.integrate_interval_any(cfg, iv, sample_taus)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn integrate_interval_avx2(
+        &self,
+        cfg: &SimConfig,
+        iv: &Interval,
+        sample_taus: &[f64],
+    ) -> (State, State, Vec<(f64, State)>) {
+        self.integrate_interval_any(cfg, iv, sample_taus)
+    }
+
+    #[inline(always)]
+    fn integrate_interval_any(
         &self,
         cfg: &SimConfig,
         iv: &Interval,
@@ -575,6 +625,7 @@ impl Vehicle {
     /// [`Integrator::FrameSplit`] over one interval (see [`crate::frame`]).
     /// Samples: a step of the same scheme from the step start to the sample
     /// (its own Gauss nodes), so sampling never changes the trajectory.
+    #[inline(always)]
     fn integrate_interval_frame(
         &self,
         cfg: &SimConfig,
@@ -615,6 +666,7 @@ impl Vehicle {
     /// [`Integrator::ImpulseRk4`] over one interval (see [`crate::impulse`]).
     /// Samples: cubic Hermite on the smooth y = x − S, plus S(τ) from its own
     /// Gauss quadrature over [0, τ].
+    #[inline(always)]
     fn integrate_interval_split(
         &self,
         cfg: &SimConfig,
@@ -716,6 +768,7 @@ impl Vehicle {
 
     /// [`Integrator::Rk4`] over one interval: `n` classic RK4 steps; ∫ state dt
     /// integrated as 12 extra ODE components; samples by cubic Hermite.
+    #[inline(always)]
     fn integrate_interval_rk4(
         &self,
         cfg: &SimConfig,
@@ -859,31 +912,30 @@ pub(crate) struct WingNodes<T, const K: usize> {
 }
 
 impl<const K: usize> WingNodes<f64, K> {
-    /// Wing `w` of `v` in interval `iv`, nodes at `offsets_s[i] + j·stride_s` (s).
-    #[inline]
-    fn new(
-        v: &Vehicle,
-        cfg: &SimConfig,
-        iv: &Interval,
-        w: usize,
-        offsets_s: [f64; K],
-        stride_s: f64,
-    ) -> Self {
+    /// Wing `w` of `v` in interval `iv`, nodes at `offsets_s[i] + j·stride_s` (s),
+    /// given (sin, cos) of ω·stride_s followed by those of ω·offsets_s\[i\] in `small`.
+    #[inline(always)]
+    fn new(v: &Vehicle, cfg: &SimConfig, iv: &Interval, w: usize, small: &[(f64, f64)]) -> Self {
         let ws = &v.wings[w];
         let omega = iv.omega[w];
         let seg = iv.seg[w];
         let (offset, amp, shift) = ws.shape.segment_coeffs(seg);
+        debug_assert_eq!(small.len(), K + 1);
         let (dir, amp) = match ws.shape.stroke_in(seg, cfg.stroke_rule) {
             Some(stroke) => (stroke_sign(stroke), amp),
             None => (1.0, 0.0),
         };
-        // One library sin/cos per wing; the node offsets and the stride are
-        // short angles, rotated in by angle addition.
-        let (sb, cb) = (ws.phase_rad - shift).sin_cos();
-        let step = sin_cos_small(stride_s * omega);
+        // At most one library sin/cos per wing: a wing starting its segment
+        // takes the cached value of that same call. The node offsets and the
+        // stride are short angles, rotated in by angle addition.
+        let (sb, cb) = if ws.phase_rad == ws.shape.bounds[seg] {
+            v.patch.segment_start_sin_cos(seg)
+        } else {
+            (ws.phase_rad - shift).sin_cos()
+        };
+        let step = small[0];
         let mut rotors = [Rotor::from_sin_cos((0.0, 1.0), step); K];
-        for (r, o) in rotors.iter_mut().zip(offsets_s) {
-            let (so, co) = sin_cos_small(omega * o);
+        for (r, &(so, co)) in rotors.iter_mut().zip(&small[1..]) {
             *r = Rotor::from_sin_cos((sb * co + cb * so, cb * co - sb * so), step);
         }
         Self {
@@ -942,6 +994,19 @@ impl<const K: usize> NodeLoads<K> {
             Self::Wings(w) => wing_node_loads(coeffs, w),
         }
     }
+}
+
+/// max(⌈x⌉, 1) as u32 for x < 2³²; NaN and x ≤ 0 give 1. (`f64::ceil` is a
+/// library call on the baseline x86-64 target, which lacks SSE4.1's `roundsd`.)
+#[inline]
+fn ceil_at_least_one(x: f64) -> u32 {
+    let t = x as u32; // truncates towards zero; saturates; NaN -> 0
+    let c = if f64::from(t) < x {
+        t.saturating_add(1)
+    } else {
+        t
+    };
+    c.max(1)
 }
 
 /// The states requested at offsets `taus` (ascending) of an interval, filled
@@ -1034,5 +1099,34 @@ pub fn check_carrier(vehicle: usize, omega: f64) -> CoreResult<()> {
             value: omega,
             allowed: "(0, 1e5] rad/s",
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The step count equals the library ceiling it replaces, at and around integers.
+    #[test]
+    fn step_count_equals_library_ceiling() {
+        let library = |x: f64| x.ceil().max(1.0) as u32;
+        let mut xs = vec![
+            f64::NAN,
+            -1.0,
+            -0.0,
+            0.0,
+            1e-300,
+            0.5,
+            4e9,
+            5e9,
+            f64::INFINITY,
+        ];
+        for k in 0..70_000_u32 {
+            let x = f64::from(k);
+            xs.extend([x, x - 1e-9, x + 1e-9, x.next_up(), x.next_down(), x + 0.5]);
+        }
+        for x in xs {
+            assert_eq!(ceil_at_least_one(x), library(x), "x = {x:e}");
+        }
     }
 }

@@ -112,19 +112,74 @@ pub fn patch_amplitude(a1: f64, a2: f64, eps: f64) -> f64 {
     }
 }
 
+/// The ε-dependent trigonometry of a cycle's geometry (Eq. 2.28–2.33), computed
+/// once per patch width: the segment boundaries and shifts depend on ε only, so
+/// a vehicle keeps one of these instead of calling the library at every cycle
+/// start and segment boundary. Every value is the same library call on the same
+/// argument as before, so cached and fresh results are identical.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatchTrig {
+    /// Patch width ε (rad).
+    pub eps: f64,
+    /// T1 = π/2 − ε and T2 = 3π/2 + ε (rad).
+    t1: f64,
+    t2: f64,
+    /// sin T1, sin(π/2 − T1), sin T2.
+    sin_t1: f64,
+    sin_gap: f64,
+    sin_t2: f64,
+    /// (sin, cos) of λ − shift at each segment's start λ = bounds\[k\].
+    segment_start: [(f64, f64); SEGMENTS],
+}
+
+impl PatchTrig {
+    /// The trigonometry for patch width `eps` (rad).
+    pub fn new(eps: f64) -> Self {
+        let t1 = FRAC_PI_2 - eps;
+        let t2 = 1.5 * PI + eps;
+        let bounds = [0.0, t1, FRAC_PI_2, 1.5 * PI, t2];
+        let shift = [0.0, t1, 0.0, t2, 0.0];
+        Self {
+            eps,
+            t1,
+            t2,
+            sin_t1: t1.sin(),
+            sin_gap: (FRAC_PI_2 - t1).sin(),
+            sin_t2: t2.sin(),
+            segment_start: std::array::from_fn(|k| (bounds[k] - shift[k]).sin_cos()),
+        }
+    }
+
+    /// (sin, cos) of λ − shift at the start of segment `seg` (see [`CycleShape::segment_coeffs`]).
+    #[inline]
+    pub fn segment_start_sin_cos(&self, seg: usize) -> (f64, f64) {
+        self.segment_start[seg]
+    }
+}
+
 impl CycleShape {
     /// Shape of a cycle with amplitudes a1 (up), a2 (down) and patch width ε. Eq. (2.28).
     pub fn new(a1: f64, a2: f64, eps: f64) -> Self {
-        let t1 = FRAC_PI_2 - eps;
-        let t2 = 1.5 * PI + eps;
-        let delta_a = patch_amplitude(a1, a2, eps);
+        Self::with_trig(a1, a2, &PatchTrig::new(eps))
+    }
+
+    /// [`CycleShape::new`] with the patch width's trigonometry precomputed.
+    /// Eq. (2.28), Δa by Eq. (2.30)/(2.33) as in [`patch_amplitude`].
+    #[inline]
+    pub fn with_trig(a1: f64, a2: f64, trig: &PatchTrig) -> Self {
+        let (eps, t1, t2) = (trig.eps, trig.t1, trig.t2);
+        let delta_a = if eps == 0.0 {
+            0.0
+        } else {
+            (a1 - a2 * trig.sin_t1) / trig.sin_gap
+        };
         Self {
             a1,
             a2,
             eps,
             delta_a,
             bounds: [0.0, t1, FRAC_PI_2, 1.5 * PI, t2, TAU],
-            offset: [0.0, a2 * t1.sin(), 0.0, a2 * t2.sin(), 0.0],
+            offset: [0.0, a2 * trig.sin_t1, 0.0, a2 * trig.sin_t2, 0.0],
             amp: [a2, delta_a, a1, delta_a, a2],
             shift: [0.0, t1, 0.0, t2, 0.0],
         }
@@ -247,6 +302,28 @@ mod tests {
         }
         assert_eq!(s.stroke_in(1, StrokeRule::Thesis), Some(Stroke::Down));
         assert_eq!(s.stroke_in(2, StrokeRule::Thesis), Some(Stroke::Up));
+    }
+
+    /// The cached trigonometry gives the same bits as the library calls it replaces.
+    #[test]
+    fn patch_trig_equals_fresh_library_values() {
+        for eps in [0.0, 0.05, 0.1, 0.2, 0.37] {
+            let trig = PatchTrig::new(eps);
+            for (a1, a2) in [(0.5, 0.5), (0.3, 0.7), (0.9, 0.2), (0.0, 1.0)] {
+                let s = CycleShape::with_trig(a1, a2, &trig);
+                let t1 = FRAC_PI_2 - eps;
+                let t2 = 1.5 * PI + eps;
+                assert_eq!(s.delta_a, patch_amplitude(a1, a2, eps));
+                assert_eq!(s.offset, [0.0, a2 * t1.sin(), 0.0, a2 * t2.sin(), 0.0]);
+                for seg in 0..SEGMENTS {
+                    let (_, _, shift) = s.segment_coeffs(seg);
+                    assert_eq!(
+                        trig.segment_start_sin_cos(seg),
+                        (s.bounds[seg] - shift).sin_cos()
+                    );
+                }
+            }
+        }
     }
 
     #[test]
