@@ -441,7 +441,7 @@ impl Vehicle {
 
     /// The next interval to integrate (latching new cycles' inputs), or `None`
     /// if `until` is reached (counted from `start_cycles`) or the vehicle diverged.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn plan_interval(
         &mut self,
         cfg: &SimConfig,
@@ -467,9 +467,11 @@ impl Vehicle {
         let mut next = [0.0f64; 2];
         let mut dt_w = [0.0f64; 2];
         let mut omega = [0.0f64; 2];
+        let mut period_s = [0.0f64; 2];
         for w in 0..2 {
             let ws = &self.wings[w];
             omega[w] = self.carrier_rad_s * (1.0 + ws.active.u);
+            period_s[w] = TAU / omega[w];
             seg[w] = ws.shape.segment_of(ws.phase_rad);
             next[w] = ws.shape.bounds[seg[w] + 1];
             dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
@@ -482,11 +484,13 @@ impl Vehicle {
                 hits_end = true;
             }
         }
-        let h_max = (TAU / omega[0].max(omega[1])) / f64::from(cfg.steps_per_beat);
+        // (= (2π / max ω) / steps exactly: rounding is monotone.)
+        let h_max = period_s[0].min(period_s[1]) / f64::from(cfg.steps_per_beat);
         let n = ceil_at_least_one((dt / h_max) - 1e-9);
         Some(Interval {
             seg,
             omega,
+            period_s,
             next,
             dt_w,
             dt,
@@ -519,7 +523,7 @@ impl Vehicle {
     /// bookkeeping, phases, time, divergence check (a diverged vehicle keeps its
     /// flight state from before the interval; time, phases and cycle statistics
     /// advance as for any interval). Returns false if it diverged.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn finish_interval(
         &mut self,
         iv: &Interval,
@@ -538,9 +542,8 @@ impl Vehicle {
         }
         // Advance phases; snap a wing that reached its stop to the exact value.
         for w in 0..2 {
-            let period = TAU / iv.omega[w];
             let ws = &mut self.wings[w];
-            if iv.dt_w[w] - dt <= 1e-12 * period {
+            if iv.dt_w[w] - dt <= 1e-12 * iv.period_s[w] {
                 if iv.next[w] >= TAU {
                     ws.phase_rad = 0.0;
                     ws.cycles += 1;
@@ -834,6 +837,8 @@ pub(crate) struct Interval {
     seg: [usize; 2],
     /// Each wing's phase rate ω0 (1 + u) (rad/s).
     omega: [f64; 2],
+    /// Each wing's cycle period 2π/ω (s).
+    period_s: [f64; 2],
     /// Each wing's next boundary phase (rad).
     next: [f64; 2],
     /// Time each wing needs to reach it (s).
