@@ -108,8 +108,8 @@ impl Group {
     }
 
     /// Lane `i` idles at `x`: no step length, no wing motion. Its results are
-    /// never read, so its attitude trig need not match `x` (zero angles save
-    /// three library calls; h = 0 keeps the lane's arithmetic finite).
+    /// never read (lanes are independent), so its attitude trig need not match
+    /// `x`: zero angles save three library calls.
     fn idle(&mut self, i: usize, x: &State) {
         self.set_state_with(i, x, [(0.0, 1.0); 3]);
         self.h.0[i] = 0.0;

@@ -978,6 +978,7 @@ pub(crate) fn wing_node_loads<T: Real, const K: usize>(
 
 impl<const K: usize> NodeLoads<K> {
     /// Nodes at `offsets_s[i] + j·stride_s` (s) from the interval start, j = 0, 1, ….
+    #[inline(always)]
     fn new(
         v: &Vehicle,
         cfg: &SimConfig,
@@ -1001,7 +1002,8 @@ impl<const K: usize> NodeLoads<K> {
     }
 }
 
-/// max(⌈x⌉, 1) as u32 for x < 2³²; NaN and x ≤ 0 give 1. (`f64::ceil` is a
+/// `x.ceil().max(1.0) as u32` for every x (saturating at u32::MAX; NaN and
+/// x ≤ 0 give 1). (`f64::ceil` is a
 /// library call on the baseline x86-64 target, which lacks SSE4.1's `roundsd`.)
 #[inline]
 fn ceil_at_least_one(x: f64) -> u32 {
@@ -1111,10 +1113,67 @@ pub fn check_carrier(vehicle: usize, omega: f64) -> CoreResult<()> {
 mod tests {
     use super::*;
 
+    /// Every interval's load-node rotors equal those built from library sin/cos
+    /// of the wing phase (the construction before the segment-start cache), both
+    /// where a wing starts its segment (cached) and inside it, with interleaved
+    /// wings, stops at set times, ε = 0 and a change of ε mid-cycle.
+    #[test]
+    fn node_rotors_equal_library_construction() {
+        use crate::limit_cycle::hover_limit_cycle;
+        use crate::trig::sin_cos_small;
+        let p = VehicleParams::nominal();
+        let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
+        let cfg = SimConfig::default();
+        let (mut cached, mut fresh) = (0, 0);
+        for eps in [0.0, 0.1] {
+            let mut q = p;
+            q.patch_width_rad = eps;
+            let mut v = Vehicle::new(q, x0).expect("vehicle");
+            v.set_inputs(&[0.04, -0.03, 0.6, 0.45, 0.5, 0.55])
+                .expect("inputs");
+            for k in 0..120 {
+                if k == 61 {
+                    q.patch_width_rad = 0.2;
+                    v.set_params(q).expect("params");
+                }
+                let until = Until::Time(v.time_s() + 0.0011);
+                let start = v.begin_advance();
+                while let Some(iv) = v.plan_interval(&cfg, until, start) {
+                    let h = iv.step_s();
+                    let nodes = v.wing_nodes(&cfg, &iv, RULE3.nodes.map(|c| c * h), h);
+                    for (w, wn) in nodes.iter().enumerate() {
+                        let ws = &v.wings[w];
+                        let (_, _, shift) = ws.shape.segment_coeffs(iv.seg[w]);
+                        if ws.phase_rad == ws.shape.bounds[iv.seg[w]] {
+                            cached += 1;
+                        } else {
+                            fresh += 1;
+                        }
+                        let (sb, cb) = (ws.phase_rad - shift).sin_cos();
+                        let step = sin_cos_small(h * iv.omega[w]);
+                        for (r, c) in wn.rotors.iter().zip(RULE3.nodes) {
+                            let (so, co) = sin_cos_small(iv.omega[w] * (c * h));
+                            let want = (sb * co + cb * so, cb * co - sb * so);
+                            assert_eq!((r.sin, r.cos), want, "eps {eps}, beat {k}, wing {w}");
+                            assert_eq!((r.step_sin, r.step_cos), step);
+                        }
+                    }
+                    let (x_end, integral, _) = v.integrate_interval(&cfg, &iv, &[]);
+                    v.finish_interval(&iv, x_end, &integral, until);
+                }
+            }
+        }
+        assert!(
+            cached > 100 && fresh > 100,
+            "cached {cached}, fresh {fresh}"
+        );
+    }
+
     /// The step count equals the library ceiling it replaces, at and around integers.
     #[test]
     fn step_count_equals_library_ceiling() {
         let library = |x: f64| x.ceil().max(1.0) as u32;
+        let max = f64::from(u32::MAX);
         let mut xs = vec![
             f64::NAN,
             -1.0,
@@ -1126,6 +1185,7 @@ mod tests {
             5e9,
             f64::INFINITY,
         ];
+        xs.extend([max - 0.5, max, max + 0.5, max.next_up(), f64::NEG_INFINITY]);
         for k in 0..70_000_u32 {
             let x = f64::from(k);
             xs.extend([x, x - 1e-9, x + 1e-9, x.next_up(), x.next_down(), x + 0.5]);

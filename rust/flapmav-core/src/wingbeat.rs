@@ -120,7 +120,7 @@ pub fn patch_amplitude(a1: f64, a2: f64, eps: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PatchTrig {
     /// Patch width ε (rad).
-    pub eps: f64,
+    eps: f64,
     /// T1 = π/2 − ε and T2 = 3π/2 + ε (rad).
     t1: f64,
     t2: f64,
@@ -135,10 +135,18 @@ pub struct PatchTrig {
 impl PatchTrig {
     /// The trigonometry for patch width `eps` (rad).
     pub fn new(eps: f64) -> Self {
-        let t1 = FRAC_PI_2 - eps;
-        let t2 = 1.5 * PI + eps;
+        let mut trig = Self::geometry(eps);
+        let (t1, t2) = (trig.t1, trig.t2);
         let bounds = [0.0, t1, FRAC_PI_2, 1.5 * PI, t2];
         let shift = [0.0, t1, 0.0, t2, 0.0];
+        trig.segment_start = std::array::from_fn(|k| (bounds[k] - shift[k]).sin_cos());
+        trig
+    }
+
+    /// What [`CycleShape::with_trig`] reads (the segment starts left unset).
+    fn geometry(eps: f64) -> Self {
+        let t1 = FRAC_PI_2 - eps;
+        let t2 = 1.5 * PI + eps;
         Self {
             eps,
             t1,
@@ -146,8 +154,13 @@ impl PatchTrig {
             sin_t1: t1.sin(),
             sin_gap: (FRAC_PI_2 - t1).sin(),
             sin_t2: t2.sin(),
-            segment_start: std::array::from_fn(|k| (bounds[k] - shift[k]).sin_cos()),
+            segment_start: [(f64::NAN, f64::NAN); SEGMENTS],
         }
+    }
+
+    /// Patch width ε (rad).
+    pub fn eps(&self) -> f64 {
+        self.eps
     }
 
     /// (sin, cos) of λ − shift at the start of segment `seg` (see [`CycleShape::segment_coeffs`]).
@@ -160,7 +173,7 @@ impl PatchTrig {
 impl CycleShape {
     /// Shape of a cycle with amplitudes a1 (up), a2 (down) and patch width ε. Eq. (2.28).
     pub fn new(a1: f64, a2: f64, eps: f64) -> Self {
-        Self::with_trig(a1, a2, &PatchTrig::new(eps))
+        Self::with_trig(a1, a2, &PatchTrig::geometry(eps))
     }
 
     /// [`CycleShape::new`] with the patch width's trigonometry precomputed.
