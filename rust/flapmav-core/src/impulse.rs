@@ -170,6 +170,8 @@ pub fn split_rk4_step<T: Real>(
     let k4 = split_rhs(body, &x4, &near_attitude(sc0, x0, &x4), &maps, &imp.z_end);
     let s_int = impulse_state(&maps, &imp.w_end, &imp.v_end);
     let sixth_h = h / 6.0;
+    // (Two builds, same additions: as one, its closure was not inlined into the
+    // lane code and ran one component per call.)
     let k_sum: [T; 12] = build(|j| k1[j] + k2[j] * 2.0 + k3[j] * 2.0 + k4[j]);
     let x_end = build(|j| x0[j] + sixth_h * k_sum[j] + s_end[j]);
     let integral = build(|j| sixth_h * (x0[j] + y2[j] * 2.0 + y3[j] * 2.0 + y4[j]) + s_int[j]);
