@@ -186,11 +186,7 @@ pub fn split_rk4_step<T: Real>(
 /// (sin, cos) of the attitude of `x` from those of the nearby `x0` (angle addition).
 #[inline(always)]
 pub fn near_attitude<T: Real>(sc0: &[(T, T); 3], x0: &[T; 12], x: &[T; 12]) -> [(T, T); 3] {
-    let mut out = *sc0;
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = T::sin_cos_near(sc0[k].0, sc0[k].1, x0[3 + k], x[3 + k] - x0[3 + k]);
-    }
-    out
+    T::near_attitude(sc0, x0, x)
 }
 
 /// ẏ at the step end (for dense output): N(x_end) − P(h).

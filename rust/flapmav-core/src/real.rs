@@ -36,6 +36,22 @@ pub trait Real:
     fn sin_cos_small(self) -> (Self, Self);
     /// [`trig::sin_cos_near`] lane by lane.
     fn sin_cos_near(sin_a: Self, cos_a: Self, a: Self, delta: Self) -> (Self, Self);
+    /// (sin, cos) of the attitude of `x` from those (`sc0`) of the nearby `x0`:
+    /// [`Real::sin_cos_near`] of each Euler angle. One vehicle (`f64`) runs the
+    /// three side by side in SIMD lanes, bit for bit the one-angle function;
+    /// lanes of vehicles are side by side already.
+    #[inline(always)]
+    fn near_attitude(
+        sc0: &[(Self, Self); 3],
+        x0: &[Self; 12],
+        x: &[Self; 12],
+    ) -> [(Self, Self); 3] {
+        let mut out = *sc0;
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = Self::sin_cos_near(sc0[k].0, sc0[k].1, x0[3 + k], x[3 + k] - x0[3 + k]);
+        }
+        out
+    }
 }
 
 impl Real for f64 {
@@ -54,6 +70,17 @@ impl Real for f64 {
     #[inline(always)]
     fn sin_cos_near(sin_a: Self, cos_a: Self, a: Self, delta: Self) -> (Self, Self) {
         trig::sin_cos_near(sin_a, cos_a, a, delta)
+    }
+    #[inline(always)]
+    fn near_attitude(sc0: &[(f64, f64); 3], x0: &[f64; 12], x: &[f64; 12]) -> [(f64, f64); 3] {
+        let lane = |v: &dyn Fn(usize) -> f64| Lanes::<4>(std::array::from_fn(|k| v(k.min(2))));
+        let (s, c) = Lanes::sin_cos_near(
+            lane(&|k| sc0[k].0),
+            lane(&|k| sc0[k].1),
+            lane(&|k| x0[3 + k]),
+            lane(&|k| x[3 + k] - x0[3 + k]),
+        );
+        std::array::from_fn(|k| (s.0[k], c.0[k]))
     }
 }
 
@@ -243,6 +270,29 @@ impl<const L: usize> Real for Lanes<L> {
 mod tests {
     #![allow(clippy::needless_range_loop)]
     use super::*;
+
+    /// One vehicle's attitude update (three angles in lanes) equals the
+    /// one-angle function bit for bit, on both sides of the series' range.
+    #[test]
+    fn one_vehicle_near_attitude_equals_one_angle_function() {
+        let x0: [f64; 12] = std::array::from_fn(|i| 0.1 * i as f64 - 0.45);
+        let sc0: [(f64, f64); 3] = std::array::from_fn(|k| x0[3 + k].sin_cos());
+        for (d, e, f) in [(1e-6, -2e-5, 3e-7), (0.019, -0.021, 0.0), (0.5, 0.0, -1e-9)] {
+            let mut x = x0;
+            x[3] += d;
+            x[4] += e;
+            x[5] += f;
+            let got = f64::near_attitude(&sc0, &x0, &x);
+            for k in 0..3 {
+                let want = trig::sin_cos_near(sc0[k].0, sc0[k].1, x0[3 + k], x[3 + k] - x0[3 + k]);
+                assert_eq!(
+                    (got[k].0.to_bits(), got[k].1.to_bits()),
+                    (want.0.to_bits(), want.1.to_bits()),
+                    "angle {k}, deltas {d} {e} {f}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn lanes_equal_scalar_bit_for_bit() {

@@ -976,6 +976,36 @@ pub(crate) fn wing_node_loads<T: Real, const K: usize>(
     total
 }
 
+/// [`wing_node_loads`] for one vehicle: its 2K values of μ first, their sines
+/// side by side in SIMD lanes (each lane the scalar series, so the same bits),
+/// then the loads node by node in the same order. (For lanes of vehicles the
+/// interleaved order of [`wing_node_loads`] is faster.)
+#[inline(always)]
+fn wing_node_loads_one<const K: usize>(
+    coeffs: &AeroCoeffs,
+    wings: &mut [WingNodes<f64, K>; 2],
+) -> [Loads; K] {
+    const { assert!(2 * K <= SMALL_EACH_MAX) };
+    let mut mu = [0.0; SMALL_EACH_MAX];
+    for (m, wn) in mu.chunks_mut(K).zip(wings.iter()) {
+        for (m, r) in m.iter_mut().zip(&wn.rotors) {
+            *m = wn.offset + wn.amp * r.sin;
+        }
+    }
+    let sc = sin_cos_small_each(&mu, 2 * K);
+    let mut total = [[0.0; 6]; K];
+    for ((wn, wing), sc) in wings.iter_mut().zip(Wing::BOTH).zip(sc.chunks(K)) {
+        for ((rotor, tot), &(s, c)) in wn.rotors.iter_mut().zip(total.iter_mut()).zip(sc) {
+            let l = wing_loads_dir(coeffs, wing, wn.dir, s, c, wn.amp_omega * rotor.cos);
+            for k in 0..6 {
+                tot[k] += l[k];
+            }
+            rotor.advance();
+        }
+    }
+    total
+}
+
 impl<const K: usize> NodeLoads<K> {
     /// Nodes at `offsets_s[i] + j·stride_s` (s) from the interval start, j = 0, 1, ….
     #[inline(always)]
@@ -997,7 +1027,7 @@ impl<const K: usize> NodeLoads<K> {
     fn next(&mut self, coeffs: &AeroCoeffs) -> [Loads; K] {
         match self {
             Self::Averaged(l) => [*l; K],
-            Self::Wings(w) => wing_node_loads(coeffs, w),
+            Self::Wings(w) => wing_node_loads_one(coeffs, w),
         }
     }
 }
@@ -1167,6 +1197,42 @@ mod tests {
             cached > 100 && fresh > 100,
             "cached {cached}, fresh {fresh}"
         );
+    }
+
+    /// One vehicle's node loads (μ's sines side by side in lanes) equal the
+    /// node-by-node generic function bit for bit, stride after stride, in every
+    /// interval of a beat with unequal wings (so both strokes, the patch and
+    /// motionless wings occur).
+    #[test]
+    fn one_vehicle_node_loads_equal_node_by_node() {
+        use crate::limit_cycle::hover_limit_cycle;
+        let p = VehicleParams::nominal();
+        let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
+        let cfg = SimConfig::default();
+        let mut v = Vehicle::new(p, x0).expect("vehicle");
+        v.set_inputs(&[0.04, -0.03, 0.7, 0.35, 0.5, 0.6])
+            .expect("inputs");
+        let until = Until::RightCycles(2);
+        let start = v.begin_advance();
+        let mut compared = 0;
+        while let Some(iv) = v.plan_interval(&cfg, until, start) {
+            let h = iv.step_s();
+            let mut one = v.wing_nodes(&cfg, &iv, RULE3.nodes.map(|c| c * h), h);
+            let mut generic = one;
+            for _ in 0..iv.n {
+                let got = wing_node_loads_one(v.coeffs(), &mut one);
+                let want = wing_node_loads(v.coeffs(), &mut generic);
+                assert_eq!(
+                    got.map(|l| l.map(f64::to_bits)),
+                    want.map(|l| l.map(f64::to_bits))
+                );
+                assert_eq!(one, generic);
+                compared += 1;
+            }
+            let (x_end, integral, _) = v.integrate_interval(&cfg, &iv, &[]);
+            v.finish_interval(&iv, x_end, &integral, until);
+        }
+        assert!(compared > 40, "{compared} strides");
     }
 
     /// The step count equals the library ceiling it replaces, at and around integers.
