@@ -73,14 +73,14 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn near_attitude(sc0: &[(f64, f64); 3], x0: &[f64; 12], x: &[f64; 12]) -> [(f64, f64); 3] {
-        let lane = |v: &dyn Fn(usize) -> f64| Lanes::<4>(std::array::from_fn(|k| v(k.min(2))));
+        // Lane 3 repeats angle 2 (its result is dropped).
         let (s, c) = Lanes::sin_cos_near(
-            lane(&|k| sc0[k].0),
-            lane(&|k| sc0[k].1),
-            lane(&|k| x0[3 + k]),
-            lane(&|k| x[3 + k] - x0[3 + k]),
+            Lanes([sc0[0].0, sc0[1].0, sc0[2].0, sc0[2].0]),
+            Lanes([sc0[0].1, sc0[1].1, sc0[2].1, sc0[2].1]),
+            Lanes([x0[3], x0[4], x0[5], x0[5]]),
+            Lanes([x[3] - x0[3], x[4] - x0[4], x[5] - x0[5], x[5] - x0[5]]),
         );
-        std::array::from_fn(|k| (s.0[k], c.0[k]))
+        [(s.0[0], c.0[0]), (s.0[1], c.0[1]), (s.0[2], c.0[2])]
     }
 }
 

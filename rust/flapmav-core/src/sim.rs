@@ -1201,38 +1201,49 @@ mod tests {
 
     /// One vehicle's node loads (μ's sines side by side in lanes) equal the
     /// node-by-node generic function bit for bit, stride after stride, in every
-    /// interval of a beat with unequal wings (so both strokes, the patch and
-    /// motionless wings occur).
+    /// interval of two beats with unequal wings (so both strokes, the patch and
+    /// motionless wings occur), for each integrator's nodes: the split's 3 Gauss
+    /// nodes, the frame split's 5, classic RK4's half steps (1).
     #[test]
     fn one_vehicle_node_loads_equal_node_by_node() {
-        use crate::limit_cycle::hover_limit_cycle;
-        let p = VehicleParams::nominal();
-        let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
-        let cfg = SimConfig::default();
-        let mut v = Vehicle::new(p, x0).expect("vehicle");
-        v.set_inputs(&[0.04, -0.03, 0.7, 0.35, 0.5, 0.6])
-            .expect("inputs");
-        let until = Until::RightCycles(2);
-        let start = v.begin_advance();
-        let mut compared = 0;
-        while let Some(iv) = v.plan_interval(&cfg, until, start) {
-            let h = iv.step_s();
-            let mut one = v.wing_nodes(&cfg, &iv, RULE3.nodes.map(|c| c * h), h);
-            let mut generic = one;
-            for _ in 0..iv.n {
-                let got = wing_node_loads_one(v.coeffs(), &mut one);
-                let want = wing_node_loads(v.coeffs(), &mut generic);
-                assert_eq!(
-                    got.map(|l| l.map(f64::to_bits)),
-                    want.map(|l| l.map(f64::to_bits))
-                );
-                assert_eq!(one, generic);
-                compared += 1;
+        fn check<const K: usize>(offsets: impl Fn(f64) -> ([f64; K], f64)) -> usize {
+            use crate::limit_cycle::hover_limit_cycle;
+            let p = VehicleParams::nominal();
+            let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
+            let cfg = SimConfig::default();
+            let mut v = Vehicle::new(p, x0).expect("vehicle");
+            v.set_inputs(&[0.04, -0.03, 0.7, 0.35, 0.5, 0.6])
+                .expect("inputs");
+            let until = Until::RightCycles(2);
+            let start = v.begin_advance();
+            let mut compared = 0;
+            while let Some(iv) = v.plan_interval(&cfg, until, start) {
+                let (offsets_s, stride_s) = offsets(iv.step_s());
+                let mut one = v.wing_nodes(&cfg, &iv, offsets_s, stride_s);
+                let mut generic = one;
+                for _ in 0..iv.n {
+                    let got = wing_node_loads_one(v.coeffs(), &mut one);
+                    let want = wing_node_loads(v.coeffs(), &mut generic);
+                    assert_eq!(
+                        got.map(|l| l.map(f64::to_bits)),
+                        want.map(|l| l.map(f64::to_bits)),
+                        "K = {K}"
+                    );
+                    assert_eq!(one, generic);
+                    compared += 1;
+                }
+                let (x_end, integral, _) = v.integrate_interval(&cfg, &iv, &[]);
+                v.finish_interval(&iv, x_end, &integral, until);
             }
-            let (x_end, integral, _) = v.integrate_interval(&cfg, &iv, &[]);
-            v.finish_interval(&iv, x_end, &integral, until);
+            compared
         }
-        assert!(compared > 40, "{compared} strides");
+        let split = check(|h| (RULE3.nodes.map(|c| c * h), h));
+        let frame = check(|h| (frame::GAUSS5.nodes.map(|c| c * h), h));
+        let rk4 = check(|h| ([0.0], 0.5 * h));
+        assert!(
+            split > 40 && frame > 40 && rk4 > 40,
+            "{split} / {frame} / {rk4} strides"
+        );
     }
 
     /// The step count equals the library ceiling it replaces, at and around integers.
