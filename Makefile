@@ -44,6 +44,7 @@ lint: setup
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p flapmav-core --quiet
 	$(VENV)/bin/ruff check flapmav_env tests train baselines
 	$(VENV)/bin/ruff format --check flapmav_env tests train baselines
+	$(PY) -m mypy flapmav_env
 	$(PY) -m mypy.stubtest flapmav_env._core
 
 rust-test:

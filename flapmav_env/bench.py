@@ -8,32 +8,39 @@ import importlib.util
 import os
 import platform
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from flapmav_env import Batch, VehicleParams, hover_limit_cycle, vehicle_size_bytes
+
+if TYPE_CHECKING:
+    from flapmav_env.envs import Integrator
+
+
+def _window(fn: Any, work: float, min_time_s: float) -> float:
+    """Rate of `fn` (doing `work` units per call) over one window of >= `min_time_s`."""
+    reps, t0 = 0, time.perf_counter()
+    while True:
+        fn()
+        reps += 1
+        dt = time.perf_counter() - t0
+        if dt >= min_time_s:
+            return work * reps / dt
 
 
 def _rate(fn: Any, work: float, min_time_s: float = 0.5, rounds: int = 3) -> float:
     """Best rate over `rounds` windows of at least `min_time_s` each: the machine's
     other load only ever slows a window down, so the fastest is the least disturbed."""
     fn()  # warm-up
-    best = 0.0
-    for _ in range(rounds):
-        reps, t0 = 0, time.perf_counter()
-        while True:
-            fn()
-            reps += 1
-            dt = time.perf_counter() - t0
-            if dt >= min_time_s:
-                break
-        best = max(best, work * reps / dt)
-    return best
+    return max(_window(fn, work, min_time_s) for _ in range(rounds))
 
 
-def batch_rate(n: int, threads: int, min_time_s: float = 0.5, integrator: str = "impulse_rk4") -> float:
+def _batch_stepper(n: int, threads: int, integrator: Integrator) -> tuple[Callable[[], None], int]:
+    """A function that flies a batch of `n` vehicles ~2048 wingbeats in all, with
+    inputs changing every wingbeat, and that wingbeat count."""
     p = VehicleParams()
     b = Batch(
         p, num_vehicles=n, initial_state=hover_limit_cycle(p), num_threads=threads, integrator=integrator
@@ -42,7 +49,6 @@ def batch_rate(n: int, threads: int, min_time_s: float = 0.5, integrator: str = 
     us = [np.column_stack([np.zeros((n, 2)), 0.5 + 0.01 * rng.standard_normal((n, 4))]) for _ in range(4)]
     k = [0]
     beats = max(1, 2048 // n)
-
     x0 = np.tile(hover_limit_cycle(p), (n, 1))
 
     def step() -> None:
@@ -55,7 +61,26 @@ def batch_rate(n: int, threads: int, min_time_s: float = 0.5, integrator: str = 
             if k[0] % 120 == 0:
                 b.reset(x0)
 
-    return _rate(step, n * beats, min_time_s)
+    return step, n * beats
+
+
+def batch_rate(
+    n: int, threads: int, min_time_s: float = 0.5, integrator: Integrator = "impulse_rk4"
+) -> float:
+    return _rate(*_batch_stepper(n, threads, integrator), min_time_s)
+
+
+def batch_scaling(n: int, min_time_s: float = 0.5, rounds: int = 4) -> tuple[float, float]:
+    """Best 1-thread and 2-thread rates (default integrator) over interleaved windows:
+    alternating the two puts them in the same stretches of this shared VM's load, so
+    their ratio compares the thread counts rather than two different moments."""
+    (one, work), (two, _) = _batch_stepper(n, 1, "impulse_rk4"), _batch_stepper(n, 2, "impulse_rk4")
+    one(), two()  # warm-up
+    r1 = r2 = 0.0
+    for _ in range(rounds):
+        r1 = max(r1, _window(one, work, min_time_s))
+        r2 = max(r2, _window(two, work, min_time_s))
+    return r1, r2
 
 
 def numpy_rate(n: int) -> float | None:
@@ -93,7 +118,7 @@ def env_rates(num_envs: int) -> tuple[float, float]:
     return vec, _rate(single, 200, 1.0)
 
 
-def mission_time(rounds: int = 3, integrator: str = "impulse_rk4") -> float:
+def mission_time(rounds: int = 3, integrator: Integrator = "impulse_rk4") -> float:
     """Best of `rounds` wall times of the 120-s nominal mission on one thread."""
     from flapmav_env.mission import fly_missions
 
@@ -119,7 +144,7 @@ def main(quick: bool = False) -> int:
     print(f"{'batch size':>10s} {'1 thread (beats/s)':>20s} {'2 threads (beats/s)':>20s} {'scaling':>8s}")
     rates = {}
     for n in sizes:
-        r1, r2 = batch_rate(n, 1, t), batch_rate(n, 2, t)
+        r1, r2 = batch_scaling(n, t)
         rates[n] = r2
         print(f"{n:10d} {r1:20,.0f} {r2:20,.0f} {r2 / r1:8.2f}")
     n_ref = 1024 if not quick else 64

@@ -13,7 +13,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +24,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from flapmav_env._core import EnvCore, VehicleParams, hover_limit_cycle, thesis_mission_schedule
 from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import Randomization, resolve
+
+# The native core's option values (validated there; a bad one raises InvalidConfigError).
+Control = Literal["direct", "residual"]
+Fidelity = Literal["blade_element", "averaged"]
+Prefilter = Literal["gentle", "thesis"]
+Measurement = Literal["lag_compensated", "beat_mean", "instantaneous"]
+Integrator = Literal["impulse_rk4", "rk4", "frame_split"]
 
 __all__ = ["OBS_NAMES", "TASKS", "Driver", "FlapMAVEnv", "FlapMAVVectorEnv", "Task"]
 
@@ -172,15 +179,15 @@ class Driver:
         self,
         num_envs: int,
         task: str = "hover",
-        control: str = "residual",
-        fidelity: str = "blade_element",
+        control: Control = "residual",
+        fidelity: Fidelity = "blade_element",
         randomize: Randomization | str | None = None,
         wingbeats_per_step: int = 1,
-        prefilter: str = "gentle",
-        measurement: str = "lag_compensated",
+        prefilter: Prefilter = "gentle",
+        measurement: Measurement = "lag_compensated",
         residual_scale: float | tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005),
         steps_per_beat: int | None = None,
-        integrator: str = "impulse_rk4",
+        integrator: Integrator = "impulse_rk4",
         reward: dict[str, float] | None = None,
         duration_s: float | None = None,
         num_threads: int | None = None,

@@ -35,7 +35,7 @@ class FlapMAVVecEnv(VecEnv):
     def _infos(self, rep: dict[str, Any], start: np.ndarray) -> list[dict[str, Any]]:
         return [self.driver.info(rep, i, i, bool(start[i])) for i in range(self.num_envs)]
 
-    def reset(self) -> VecEnvObs:
+    def reset(self) -> np.ndarray:
         for i in range(self.num_envs):
             s = self._seeds[i] if self._seeds else None
             if s is not None or not hasattr(self, "_seeded"):

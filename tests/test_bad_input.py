@@ -84,6 +84,23 @@ def test_wrong_shapes_and_dtypes() -> None:
         b.set_carriers(np.array([1500.0]))
 
 
+def test_non_contiguous_arrays_are_read_in_logical_order() -> None:
+    # C-contiguous arrays are copied as one slice, others element by element:
+    # both must give the same rows.
+    rows = np.array([[0.01, -0.02, 0.5, 0.51, 0.49, 0.52], [-0.03, 0.04, 0.48, 0.5, 0.53, 0.47]])
+    wide = np.zeros((2, 12))
+    wide[:, ::2] = rows
+    for layout in (rows, np.asfortranarray(rows), wide[:, ::2], rows[::-1][::-1], rows.T.copy().T):
+        b = Batch(VehicleParams.nominal(), num_vehicles=2)
+        b.set_inputs(layout)
+        np.testing.assert_array_equal(b.inputs, rows)
+    states = np.arange(24, dtype=float).reshape(12, 2).T * 1e-3
+    assert not states.flags.c_contiguous
+    b = Batch(VehicleParams.nominal(), num_vehicles=2)
+    b.set_states(states)
+    np.testing.assert_array_equal(b.states, states)
+
+
 def test_invalid_configs() -> None:
     p = VehicleParams.nominal()
     for kwargs, field in [

@@ -43,8 +43,13 @@ fn checked_f64(obj: &Bound<'_, PyAny>, field: &str, shape: &[usize]) -> PyResult
             format!("`{field}` must be {want}; got shape {:?}", view.shape()),
         ));
     }
-    // `iter` walks in logical (row-major) order whatever the strides.
-    Ok(view.iter().copied().collect())
+    // A C-contiguous array is copied as one slice; otherwise `iter` walks in
+    // logical (row-major) order whatever the strides (slow per element for
+    // dynamic dimensions: ~1 ms for a 16 384 × 6 array, a few % of a step).
+    Ok(match view.as_slice() {
+        Some(flat) => flat.to_vec(),
+        None => view.iter().copied().collect(),
+    })
 }
 
 /// Extract a float64 array of shape `(rows, K)` as row-major rows.
