@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from flapmav_env import TRIM_INPUTS, Batch, VehicleParams, cycle_average, hover_limit_cycle
+from flapmav_env.errors import FlapMAVError
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -234,8 +235,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except FlapMAVError as e:
+        # A bad option value is a usage error (exit 2 with the message), not a crash.
+        parser.exit(2, f"flapmav: error: {e}\n")
 
 
 if __name__ == "__main__":

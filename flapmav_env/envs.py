@@ -11,7 +11,7 @@ vehicles and the task schedules.
 from __future__ import annotations
 
 import copy
-import math
+import numbers
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -33,9 +33,6 @@ Measurement = Literal["lag_compensated", "beat_mean", "instantaneous"]
 Integrator = Literal["impulse_rk4", "rk4", "frame_split"]
 
 __all__ = ["OBS_NAMES", "TASKS", "Driver", "FlapMAVEnv", "FlapMAVVectorEnv", "Task"]
-
-NOMINAL_BEAT_HZ = 240.99
-"""Wingbeats per second of the nominal vehicle (used for registered step limits)."""
 
 OBS_NAMES: tuple[str, ...] = (
     "e1 x error (m)",
@@ -141,12 +138,6 @@ class Task:
             points.insert(0, (0.0, first))
         return points
 
-    @property
-    def max_episode_steps(self) -> int:
-        """Registered step limit: 2 % above the nominal beat count, so that the env's
-        own time limit (at the task duration) normally ends the episode."""
-        return math.ceil(1.02 * self.duration_s * NOMINAL_BEAT_HZ)
-
 
 TASKS: dict[str, Task] = {
     "hover": Task("hover", 3.0, start_offsets=(0.05, 0.002, 0.001, 0.01)),
@@ -197,6 +188,11 @@ class Driver:
         if not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise InvalidConfigError(f"`num_envs` must be a positive integer, got {num_envs!r}")
         self.task = TASKS[task]
+        if reward is not None and not isinstance(reward, dict):
+            raise InvalidConfigError(
+                f"`reward` must be a dict of weight overrides, e.g. {{'effort_weight': 0.2}}; got {reward!r}"
+            )
+        scale = _residual_scale(residual_scale)
         if duration_s is not None:
             self.task = Task(self.task.name, float(duration_s), self.task.start_offsets)
         self.randomization = resolve(randomize)
@@ -210,9 +206,7 @@ class Driver:
             control=control,
             duration_s=self.task.duration_s,
             wingbeats_per_step=wingbeats_per_step,
-            residual_scale=[float(residual_scale)]
-            if isinstance(residual_scale, int | float)
-            else list(residual_scale),
+            residual_scale=scale,
             prefilter=prefilter,
             measurement=measurement,
             design=self.design,
@@ -304,6 +298,12 @@ class Driver:
         )
         for key in list(info):
             info["_" + key] = np.ones(self.num_envs, dtype=bool)
+        # A draw changes only when an episode starts: reported in those rows
+        # (masked by ``_draw``, Gymnasium's convention), not copied every step.
+        draw = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(episode_start):
+            draw[i] = copy.deepcopy(self.draws[int(i)])
+        info["draw"], info["_draw"] = draw, episode_start.copy()
         return info
 
 
@@ -311,6 +311,30 @@ def _spaces() -> tuple[spaces.Box, spaces.Box]:
     action = spaces.Box(-1.0, 1.0, (6,), np.float32)
     obs = spaces.Box(-_OBS_BOUND, _OBS_BOUND, dtype=np.float32)
     return action, obs
+
+
+def _residual_scale(value: Any) -> list[float]:
+    """`residual_scale` as 1 or 6 floats (ranges are checked by the core)."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return [float(value)]
+    try:
+        if isinstance(value, str):
+            raise TypeError
+        return [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise InvalidConfigError(
+            f"`residual_scale` must be a number or 6 numbers in [0, 100], got {value!r}"
+        ) from None
+
+
+def _check_options(options: dict[str, Any] | None) -> None:
+    # Everything an episode draws comes from the seed and the env's arguments; an
+    # option silently ignored (e.g. Gymnasium's ``reset_mask``) would mislead.
+    if options:
+        raise InvalidConfigError(
+            f"reset `options` are not used by FlapMAV envs (got keys {sorted(options)}); "
+            "pass task settings as env arguments"
+        )
 
 
 def _check_kwargs(kwargs: dict[str, Any]) -> None:
@@ -330,8 +354,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     truth model integrates instantaneous blade-element loads through 6-DOF
     rigid-body equations (body x up). The reference is the thesis prefilters'
     response to the task's commands. Tasks: ``hover`` (hold the origin from a
-    randomised start on the hover limit cycle, 3 s), ``track`` (random waypoints
-    every 5 s, 20 s) and ``mission`` (the thesis's 5-waypoint mission, 120 s).
+    randomised start on the hover limit cycle, 3 s), ``track`` (a random waypoint
+    every 8 s after a 1-s hover, 20 s) and ``mission`` (the thesis's 5-waypoint mission, 120 s).
 
     ## Action Space
 
@@ -379,7 +403,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Starting State
 
     On the vehicle's hover limit cycle (the periodic orbit at trim) plus offsets: the
-    task's own (hover: ±5 cm, ±0.005 rad, ±0.005 m/s, ±0.02 rad/s, uniform; the hover
+    task's own (hover: ±5 cm, ±0.002 rad, ±0.001 m/s, ±0.01 rad/s, uniform; the hover
     reference starts at the start position and heading and is steered to the origin
     by the prefilters) and those of ``randomize``. One trim wingbeat is flown during
     reset so that the wingbeat-mean measurement exists.
@@ -391,8 +415,10 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     singularity; ``info["diverged"]``); ``info["crashed"]`` and
     ``info["termination_reason"]`` say which. Truncated at the task's duration
     by the env itself when its simulated time reaches the task duration (``hover`` 3 s,
-    ``track`` 20 s, ``mission`` 120 s); the registered ``max_episode_steps`` is 2 % above
-    the nominal beat count (1 wingbeat per step at 241 Hz) as a backstop.
+    ``track`` 20 s, ``mission`` 120 s, or ``duration_s``). The ids register no step
+    limit: the number of steps in that time depends on the drawn vehicle's wingbeat
+    rate and on ``wingbeats_per_step``, so a step count fixed at registration would cut
+    some episodes short (``gymnasium.make(..., max_episode_steps=n)`` still adds one).
 
     ## Arguments
 
@@ -404,7 +430,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``control``: ``"residual"`` (default) or ``"direct"``.
     - ``fidelity``: ``"blade_element"`` (truth model, default) or ``"averaged"``.
     - ``randomize``: ``None``, ``"default"``, ``"thesis_perturbed"`` or a
-      :class:`~flapmav_env.randomization.Randomization`; the draw is in ``info["draw"]``.
+      :class:`~flapmav_env.randomization.Randomization`; the draw is in ``info["draw"]``
+      (vector env: in the rows where an episode starts, masked by ``info["_draw"]``).
     - ``prefilter``: ``"gentle"`` (default) or ``"thesis"`` (Table 6.1).
     - ``measurement``: ``"lag_compensated"`` (default), ``"beat_mean"``, ``"instantaneous"``.
     - ``integrator``: ``"impulse_rk4"`` (default: RK4 on the state minus the exactly
@@ -435,6 +462,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         self._bound = _OBS_BOUND
         self._trail: list[np.ndarray] = []
         self._info: dict[str, Any] = {}
+        self._needs_reset = True
 
     def _obs(self, rep: dict[str, Any]) -> np.ndarray:
         return np.clip(rep["obs"][0], -self._bound, self._bound).astype(np.float32)
@@ -442,7 +470,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        _check_options(options)
         super().reset(seed=seed)
+        self._needs_reset = False
         # The env's own seeded generator drives every draw of the episode.
         self.driver.rngs[0] = self.np_random
         rep = self.driver.reset([0])
@@ -451,6 +481,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._obs(rep), self._info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step()")
         a = np.asarray(action)
         if a.shape != (6,):
             from flapmav_env.errors import ShapeError
@@ -525,6 +557,7 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        _check_options(options)
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs if not hasattr(self, "_seeded") else []
         elif isinstance(seed, int | np.integer):
@@ -545,6 +578,8 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not hasattr(self, "_seeded"):
+            raise gym.error.ResetNeeded("call reset() before step()")
         a = np.asarray(actions)
         if a.shape != (self.num_envs, 6):
             from flapmav_env.errors import ShapeError
@@ -590,6 +625,5 @@ def register_envs() -> None:
             id=env_id,
             entry_point="flapmav_env.envs:FlapMAVEnv",
             vector_entry_point="flapmav_env.envs:FlapMAVVectorEnv",
-            max_episode_steps=TASKS[task].max_episode_steps,
             kwargs={"task": task},
         )

@@ -24,6 +24,7 @@ needs a steady amplitude split beyond the patch's reversal limit.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -75,12 +76,16 @@ class Randomization:
             v = getattr(self, f.name)
             if f.name in ("eps_range_rad", "design"):
                 continue
+            # Any real number (NumPy scalars too, not bool), stored as a float.
+            if isinstance(v, numbers.Real) and not isinstance(v, bool):
+                v = float(v)
+                object.__setattr__(self, f.name, v)
             if f.name in ("mass_scale", "alpha_scale"):
-                if not (isinstance(v, int | float) and np.isfinite(v) and 0.1 <= v <= 3.0):
+                if not (isinstance(v, float) and np.isfinite(v) and 0.1 <= v <= 3.0):
                     raise InvalidConfigError(f"randomization `{f.name}` = {v!r}: allowed [0.1, 3]")
                 continue
             limit = 0.9 if f.name.endswith("_rel") else 1.0
-            if not (isinstance(v, int | float) and np.isfinite(v) and 0.0 <= v <= limit):
+            if not (isinstance(v, float) and np.isfinite(v) and 0.0 <= v <= limit):
                 raise InvalidConfigError(f"randomization `{f.name}` = {v!r}: allowed [0, {limit}]")
         if self.eps_range_rad is not None:
             r = self.eps_range_rad

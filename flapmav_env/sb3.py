@@ -15,13 +15,28 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from flapmav_env.envs import _OBS_BOUND, Driver, _spaces
+from flapmav_env.envs import _OBS_BOUND, Driver, _check_kwargs, _spaces
+from flapmav_env.errors import InvalidConfigError, ShapeError
+
+
+def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
+    """The (num_envs, 6) float32 actions; any other shape is an error, not a reshape."""
+    a = np.asarray(actions)
+    if a.shape != (num_envs, 6):
+        raise ShapeError(f"`actions` must have shape ({num_envs}, 6); got {a.shape}")
+    return a.astype(np.float32)
 
 
 class FlapMAVVecEnv(VecEnv):
     """SB3 VecEnv of ``num_envs`` episodes of a FlapMAV task (kwargs as the Gymnasium envs)."""
 
     def __init__(self, num_envs: int, task: str = "hover", seed: int | None = None, **kwargs: Any) -> None:
+        _check_kwargs({"task": task, **kwargs})
+        if kwargs.get("render_mode") is not None:
+            raise InvalidConfigError(
+                "the SB3 adapter does not render; use a single env with render_mode='rgb_array'"
+            )
+        kwargs.pop("render_mode", None)
         self.driver = Driver(num_envs, task=task, **kwargs)
         action_space, observation_space = _spaces()
         self.render_mode = None
@@ -50,7 +65,7 @@ class FlapMAVVecEnv(VecEnv):
         return np.clip(rep["obs"], -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 6)
+        self._actions = _actions(actions, self.num_envs)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -130,7 +145,7 @@ class ConcatVecEnv(VecEnv):
         return np.concatenate(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 6)
+        actions = _actions(actions, self.num_envs)
         for k, p in enumerate(self.parts):
             p.step_async(actions[self._bounds[k] : self._bounds[k + 1]])
 

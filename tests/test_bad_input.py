@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import pickle
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from flapmav_env import Batch, VehicleParams, cycle_average, errors, hover_limit_cycle, wing_loads
+from flapmav_env import (
+    Batch,
+    ControllerBank,
+    EnvCore,
+    VehicleParams,
+    cycle_average,
+    errors,
+    hover_limit_cycle,
+    wing_loads,
+)
 
 TRIM = np.array([[0.0, 0.0, 0.5, 0.5, 0.5, 0.5]])
 
@@ -180,3 +191,75 @@ def test_reward_overrides_are_validated_and_applied() -> None:
     # effort = −w · mean(a²) = −w · 0.25: default w = 0.02, overridden 0.5.
     assert terms[0] == pytest.approx(-0.005, abs=1e-12)
     assert terms[1] == pytest.approx(-0.125, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("make", "field"),
+    [
+        (lambda v: Batch(VehicleParams.nominal(), num_vehicles=v), "num_vehicles"),
+        (lambda v: Batch(VehicleParams.nominal(), num_threads=v), "num_threads"),
+        (lambda v: Batch(VehicleParams.nominal(), steps_per_beat=v), "steps_per_beat"),
+        (lambda v: Batch(VehicleParams.nominal()).step(v), "num_beats"),
+        (lambda v: Batch(VehicleParams.nominal()).step_recorded(1, v), "samples_per_beat"),
+        (lambda v: EnvCore(v), "num_envs"),
+        (lambda v: EnvCore(1, wingbeats_per_step=v), "wingbeats_per_step"),
+        (lambda v: ControllerBank(v), "num_envs"),
+    ],
+)
+def test_integer_arguments_name_field_and_range(make, field: str) -> None:  # type: ignore[no-untyped-def]
+    # Not a bare TypeError/OverflowError (OverflowError is not a ValueError).
+    for wrong_type in (2.5, True, "3"):
+        with pytest.raises(errors.DTypeError, match=rf"`{field}` must be an integer in \["):
+            make(wrong_type)
+    for out_of_range in (-1, 2**70):
+        with pytest.raises(errors.InvalidConfigError, match=rf"`{field}` must be in \["):
+            make(out_of_range)
+    make(np.int64(8))  # NumPy integers are integers
+
+
+def test_controller_bank_rejects_non_finite_values_and_stays_usable() -> None:
+    x = np.tile(hover_limit_cycle(VehicleParams.nominal()), (2, 1))
+    c, t = np.zeros((2, 4)), np.array([0.01, 0.01])
+    fresh, bank = ControllerBank(2), ControllerBank(2)
+    for b in (fresh, bank):
+        b.reset(0, [0.0, 0.0, 0.0, 0.0])
+        b.reset(1, np.zeros(4))
+    bad = x.copy()
+    bad[1, 10] = np.nan
+    with pytest.raises(errors.InvalidInputError, match="`measured` of vehicle 1"):
+        bank.act(bad, c, t)
+    with pytest.raises(errors.InvalidInputError, match="`commands` of vehicle 0"):
+        bank.act(x, np.array([[np.inf, 0, 0, 0], [0, 0, 0, 0]]), t)
+    with pytest.raises(errors.InvalidInputError, match="`times`"):
+        bank.act(x, c, np.array([0.01, np.nan]))
+    with pytest.raises(errors.InvalidInputError, match="first_command"):
+        bank.reset(0, [0.0, np.nan, 0.0, 0.0])
+    with pytest.raises(errors.ShapeError, match="4 entries"):
+        bank.reset(0, [0.0, 0.0, 0.0])
+    # Nothing moved: the bank computes what a bank that never saw the bad values does.
+    np.testing.assert_array_equal(bank.act(x, c, t), fresh.act(x, c, t))
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="address-space limit via RLIMIT_AS")
+def test_an_allocation_too_large_raises_memory_error() -> None:
+    # 10^7 vehicles (an allowed count, ~20 GB) under a 3 GB address-space limit: a
+    # MemoryError naming the field, not an abort of the interpreter.
+    code = (
+        "from flapmav_env import Batch, EnvCore, VehicleParams\n"
+        "for make in (lambda: Batch(VehicleParams(), num_vehicles=10**7), lambda: EnvCore(10**6)):\n"
+        "    try:\n"
+        "        make()\n"
+        "    except MemoryError as e:\n"
+        "        print('MemoryError:', e)\n"
+    )
+
+    import resource
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, 3 * 2**30))
+
+    out = subprocess.run(
+        [sys.executable, "-c", code], preexec_fn=limit, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("MemoryError: not enough memory for `num_") == 2, out.stdout

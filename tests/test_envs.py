@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
-import flapmav_env  # noqa: F401  (registers the ids)
+import flapmav_env
 from flapmav_env import LQIPolicy, Randomization, errors
 from flapmav_env.envs import FlapMAVEnv
 from flapmav_env.render import plot_episode
@@ -241,3 +241,72 @@ def test_sb3_vecenv_and_ppo_smoke() -> None:
     model.learn(total_timesteps=2048)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (4, 6)
+
+
+def test_episodes_end_on_the_envs_clock_whatever_the_beat_rate() -> None:
+    # No registered step limit: a fixed step count would cut slower-beating draws and
+    # `duration_s` overrides short (the old limit was 738 steps for Hover's 3 s).
+    for env_id in IDS:
+        assert gym.spec(env_id).max_episode_steps is None
+    env = gym.make("FlapMAV-Hover-v0", duration_s=3.2)
+    env.reset(seed=0)
+    steps, trunc, info = 0, False, {}
+    while not trunc:
+        _, _, term, trunc, info = env.step(np.zeros(6, np.float32))
+        assert not term
+        steps += 1
+    assert info["time_s"] >= 3.2 - 1 / 240 and steps > 738
+    # A draw whose wingbeat is slower than nominal runs to its full duration too.
+    env = gym.make("FlapMAV-Hover-v0", randomize=Randomization(mass_scale=0.8), duration_s=0.2)
+    env.reset(seed=0)
+    trunc = False
+    while not trunc:
+        _, _, term, trunc, info = env.step(np.zeros(6, np.float32))
+        assert not term
+    assert 0.2 - 1 / 200 <= info["time_s"] < 0.2 + 1 / 200
+
+
+def test_vector_info_reports_draws_where_episodes_start() -> None:
+    venv = gym.make_vec(
+        "FlapMAV-Hover-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        randomize="default",
+        duration_s=0.02,
+    )
+    _, info = venv.reset(seed=4)
+    single = gym.make("FlapMAV-Hover-v0", randomize="default", duration_s=0.02)
+    _, sinfo = single.reset(seed=5)
+    assert info["_draw"].all() and info["draw"][1]["params"] == sinfo["draw"]["params"]
+    _, _, _, _, info = venv.step(np.zeros((2, 6), np.float32))
+    assert not info["_draw"].any() and all(d is None for d in info["draw"])
+    trunc = np.zeros(2, bool)
+    while not trunc.all():
+        _, _, _, trunc, info = venv.step(np.zeros((2, 6), np.float32))
+    _, _, _, _, info = venv.step(np.zeros((2, 6), np.float32))  # the autoreset step
+    assert info["_draw"].all() and info["draw"][0]["params"] != sinfo["draw"]["params"]
+
+
+def test_reset_options_and_order_are_enforced() -> None:
+    with pytest.raises(errors.InvalidConfigError, match="options"):
+        gym.make("FlapMAV-Hover-v0").reset(seed=0, options={"reset_mask": np.ones(1, bool)})
+    venv = flapmav_env.FlapMAVVectorEnv(2)
+    with pytest.raises(gym.error.ResetNeeded):
+        venv.step(np.zeros((2, 6), np.float32))
+    with pytest.raises(errors.InvalidConfigError, match="options"):
+        venv.reset(seed=0, options={"reset_mask": np.ones(2, bool)})
+    with pytest.raises(gym.error.ResetNeeded):
+        gym.make("FlapMAV-Hover-v0").unwrapped.step(np.zeros(6, np.float32))
+
+
+def test_sb3_adapter_rejects_bad_actions_and_arguments() -> None:
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    with pytest.raises(errors.InvalidConfigError, match="unknown env argument `colour`"):
+        FlapMAVVecEnv(2, colour=1)
+    with pytest.raises(errors.InvalidConfigError, match="render"):
+        FlapMAVVecEnv(2, render_mode="rgb_array")
+    venv = FlapMAVVecEnv(2, seed=0)
+    venv.reset()
+    with pytest.raises(errors.ShapeError, match=r"\(2, 6\)"):
+        venv.step_async(np.zeros(12, np.float32))  # 12 values, but not (2, 6)

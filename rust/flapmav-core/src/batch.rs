@@ -9,7 +9,7 @@
 use rayon::prelude::*;
 
 use crate::dynamics::State;
-use crate::error::{CoreError, CoreResult};
+use crate::error::{CoreError, CoreResult, try_vec};
 use crate::lockstep::{MIN_GROUP, advance_vehicles, task_size};
 use crate::params::VehicleParams;
 use crate::sim::{
@@ -56,10 +56,10 @@ impl Batch {
                 "a batch needs at least one vehicle",
             ));
         }
-        let vehicles = params
-            .iter()
-            .map(|p| Vehicle::new(*p, initial))
-            .collect::<CoreResult<Vec<_>>>()?;
+        let mut vehicles = try_vec(params.len(), "num_vehicles")?;
+        for p in params {
+            vehicles.push(Vehicle::new(*p, initial)?);
+        }
         let pool = thread_pool(threads)?;
         Ok(Self {
             vehicles,

@@ -16,7 +16,7 @@ use crate::control::{
     ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PrefilterState,
 };
 use crate::dynamics::State;
-use crate::error::{CoreError, CoreResult};
+use crate::error::{CoreError, CoreResult, try_vec};
 use crate::lockstep::{LANES, advance_vehicles, task_size};
 use crate::mission::{Schedule, measure};
 use crate::params::VehicleParams;
@@ -356,8 +356,10 @@ impl EnvCore {
             },
         };
         template.vehicle.set_carrier(design.carrier_rad_s)?;
+        let mut slots = try_vec(num_envs, "num_envs")?;
+        slots.resize(num_envs, template);
         Ok(Self {
-            slots: vec![template; num_envs],
+            slots,
             design,
             sim,
             cfg,
@@ -678,6 +680,14 @@ impl ControllerBank {
     /// Restart controller `i` at rest at the first command of its episode.
     pub fn reset(&mut self, i: usize, first_command: &[f64; 4]) -> CoreResult<()> {
         let n = self.states.len();
+        if let Some(&v) = first_command.iter().find(|v| !v.is_finite()) {
+            return Err(CoreError::InvalidInput {
+                field: "first_command".to_string(),
+                vehicle: i,
+                value: v,
+                allowed: "finite values",
+            });
+        }
         let st = self.states.get_mut(i).ok_or_else(|| {
             CoreError::config("index", format!("index {i} out of range [0, {n})"))
         })?;
@@ -688,18 +698,51 @@ impl ControllerBank {
         Ok(())
     }
 
-    /// One update of every controller.
+    /// One update of every controller. Every value must be finite (checked
+    /// before any controller moves): a NaN would otherwise enter the
+    /// prefilter and integrator states and silently disable that controller
+    /// until its next reset.
     pub fn act(
         &mut self,
         measured: &[State],
         commands: &[[f64; 4]],
         times: &[f64],
-    ) -> Vec<ControlOutput> {
+    ) -> CoreResult<Vec<ControlOutput>> {
+        let n = self.states.len();
+        for (field, len) in [
+            ("measured", measured.len()),
+            ("commands", commands.len()),
+            ("times", times.len()),
+        ] {
+            if len != n {
+                return Err(CoreError::config(
+                    field,
+                    format!("expected {n} rows (one per controller), got {len}"),
+                ));
+            }
+        }
+        for (i, ((x, c), t)) in measured.iter().zip(commands).zip(times).enumerate() {
+            for (field, values) in [
+                ("measured", &x[..]),
+                ("commands", &c[..]),
+                ("times", std::slice::from_ref(t)),
+            ] {
+                if let Some(&v) = values.iter().find(|v| !v.is_finite()) {
+                    return Err(CoreError::InvalidInput {
+                        field: field.to_string(),
+                        vehicle: i,
+                        value: v,
+                        allowed: "finite values",
+                    });
+                }
+            }
+        }
         let design = self.design;
-        self.states
+        Ok(self
+            .states
             .iter_mut()
             .zip(measured.iter().zip(commands.iter().zip(times)))
             .map(|(st, (x, (c, t)))| design.update(st, x, c, *t))
-            .collect()
+            .collect())
     }
 }

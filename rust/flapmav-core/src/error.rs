@@ -37,10 +37,29 @@ pub enum CoreError {
         /// What is wrong and what is allowed.
         message: String,
     },
+    /// An allocation the caller asked for (e.g. a batch's vehicles) failed.
+    #[error("not enough memory for `{field}`: {bytes} bytes requested")]
+    OutOfMemory {
+        /// The option that sized the allocation.
+        field: String,
+        /// The bytes requested.
+        bytes: usize,
+    },
 }
 
 /// Result alias of the core.
 pub type CoreResult<T> = Result<T, CoreError>;
+
+/// An empty vector with room for `n` items, or [`CoreError::OutOfMemory`]
+/// naming `field` (instead of aborting the process, as `Vec` growth would).
+pub fn try_vec<T>(n: usize, field: &str) -> CoreResult<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| CoreError::OutOfMemory {
+        field: field.to_string(),
+        bytes: n.saturating_mul(std::mem::size_of::<T>()),
+    })?;
+    Ok(v)
+}
 
 impl CoreError {
     /// Shorthand constructor for [`CoreError::InvalidConfig`].

@@ -9,6 +9,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::PySequence;
 
+use crate::args;
 use crate::arrays;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::params::PyVehicleParams;
@@ -125,7 +126,9 @@ fn param_list(
                 format!("`num_vehicles` must be in [1, 10000000], got {n}"),
             ));
         }
-        return Ok(vec![p.0; n]);
+        let mut out = flapmav_core::error::try_vec(n, "num_vehicles").map_err(core_err)?;
+        out.resize(n, p.0);
+        return Ok(out);
     }
     let seq = obj.cast::<PySequence>().map_err(|_| {
         error(
@@ -174,13 +177,13 @@ impl PyBatch {
     #[allow(clippy::too_many_arguments)]
     fn new(
         params: &Bound<'_, PyAny>,
-        num_vehicles: Option<usize>,
+        #[pyo3(from_py_with = args::num_vehicles)] num_vehicles: Option<usize>,
         initial_state: Option<&Bound<'_, PyAny>>,
-        steps_per_beat: Option<i64>,
+        #[pyo3(from_py_with = args::steps_per_beat)] steps_per_beat: Option<i64>,
         integrator: &str,
         stroke_rule: &str,
         fidelity: &str,
-        num_threads: Option<i64>,
+        #[pyo3(from_py_with = args::num_threads)] num_threads: Option<usize>,
     ) -> PyResult<Self> {
         let params = param_list(params, num_vehicles)?;
         let x0: State = match initial_state {
@@ -191,16 +194,7 @@ impl PyBatch {
             }
         };
         let cfg = sim_config(steps_per_beat, integrator, stroke_rule, fidelity)?;
-        let threads = match num_threads {
-            None => None,
-            Some(n) => Some(usize::try_from(n).map_err(|_| {
-                error(
-                    Kind::InvalidConfig,
-                    format!("`num_threads` must be in [1, 256], got {n}"),
-                )
-            })?),
-        };
-        let inner = Batch::new(&params, x0, cfg, threads).map_err(core_err)?;
+        let inner = Batch::new(&params, x0, cfg, num_threads).map_err(core_err)?;
         Ok(Self { inner })
     }
 
@@ -305,21 +299,15 @@ impl PyBatch {
     /// Reset vehicles to `states` (N, 12) at time 0 with both wings at λ = 0.
     /// `indices` (optional) selects which vehicles; then `states` has one row per index.
     #[pyo3(signature = (states, indices=None))]
-    fn reset(&mut self, states: &Bound<'_, PyAny>, indices: Option<Vec<i64>>) -> PyResult<()> {
+    fn reset(
+        &mut self,
+        states: &Bound<'_, PyAny>,
+        indices: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
         let n = self.inner.len();
-        let idx: Vec<usize> = match indices {
+        let idx: Vec<usize> = match indices.filter(|i| !i.is_none()) {
             None => (0..n).collect(),
-            Some(list) => list
-                .into_iter()
-                .map(|i| {
-                    usize::try_from(i).ok().filter(|&u| u < n).ok_or_else(|| {
-                        error(
-                            Kind::InvalidConfig,
-                            format!("`indices` entry {i} out of range [0, {n})"),
-                        )
-                    })
-                })
-                .collect::<PyResult<_>>()?,
+            Some(list) => args::index_list(list, "indices", n)?,
         };
         let rows = arrays::rows::<12>(states, "states", idx.len())?;
         for (k, x) in rows.iter().enumerate() {
@@ -332,7 +320,12 @@ impl PyBatch {
     }
 
     /// Replace the parameters of vehicle `index`.
-    fn set_vehicle_params(&mut self, index: usize, params: PyVehicleParams) -> PyResult<()> {
+    fn set_vehicle_params(
+        &mut self,
+        index: &Bound<'_, PyAny>,
+        params: PyVehicleParams,
+    ) -> PyResult<()> {
+        let index = args::usize_in(index, "index", 0, self.inner.len().saturating_sub(1))?;
         self.inner
             .set_vehicle_params(index, params.0)
             .map_err(core_err)
@@ -340,7 +333,11 @@ impl PyBatch {
 
     /// Advance every vehicle by `num_beats` cycles of its right wing (GIL released).
     #[pyo3(signature = (num_beats=1))]
-    fn step(&mut self, py: Python<'_>, num_beats: i64) -> PyResult<()> {
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = args::num_beats)] num_beats: i64,
+    ) -> PyResult<()> {
         let k = u64::try_from(num_beats)
             .ok()
             .filter(|&k| k <= 1_000_000)
@@ -369,8 +366,8 @@ impl PyBatch {
     fn step_recorded<'py>(
         &mut self,
         py: Python<'py>,
-        num_beats: i64,
-        samples_per_beat: i64,
+        #[pyo3(from_py_with = args::recorded_beats)] num_beats: i64,
+        #[pyo3(from_py_with = args::samples_per_beat)] samples_per_beat: i64,
     ) -> PyResult<Recording<'py>> {
         let k = u64::try_from(num_beats)
             .ok()

@@ -12,6 +12,7 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args::{self, command, index_list, usize_in};
 use crate::arrays;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::mission::{measurement, prefilter, y_law};
@@ -149,22 +150,22 @@ impl PyEnvCore {
     #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, reward=None, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        num_envs: usize,
+        #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
         control: &str,
         duration_s: f64,
-        wingbeats_per_step: i64,
+        #[pyo3(from_py_with = args::wingbeats_per_step)] wingbeats_per_step: i64,
         residual_scale: Vec<f64>,
         prefilter: &str,
         measurement: &str,
         y_law: &str,
         design: Option<PyVehicleParams>,
         fidelity: &str,
-        steps_per_beat: Option<i64>,
+        #[pyo3(from_py_with = args::steps_per_beat)] steps_per_beat: Option<i64>,
         integrator: &str,
         stroke_rule: &str,
         max_position_error_m: f64,
         reward: Option<std::collections::BTreeMap<String, f64>>,
-        num_threads: Option<usize>,
+        #[pyo3(from_py_with = args::num_threads)] num_threads: Option<usize>,
     ) -> PyResult<Self> {
         let mode = match control {
             "direct" => ControlMode::Direct,
@@ -259,11 +260,13 @@ impl PyEnvCore {
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        indices: Vec<usize>,
+        indices: &Bound<'py, PyAny>,
         params: Vec<PyVehicleParams>,
         initial_states: &Bound<'py, PyAny>,
-        schedules: Vec<Vec<(f64, [f64; 4])>>,
+        schedules: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let indices = index_list(indices, "indices", self.inner.len())?;
+        let schedules = args::schedules(schedules, "schedules")?;
         let m = indices.len();
         if params.len() != m || schedules.len() != m {
             return Err(error(
@@ -317,15 +320,12 @@ impl PyControllerBank {
     #[new]
     #[pyo3(signature = (num_envs, *, prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None))]
     fn new(
-        num_envs: usize,
+        #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
         prefilter: &str,
         measurement: &str,
         y_law: &str,
         design: Option<PyVehicleParams>,
     ) -> PyResult<Self> {
-        if num_envs == 0 {
-            return Err(error(Kind::InvalidConfig, "`num_envs` must be at least 1"));
-        }
         let d = design_from(design, prefilter, measurement, y_law)?;
         Ok(Self {
             inner: ControllerBank::new(d, num_envs),
@@ -333,8 +333,14 @@ impl PyControllerBank {
     }
 
     /// Restart controller `index` at rest at the episode's first command (x_d, y_d, z_d, φ_d).
-    fn reset(&mut self, index: usize, first_command: [f64; 4]) -> PyResult<()> {
-        self.inner.reset(index, &first_command).map_err(core_err)
+    fn reset(
+        &mut self,
+        index: &Bound<'_, PyAny>,
+        first_command: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let index = usize_in(index, "index", 0, self.inner.len().saturating_sub(1))?;
+        let c = command(first_command, "first_command")?;
+        self.inner.reset(index, &c).map_err(core_err)
     }
 
     /// One update of every controller: measured states (N, 12), commands (N, 4),
@@ -350,7 +356,7 @@ impl PyControllerBank {
         let x = arrays::rows::<12>(measured, "measured", n)?;
         let c = arrays::rows::<4>(commands, "commands", n)?;
         let t = arrays::vector(times, "times", n)?;
-        let out = self.inner.act(&x, &c, &t);
+        let out = self.inner.act(&x, &c, &t).map_err(core_err)?;
         Ok(arrays::matrix(out.iter().map(|o| o.inputs)).into_pyarray(py))
     }
 }

@@ -5,7 +5,7 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use flapmav_core::CoreError;
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -65,6 +65,7 @@ pub fn core_err(e: CoreError) -> PyErr {
         CoreError::InvalidParameter { .. } => Kind::InvalidParameter,
         CoreError::InvalidInput { .. } => Kind::InvalidInput,
         CoreError::InvalidConfig { .. } => Kind::InvalidConfig,
+        CoreError::OutOfMemory { .. } => return PyMemoryError::new_err(e.to_string()),
     };
     error(kind, e.to_string())
 }

@@ -2,6 +2,7 @@
 //! `flapmav_env._core`. This crate only converts arguments, releases the GIL
 //! around the pure-Rust work and maps errors; all physics lives in the core.
 
+mod args;
 mod arrays;
 mod batch;
 mod cdm;

@@ -290,7 +290,7 @@ fn result_dict<'py>(
 pub fn fly_missions<'py>(
     py: Python<'py>,
     flights: Vec<Bound<'py, PyDict>>,
-    num_threads: Option<usize>,
+    #[pyo3(from_py_with = crate::args::num_threads)] num_threads: Option<usize>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let specs: Vec<FlightSpec> = flights.iter().map(flight_spec).collect::<PyResult<_>>()?;
     let results = py

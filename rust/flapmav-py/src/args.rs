@@ -1,0 +1,181 @@
+//! Integer arguments: a Python `int` or NumPy integer within a stated range.
+//! PyO3's own conversion would raise a bare `TypeError` for `2.5` and an
+//! `OverflowError` (not a `ValueError`) for `-1` into an unsigned count; these
+//! raise the package's errors, naming the argument and its allowed range.
+
+use pyo3::exceptions::PyOverflowError;
+use pyo3::prelude::*;
+use pyo3::types::PyBool;
+
+use crate::errors::{Kind, error};
+
+/// `obj` as an integer in `[lo, hi]`; `field` names it in the error.
+pub fn int_in(obj: &Bound<'_, PyAny>, field: &str, lo: i64, hi: i64) -> PyResult<i64> {
+    let wrong_type = || {
+        let ty = obj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into());
+        error(
+            Kind::DType,
+            format!("`{field}` must be an integer in [{lo}, {hi}], got {ty}"),
+        )
+    };
+    // `True` would convert to 1: almost certainly a mistake for a count.
+    if obj.is_instance_of::<PyBool>() {
+        return Err(wrong_type());
+    }
+    let out_of_range = |shown: String| {
+        error(
+            Kind::InvalidConfig,
+            format!("`{field}` must be in [{lo}, {hi}], got {shown}"),
+        )
+    };
+    match obj.extract::<i64>() {
+        Ok(v) if (lo..=hi).contains(&v) => Ok(v),
+        Ok(v) => Err(out_of_range(v.to_string())),
+        Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(out_of_range(
+            obj.str().map(|s| s.to_string()).unwrap_or_default(),
+        )),
+        Err(_) => Err(wrong_type()),
+    }
+}
+
+/// As [`int_in`] for an optional argument (`None` stays `None`).
+pub fn opt_int_in(
+    obj: Option<&Bound<'_, PyAny>>,
+    field: &str,
+    lo: i64,
+    hi: i64,
+) -> PyResult<Option<i64>> {
+    obj.filter(|o| !o.is_none())
+        .map(|o| int_in(o, field, lo, hi))
+        .transpose()
+}
+
+/// As [`int_in`], for a count or index in `[lo, hi]` (both non-negative).
+pub fn usize_in(obj: &Bound<'_, PyAny>, field: &str, lo: usize, hi: usize) -> PyResult<usize> {
+    let to_i = |u: usize| i64::try_from(u).unwrap_or(i64::MAX);
+    let v = int_in(obj, field, to_i(lo), to_i(hi))?;
+    // In range and non-negative, so the conversion cannot fail.
+    Ok(usize::try_from(v).unwrap_or(lo))
+}
+
+/// As [`usize_in`] for an optional argument.
+pub fn opt_usize_in(
+    obj: Option<&Bound<'_, PyAny>>,
+    field: &str,
+    lo: usize,
+    hi: usize,
+) -> PyResult<Option<usize>> {
+    obj.filter(|o| !o.is_none())
+        .map(|o| usize_in(o, field, lo, hi))
+        .transpose()
+}
+
+/// A sequence of indices into `n` items (each in `[0, n)`), e.g. `indices`.
+pub fn index_list(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<usize>> {
+    let hi = n.saturating_sub(1);
+    let items = obj.try_iter().map_err(|_| {
+        error(
+            Kind::DType,
+            format!("`{field}` must be a sequence of integers in [0, {hi}]"),
+        )
+    })?;
+    items
+        .enumerate()
+        .map(|(k, item)| usize_in(&item?, &format!("{field}[{k}]"), 0, hi))
+        .collect()
+}
+
+/// A command [x_d, y_d, z_d, φ_d] (m, m, m, rad) from any sequence of 4 numbers.
+pub fn command(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<[f64; 4]> {
+    let v: Vec<f64> = obj.extract().map_err(|_| {
+        error(
+            Kind::DType,
+            format!("`{field}` must be 4 numbers [x_d, y_d, z_d, phi_d]"),
+        )
+    })?;
+    let len = v.len();
+    v.try_into().map_err(|_| {
+        error(
+            Kind::Shape,
+            format!("`{field}` must have 4 entries [x_d, y_d, z_d, phi_d], got {len}"),
+        )
+    })
+}
+
+/// One schedule: (time_s, [x_d, y_d, z_d, φ_d]) points.
+pub type Points = Vec<(f64, [f64; 4])>;
+
+/// Schedules: per index, a sequence of (time_s, command) pairs.
+pub fn schedules(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Vec<Points>> {
+    let shape_err = || {
+        error(
+            Kind::DType,
+            format!(
+                "`{field}` must be a list (one per index) of lists of (time_s, [x_d, y_d, z_d, phi_d])"
+            ),
+        )
+    };
+    let outer = obj.try_iter().map_err(|_| shape_err())?;
+    outer
+        .enumerate()
+        .map(|(i, sched)| {
+            let sched = sched?;
+            let points = sched.try_iter().map_err(|_| shape_err())?;
+            points
+                .enumerate()
+                .map(|(j, point)| {
+                    let (t, c): (f64, Bound<'_, PyAny>) =
+                        point?.extract().map_err(|_| shape_err())?;
+                    Ok((t, command(&c, &format!("{field}[{i}][{j}] command"))?))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+// Named extractors for `#[pyo3(from_py_with = ...)]`, so that signatures keep their
+// types and defaults (an optional argument's `None` arrives here too).
+
+/// `num_envs` in [1, 1 000 000].
+pub fn num_envs(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    usize_in(obj, "num_envs", 1, 1_000_000)
+}
+
+/// `num_vehicles` in [1, 10 000 000], or None.
+pub fn num_vehicles(obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
+    opt_usize_in(Some(obj), "num_vehicles", 1, 10_000_000)
+}
+
+/// `num_threads` in [1, 256], or None.
+pub fn num_threads(obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
+    opt_usize_in(Some(obj), "num_threads", 1, 256)
+}
+
+/// `steps_per_beat` in [4, 65 536], or None.
+pub fn steps_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<Option<i64>> {
+    opt_int_in(Some(obj), "steps_per_beat", 4, 65_536)
+}
+
+/// `wingbeats_per_step` in [1, 10 000].
+pub fn wingbeats_per_step(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+    int_in(obj, "wingbeats_per_step", 1, 10_000)
+}
+
+/// `num_beats` of `Batch.step`, in [0, 1 000 000].
+pub fn num_beats(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+    int_in(obj, "num_beats", 0, 1_000_000)
+}
+
+/// `num_beats` of `Batch.step_recorded`, in [1, 100 000].
+pub fn recorded_beats(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+    int_in(obj, "num_beats", 1, 100_000)
+}
+
+/// `samples_per_beat` in [1, 4096].
+pub fn samples_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+    int_in(obj, "samples_per_beat", 1, 4096)
+}
