@@ -310,3 +310,23 @@ def test_sb3_adapter_rejects_bad_actions_and_arguments() -> None:
     venv.reset()
     with pytest.raises(errors.ShapeError, match=r"\(2, 6\)"):
         venv.step_async(np.zeros(12, np.float32))  # 12 values, but not (2, 6)
+
+
+def test_the_drawn_vehicle_is_the_one_flown() -> None:
+    # A 20 % heavier vehicle than the (nominal) controller design: the LQI's integrators
+    # must raise the steady inputs until (1 + u)·a = 0.5·sqrt(1.2) (lift ∝ W² a², per
+    # unit trim); if the reported draw were not the simulated one they would stay at trim.
+    steady = {}
+    for scale in (1.0, 1.2):
+        env = gym.make("FlapMAV-Hover-v0", randomize=Randomization(mass_scale=scale))
+        _, info = env.reset(seed=0)
+        assert info["draw"]["params"]["mass_kg"] == pytest.approx(9e-5 * scale)
+        inputs = []
+        for _ in range(600):
+            _, _, term, _, info = env.step(np.zeros(6, np.float32))
+            assert not term
+            inputs.append(info["inputs"])
+        steady[scale] = np.mean(inputs[-100:], axis=0)
+    u, a = steady[1.2][:2].mean(), steady[1.2][2:].mean()
+    assert abs(steady[1.0][2:].mean() - 0.5) < 1e-3 and abs(steady[1.0][:2].mean()) < 1e-3
+    assert (1 + u) * a == pytest.approx(0.5 * np.sqrt(1.2), rel=2e-3), (u, a)

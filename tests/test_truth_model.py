@@ -147,7 +147,8 @@ def test_recording_samples_the_cycle() -> None:
     assert np.array_equal(states[0, -1], plain.states[0])
     assert np.array_equal(rec.states, plain.states)
     # Interpolated samples agree with a vehicle stopped exactly there (to the
-    # accuracy of cubic Hermite interpolation inside a 1/80-beat step).
+    # accuracy of cubic Hermite interpolation inside a step of the default split,
+    # at most 1/20 of a beat).
     probe = Batch(p, initial_state=x0)
     probe.advance(float(times[0, 4]))
     scale = np.abs(states[0]).max(axis=0) + 1e-30

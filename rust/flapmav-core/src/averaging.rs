@@ -33,7 +33,8 @@ pub fn di5_da(a: f64) -> f64 {
     }
 }
 
-/// a² I5(a) = π a J1(a), the combination every closed form uses (no 0/0 at a = 0).
+/// a² I5(a) = π a J1(a), the combination every closed form uses (no 0/0 at a = 0);
+/// I5 of Eq. (3.15) with the Bessel form of model-notes (I5 = I46 = π J1(a)/a).
 pub fn a2_i5(a: f64) -> f64 {
     PI * a * libm::j1(a)
 }

@@ -26,7 +26,8 @@ pub const TRIM_INPUTS: [f64; 6] = [0.0, 0.0, 0.5, 0.5, 0.5, 0.5];
 /// Column of each wing's (u, a1, a2) in the input vector.
 const COLUMNS: [[usize; 3]; 2] = [[0, 2, 4], [1, 3, 5]];
 
-/// Summed closed-form averaged loads of both wings for the input vector `u`.
+/// Summed closed-form averaged loads of both wings for the input vector `u`:
+/// Eq. (3.24)–(3.47) per wing (see [`crate::averaging::cycle_average_closed_form`]).
 pub fn averaged_loads(c: &AeroCoeffs, inputs: &[f64; 6], carrier_rad_s: f64) -> Loads {
     let wi = wing_inputs(inputs);
     let r = cycle_average_closed_form(c, Wing::Right, wi[0], carrier_rad_s);

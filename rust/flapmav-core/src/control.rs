@@ -575,7 +575,9 @@ impl ControllerDesign {
 /// The closed (z, w, ∫e_z, θ, q) loop linearised about a steady climb at body
 /// speed `u0` (m/s along body x): the hover linearisation drops the terms
 /// ż = w − u0 θ (from Rᵀv) and ẇ = Λ3 + u0 q (from −ω × v), which this keeps.
-/// Λ3 = −Kz [z, w, ∫z, θ, q − b5 w], q̇ = b5 (Λ3 + g θ).
+/// Λ3 = −Kz [z, w, ∫z, θ, q − b5 w], q̇ = b5 (Λ3 + g θ). Not a thesis equation:
+/// this project's derivation from Eq. (5.1)–(5.2) and the z error system of
+/// Eq. (6.53)–(6.56) (`docs/model.md`, "Why the thesis prefilters lose the truth model").
 pub fn climb_z_theta_matrix(kz: &[f64; 5], b5: f64, g: f64, u0: f64) -> nalgebra::Matrix5<f64> {
     // Λ3 as a row over (z, w, I, θ, q).
     let lam = [-kz[0], -kz[1] + kz[4] * b5, -kz[2], -kz[3], -kz[4]];
@@ -603,7 +605,8 @@ pub fn climb_spectral_abscissa(kz: &[f64; 5], b5: f64, g: f64, u0: f64) -> f64 {
 }
 
 /// The smallest climb speed (m/s) in (0, 5] at which the z–θ loop loses
-/// stability, by a scan and bisection; `None` if it stays stable.
+/// stability, by a scan and bisection; `None` if it stays stable (the
+/// spectral abscissa of [`climb_z_theta_matrix`]; this project's analysis).
 pub fn critical_climb_speed(kz: &[f64; 5], b5: f64, g: f64) -> Option<f64> {
     let f = |u| climb_spectral_abscissa(kz, b5, g, u);
     if f(0.0) >= 0.0 {

@@ -111,7 +111,8 @@ pub struct KinematicMaps<T = f64> {
 }
 
 impl<T: Real> KinematicMaps<T> {
-    /// The maps at the attitude whose (sin, cos) of φ, θ, ψ are `sc`.
+    /// The maps at the attitude whose (sin, cos) of φ, θ, ψ are `sc`: the
+    /// rotation Rᵀ of Eq. (5.2) and the Euler-rate map E of Eq. (5.3).
     #[inline(always)]
     pub fn new(sc: &[(T, T); 3]) -> Self {
         let [(sf, cf), (st, ct), (sp, cp)] = *sc;
@@ -161,7 +162,7 @@ pub fn attitude_sin_cos(x: &State) -> [(f64, f64); 3] {
     [x[3].sin_cos(), x[4].sin_cos(), x[5].sin_cos()]
 }
 
-/// [`state_derivative`] with the attitude's (sin, cos) supplied by the caller
+/// Eq. (5.1)–(5.3): [`state_derivative`] with the attitude's (sin, cos) supplied by the caller
 /// (the integrator derives the RK stages' from the step's by angle addition).
 #[inline(always)]
 pub fn state_derivative_with<T: Real>(

@@ -27,7 +27,8 @@ fn bernoulli(n: usize, x: f64) -> f64 {
 
 /// State at λ = 0 (both wings) of the hover limit cycle of `p` with trim inputs
 /// (a1 = a2 = 0.5, u = 0) at carrier `carrier_rad_s` (normally ω*), patch width
-/// from `p`. Lateral components are exactly 0.
+/// from `p`. Lateral components are exactly 0. Not in the thesis: the periodic
+/// orbit of Eq. (5.1) under the forcing of Sec. 2.3 (`docs/model.md`, "Hover limit cycle").
 pub fn hover_limit_cycle(p: &VehicleParams, carrier_rad_s: f64, rule: StrokeRule) -> State {
     periodic_offset(p, WingInputs::TRIM, carrier_rad_s, rule)
 }

@@ -296,14 +296,16 @@ impl VehicleParams {
         planform_moment(2, self.chord_m, self.chord_station_m, self.wing_length_m)
     }
 
-    /// Spanwise centre of pressure y_cp = ∫ r³ c dr / I_A (m), lift-weighted (Eq. 2.9).
+    /// Spanwise centre of pressure y_cp = ∫ r³ c dr / I_A (m), lift-weighted: the
+    /// definition of model-notes (the thesis uses y_cp in Eq. 2.9 without defining it).
     pub fn y_cp_m(&self) -> f64 {
         planform_moment(3, self.chord_m, self.chord_station_m, self.wing_length_m)
             / self.area_moment_m4()
     }
 
     /// Chordwise centre of pressure x_cp = −∫ r² c (c/2) dr / I_A (m): mid-chord,
-    /// lift-weighted; negative = behind the spar (Eq. 2.9).
+    /// lift-weighted; negative = behind the spar: the definition of model-notes
+    /// (used, not defined, by Eq. 2.9).
     pub fn x_cp_m(&self) -> f64 {
         -0.5 * planform_chord2_moment(self.chord_m, self.chord_station_m, self.wing_length_m)
             / self.area_moment_m4()

@@ -67,9 +67,10 @@ fn averaged_model_tracks_truth_cycle_mean_over_one_second() {
     // 241 beats ≈ 1 s. Hover trim, a symmetric climb, and a faster wingbeat
     // with a slight down-stroke deficit (pitches the vehicle by ~0.1 rad in 1 s).
     for (inputs, tol_m) in [
-        (TRIM, 3e-3),
-        ([0.0, 0.0, 0.51, 0.51, 0.51, 0.51], 3e-3),
-        ([0.01, 0.01, 0.5, 0.5, 0.4998, 0.4998], 3e-3),
+        // Measured 1.99, 2.15 and 1.99 mm.
+        (TRIM, 2.2e-3),
+        ([0.0, 0.0, 0.51, 0.51, 0.51, 0.51], 2.3e-3),
+        ([0.01, 0.01, 0.5, 0.5, 0.4998, 0.4998], 2.2e-3),
     ] {
         let (gap, mt, ma) = beat_mean_gap(inputs, 241);
         eprintln!("inputs {inputs:?}: max beat-mean position gap {gap:.3e} m");

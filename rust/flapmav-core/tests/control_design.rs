@@ -54,13 +54,21 @@ fn averaging_constants_to_printed_digits() {
 
 #[test]
 fn closed_forms_equal_numerical_averages_at_eps_zero() {
-    let p = VehicleParams {
-        patch_width_rad: 0.0,
-        ..VehicleParams::nominal()
-    };
-    let c = AeroCoeffs::new(&p);
     let mut rng = StdRng::seed_from_u64(11);
-    for _ in 0..20 {
+    for case in 0..40 {
+        // The nominal root first, then random root offsets (Δz ≠ 0 enters the
+        // moments through terms the nominal Δz = 0 never exercises).
+        let mut p = VehicleParams {
+            patch_width_rad: 0.0,
+            ..VehicleParams::nominal()
+        };
+        if case >= 20 {
+            p.root_dx_right_m = rng.random_range(-0.008..-0.002);
+            p.root_dx_left_m = rng.random_range(-0.008..-0.002);
+            p.root_dz_right_m = rng.random_range(-0.002..0.002);
+            p.root_dz_left_m = rng.random_range(-0.002..0.002);
+        }
+        let c = AeroCoeffs::new(&p);
         let wi = WingInputs {
             a1: rng.random_range(0.3..0.7),
             a2: rng.random_range(0.3..0.7),
@@ -122,7 +130,8 @@ fn patch_corrections_approach_leading_order_terms() {
             let rx = (num[0] - cf[0]) / lx;
             let rz = (num[2] - cf[2]) / lz;
             eprintln!("{wi:?} eps {eps}: ratio Fx {rx:.5}, Fz {rz:.5}");
-            // The ratios converge to 1 (error O(ε)).
+            // The ratios converge to 1 with error O(ε²): measured 1.0020, 1.0005,
+            // 1.00012, 1.00003 (and 0.9978 … 0.99997) as ε halves.
             assert!(
                 (rx - 1.0).abs() < prev.0 && (rz - 1.0).abs() < prev.1,
                 "not converging at eps {eps}"
@@ -130,7 +139,7 @@ fn patch_corrections_approach_leading_order_terms() {
             prev = ((rx - 1.0).abs(), (rz - 1.0).abs());
         }
         assert!(
-            prev.0 < 0.02 && prev.1 < 0.02,
+            prev.0 < 1e-4 && prev.1 < 1e-4,
             "ratio error at eps 0.0025: {prev:?}"
         );
     }
@@ -331,4 +340,48 @@ fn normal_form_reproduces_eq_6_14_to_6_20() {
         (27.5521, -27.5521),
         "{l1}, {l2}"
     );
+}
+
+/// Rows of `docs/model.md`'s patch table ("How wrong the averaged model is"):
+/// both wings, a1 = 0.5 + d/2, a2 = 0.5 − d/2, u = 0, ω0 = ω*, ε = 0.1; the
+/// blade-element average minus the closed form, to the table's two figures.
+#[test]
+fn patch_table_rows() {
+    let p = VehicleParams::nominal();
+    let c = AeroCoeffs::new(&p);
+    let w0 = p.omega_star_rad_s();
+    let mg = p.mass_kg * p.gravity_m_s2;
+    // (a1 − a2, closed-form F̄z/mg, ΔF̄x/mg, ΔF̄z/mg, closed-form M̄y, ΔM̄y N·m)
+    let rows = [
+        (0.02, 0.0354, 1.3e-2, -1.0e-2, 2.01e-7, -5.9e-8),
+        (0.1, 0.1771, 2.7e-1, -2.2e-1, 1.01e-6, -1.25e-6),
+        (-0.05, -0.0886, 5.7e-2, 4.8e-2, -5.03e-7, 2.7e-7),
+    ];
+    for (d, fz, dfx, dfz, my, dmy) in rows {
+        let wi = WingInputs {
+            a1: 0.5 + d / 2.0,
+            a2: 0.5 - d / 2.0,
+            u: 0.0,
+        };
+        let (mut cf, mut num) = ([0.0; 6], [0.0; 6]);
+        for wing in Wing::BOTH {
+            let a = cycle_average_closed_form(&c, wing, wi, w0);
+            let b = cycle_average_numeric(&c, wing, wi, 0.1, w0, StrokeRule::Physical);
+            for k in 0..6 {
+                cf[k] += a[k];
+                num[k] += b[k];
+            }
+        }
+        let got = [
+            cf[2] / mg,
+            (num[0] - cf[0]) / mg,
+            (num[2] - cf[2]) / mg,
+            cf[4],
+            num[4] - cf[4],
+        ];
+        for (g, want) in got.iter().zip([fz, dfx, dfz, my, dmy]) {
+            // Two significant figures (three for the closed forms).
+            assert!((g / want - 1.0).abs() <= 0.05, "d = {d}: {got:?}");
+        }
+    }
 }

@@ -26,7 +26,8 @@ fn gains_match_printed_values() {
     ];
     for (got, want) in printed {
         for (g, w) in got.iter().zip(want) {
-            assert!(rel(*g, *w) <= 1e-4, "{got:?} vs {want:?}");
+            // Measured ≤ 4e-6 (the printed values' rounding); the issue asks 1e-4.
+            assert!(rel(*g, *w) <= 1e-5, "{got:?} vs {want:?}");
         }
     }
     for (i, eigs) in k.closed_loop_eigenvalues(9.82, b5).iter().enumerate() {
@@ -315,8 +316,132 @@ fn climb_speed_destabilises_the_z_theta_loop() {
     // Peak climb speed of the thesis x prefilter for the 1 m step: 1/e m/s.
     let peak_thesis = (-1.0f64).exp();
     let peak_gentle = 0.5 * (-1.0f64).exp();
-    assert!((0.2..0.35).contains(&u_crit), "{u_crit}");
+    // Measured 0.2662 m/s.
+    assert!((0.265..0.268).contains(&u_crit), "{u_crit}");
     assert!(peak_thesis > u_crit && peak_gentle < u_crit);
     // Descending is stable at the same speeds.
     assert!(climb_spectral_abscissa(&k.kz, b5, 9.82, -peak_thesis) < 0.0);
+}
+
+/// The measured table of `docs/model.md` ("The chapter-7 mission"), pinned: the
+/// envelope tests above hold 10–100× margins, so a broken integrator state or
+/// measurement would still pass them. Per flight: max |e| and RMS e (x, y, z m;
+/// φ rad), max |θ| (rad), and each within 3 % (+ 1e-5 absolute).
+#[test]
+fn mission_figures_match_the_documented_table() {
+    type Row = ([f64; 4], [f64; 4], f64);
+    let truth = |measurement| ControllerConfig {
+        measurement,
+        ..ControllerConfig::default()
+    };
+    let averaged = ControllerConfig {
+        prefilter: PrefilterParams::THESIS,
+        measurement: Measurement::Instantaneous,
+        timing: Timing::PerWing,
+        ..ControllerConfig::default()
+    };
+    let plant = VehicleParams::nominal();
+    let (nom, per) = (VehicleParams::nominal(), VehicleParams::perturbed());
+    let be = Fidelity::BladeElement;
+    let cases: [(&str, FlightSpec, Row); 6] = [
+        (
+            "truth, lag-compensated, nominal",
+            spec(plant, nom, be, truth(Measurement::LagCompensated)),
+            (
+                [7.5e-4, 9.57e-3, 0.0627, 6.71e-3],
+                [1.1e-4, 1.51e-3, 0.01154, 8.7e-4],
+                6.46e-3,
+            ),
+        ),
+        (
+            "truth, lag-compensated, perturbed",
+            spec(plant, per, be, truth(Measurement::LagCompensated)),
+            (
+                [0.01092, 9.67e-3, 0.05304, 0.01459],
+                [7.7e-4, 1.50e-3, 8.81e-3, 1.43e-3],
+                8.66e-3,
+            ),
+        ),
+        (
+            "truth, beat mean, nominal",
+            spec(plant, nom, be, truth(Measurement::BeatMean)),
+            (
+                [7.5e-4, 9.02e-3, 0.06234, 1.05e-3],
+                [1.5e-4, 1.45e-3, 0.01151, 2.0e-4],
+                6.46e-3,
+            ),
+        ),
+        (
+            "truth, beat mean, perturbed",
+            spec(plant, per, be, truth(Measurement::BeatMean)),
+            (
+                [0.01091, 9.04e-3, 0.05241, 6.11e-3],
+                [7.8e-4, 1.43e-3, 8.77e-3, 8.0e-4],
+                8.67e-3,
+            ),
+        ),
+        (
+            "averaged, nominal",
+            spec(plant, nom, Fidelity::Averaged, averaged),
+            (
+                [9.0e-4, 0.01871, 0.1512, 4.9e-4],
+                [1.2e-4, 2.70e-3, 0.02056, 5e-5],
+                0.02271,
+            ),
+        ),
+        (
+            "averaged, perturbed",
+            spec(plant, per, Fidelity::Averaged, averaged),
+            (
+                [0.0109, 0.01897, 0.13094, 6.06e-3],
+                [8.3e-4, 2.81e-3, 0.01721, 9.0e-4],
+                0.03002,
+            ),
+        ),
+    ];
+    let specs: Vec<FlightSpec> = cases.iter().map(|c| c.1.clone()).collect();
+    let results = fly_all(&specs, None).expect("flights");
+    let close = |got: f64, want: f64| (got - want).abs() <= 0.03 * want + 1e-5;
+    for ((name, _, (max_e, rms_e, theta)), r) in cases.iter().zip(&results) {
+        let m = &r.metrics;
+        eprintln!(
+            "{name}: max {:?} rms {:?} theta {:.5}",
+            m.max_abs_error, m.rms_error, m.max_abs_pitch_rad
+        );
+        assert!(m.lost_at_s.is_none(), "{name}: lost");
+        for k in 0..4 {
+            assert!(
+                close(m.max_abs_error[k], max_e[k]),
+                "{name}: max e[{k}] {} vs {}",
+                m.max_abs_error[k],
+                max_e[k]
+            );
+            assert!(
+                close(m.rms_error[k], rms_e[k]),
+                "{name}: rms e[{k}] {} vs {}",
+                m.rms_error[k],
+                rms_e[k]
+            );
+        }
+        assert!(
+            close(m.max_abs_pitch_rad, *theta),
+            "{name}: theta {}",
+            m.max_abs_pitch_rad
+        );
+    }
+    // The lag compensation is not the plain mean: it changes the heading error ~6×.
+    assert!(results[0].metrics.max_abs_error[3] > 4.0 * results[2].metrics.max_abs_error[3]);
+    // Perturbed: the integrators absorb the design mismatch with steady inputs
+    // u ≈ 0.052 on both wings and a ≈ 0.552 on all four amplitudes.
+    for r in [&results[1], &results[3]] {
+        let mean = r.metrics.input_mean;
+        assert!(
+            mean[..2].iter().all(|u| (u - 0.0522).abs() < 1e-3),
+            "{mean:?}"
+        );
+        assert!(
+            mean[2..].iter().all(|a| (a - 0.5522).abs() < 1e-3),
+            "{mean:?}"
+        );
+    }
 }

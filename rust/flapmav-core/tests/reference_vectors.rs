@@ -256,7 +256,8 @@ fn run_trajectory(case: &Value, integrator: Integrator, steps_per_beat: u32) -> 
 fn open_loop_trajectories() {
     let v = vectors();
     for case in v["trajectories"].as_array().expect("cases") {
-        // Measured at 256 steps/beat: impulse split 3–4e-12, classic RK4 0.5–1.6e-9.
+        // Measured at 256 steps/beat: impulse split 3–4e-12, classic RK4 0.5–1.6e-9;
+        // at the defaults 1.0e-7 (split, 20) and 0.5–1.5e-7 (RK4, 80).
         for (integrator, default_steps, tol_256) in [
             (Integrator::ImpulseRk4, IMPULSE_STEPS_PER_BEAT, 1e-10),
             (Integrator::Rk4, RK4_STEPS_PER_BEAT, 1e-8),
@@ -269,7 +270,7 @@ fn open_loop_trajectories() {
                 case["eps"]
             );
             assert!(err <= tol_256, "eps {}: error {err:e}", case["eps"]);
-            assert!(err_default <= 1e-6, "default steps: {err_default:e}");
+            assert!(err_default <= 2e-7, "default steps: {err_default:e}");
         }
     }
 }

@@ -473,3 +473,41 @@ fn inputs_are_validated_before_any_row_applies() {
         .expect_err("NaN");
     assert!(err.to_string().contains("aRW1"));
 }
+
+/// The remaining cells of `docs/model.md`'s accuracy tables ("Integration"),
+/// printed and pinned to ±10 % (relative position error after 0.25 s against
+/// classic RK4 at 2048 steps per beat).
+#[test]
+fn documented_accuracy_table_cells() {
+    let mild_ref = mild_3d_hover(Integrator::Rk4, 2048);
+    let tumble_ref = tumble(Integrator::Rk4, 2048);
+    let mild = |i, n| rel_err(mild_3d_hover(i, n), mild_ref);
+    let tumble_err = |i, n| {
+        let x = tumble(i, n);
+        rel_err(
+            [x[0], x[1], x[2]],
+            [tumble_ref[0], tumble_ref[1], tumble_ref[2]],
+        )
+    };
+    use Integrator::{FrameSplit, ImpulseRk4, Rk4};
+    let cells: [(&str, f64, f64); 11] = [
+        ("impulse 24 planar", error_at(ImpulseRk4, 24), 1.3e-7),
+        ("impulse 24 tumble", tumble_err(ImpulseRk4, 24), 7.2e-8),
+        ("impulse 80 planar", error_at(ImpulseRk4, 80), 8.3e-10),
+        ("rk4 20 planar", error_at(Rk4, 20), 7.4e-5),
+        ("frame 8 planar", error_at(FrameSplit, 8), 2.3e-9),
+        ("frame 8 mild 3-D", mild(FrameSplit, 8), 1.1e-9),
+        ("frame 8 tumble", tumble_err(FrameSplit, 8), 8.1e-11),
+        ("frame 12 planar", error_at(FrameSplit, 12), 5.1e-11),
+        ("frame 12 mild 3-D", mild(FrameSplit, 12), 1.9e-11),
+        ("frame 12 tumble", tumble_err(FrameSplit, 12), 1.0e-11),
+        ("rk4 64 planar", error_at(Rk4, 64), 9.4e-7),
+    ];
+    for (name, got, doc) in cells {
+        eprintln!("{name}: {got:.3e} (docs {doc:.1e})");
+        assert!(
+            (got / doc - 1.0).abs() <= 0.1,
+            "{name}: {got:e} vs documented {doc:e}"
+        );
+    }
+}
