@@ -306,6 +306,9 @@ fn output_selection_table_matches_sec_6_1() {
 fn normal_form_reproduces_eq_6_14_to_6_20() {
     let p = VehicleParams::nominal();
     let nf = normal_form(&p, p.omega_star_rad_s());
+    // b5 = 77.3034 is not an independent check of the model: J_yy was chosen to
+    // give it (model-notes). What this tests is that the numerical normal form
+    // (B5 from B_A and G1+) equals the closed form b5 = −(m/J_yy)(Δx + …x_cp).
     assert!((nf.b5 - 77.3034).abs() <= 1e-4 * 77.3034, "b5 = {}", nf.b5);
     assert!((nf.b5 - b5_closed_form(&p)).abs() <= 1e-10 * nf.b5);
     assert!(
