@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pickle
 import subprocess
 import sys
@@ -258,8 +259,10 @@ def test_an_allocation_too_large_raises_memory_error() -> None:
     def limit() -> None:
         resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, 3 * 2**30))
 
+    # One BLAS thread: OpenBLAS reserves address space per thread at import.
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     out = subprocess.run(
-        [sys.executable, "-c", code], preexec_fn=limit, capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", code], preexec_fn=limit, capture_output=True, text=True, timeout=120, env=env
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.count("MemoryError: not enough memory for `num_") == 2, out.stdout
