@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from flapmav_env import TRIM_INPUTS, Batch, VehicleParams, cycle_average, hover_limit_cycle
-from flapmav_env.errors import FlapMAVError
+from flapmav_env.errors import InvalidConfigError, InvalidInputError, InvalidParameterError
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -239,8 +239,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except FlapMAVError as e:
-        # A bad option value is a usage error (exit 2 with the message), not a crash.
+    except (InvalidConfigError, InvalidParameterError, InvalidInputError) as e:
+        # A bad option value is a usage error (exit 2 with the message), not a crash;
+        # other errors (shapes, internal failures) keep their traceback.
         parser.exit(2, f"flapmav: error: {e}\n")
 
 

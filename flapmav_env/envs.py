@@ -185,7 +185,7 @@ class Driver:
     ) -> None:
         if task not in TASKS:
             raise InvalidConfigError(f"`task` must be one of {sorted(TASKS)}, got {task!r}")
-        if not isinstance(num_envs, int | np.integer) or num_envs < 1:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise InvalidConfigError(f"`num_envs` must be a positive integer, got {num_envs!r}")
         self.task = TASKS[task]
         if reward is not None and not isinstance(reward, dict):
@@ -431,7 +431,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``fidelity``: ``"blade_element"`` (truth model, default) or ``"averaged"``.
     - ``randomize``: ``None``, ``"default"``, ``"thesis_perturbed"`` or a
       :class:`~flapmav_env.randomization.Randomization`; the draw is in ``info["draw"]``
-      (vector env: in the rows where an episode starts, masked by ``info["_draw"]``).
+      (native vector env: an object array of dicts in the rows where an episode starts,
+      masked by ``info["_draw"]``; Gymnasium's ``sync``/``async`` vector envs instead merge
+      the single envs' dicts into a nested dict of arrays, ``info["draw"]["params"][...]``).
     - ``prefilter``: ``"gentle"`` (default) or ``"thesis"`` (Table 6.1).
     - ``measurement``: ``"lag_compensated"`` (default), ``"beat_mean"``, ``"instantaneous"``.
     - ``integrator``: ``"impulse_rk4"`` (default: RK4 on the state minus the exactly
@@ -532,7 +534,9 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     ) -> None:
         _check_kwargs({"task": task, **kwargs})
         if max_episode_steps is not None and not (
-            isinstance(max_episode_steps, int) and max_episode_steps > 0
+            isinstance(max_episode_steps, int | np.integer)
+            and not isinstance(max_episode_steps, bool)
+            and max_episode_steps > 0
         ):
             raise InvalidConfigError(
                 f"`max_episode_steps` must be a positive integer, got {max_episode_steps!r}"

@@ -243,11 +243,17 @@ def test_controller_bank_rejects_non_finite_values_and_stays_usable() -> None:
 
 @pytest.mark.skipif(sys.platform != "linux", reason="address-space limit via RLIMIT_AS")
 def test_an_allocation_too_large_raises_memory_error() -> None:
-    # 10^7 vehicles (an allowed count, ~20 GB) under a 3 GB address-space limit: a
-    # MemoryError naming the field, not an abort of the interpreter.
+    # 10^7 vehicles (an allowed count, ~20 GB), 10^6 envs (~3 GB) and a recording of
+    # 10^3 vehicles × 10^5 beats × 4096 samples under a 1 GiB address-space limit (the
+    # interpreter with flapmav_env imported uses ~120 MB): a MemoryError naming the
+    # field, not an abort of the interpreter.
     code = (
         "from flapmav_env import Batch, EnvCore, VehicleParams\n"
-        "for make in (lambda: Batch(VehicleParams(), num_vehicles=10**7), lambda: EnvCore(10**6)):\n"
+        "for make in (\n"
+        "    lambda: Batch(VehicleParams(), num_vehicles=10**7),\n"
+        "    lambda: EnvCore(10**6),\n"
+        "    lambda: Batch(VehicleParams(), num_vehicles=1000).step_recorded(100000, 4096),\n"
+        "):\n"
         "    try:\n"
         "        make()\n"
         "    except MemoryError as e:\n"
@@ -257,7 +263,7 @@ def test_an_allocation_too_large_raises_memory_error() -> None:
     import resource
 
     def limit() -> None:
-        resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, 3 * 2**30))
+        resource.setrlimit(resource.RLIMIT_AS, (2**30, 2**30))
 
     # One BLAS thread: OpenBLAS reserves address space per thread at import.
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
@@ -265,4 +271,5 @@ def test_an_allocation_too_large_raises_memory_error() -> None:
         [sys.executable, "-c", code], preexec_fn=limit, capture_output=True, text=True, timeout=120, env=env
     )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.count("MemoryError: not enough memory for `num_") == 2, out.stdout
+    assert out.stdout.count("MemoryError: not enough memory for `") == 3, out.stdout
+    assert "`num_vehicles`" in out.stdout and "`num_envs`" in out.stdout and "`samples`" in out.stdout

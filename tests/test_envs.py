@@ -244,7 +244,7 @@ def test_sb3_vecenv_and_ppo_smoke() -> None:
 
 
 def test_episodes_end_on_the_envs_clock_whatever_the_beat_rate() -> None:
-    # No registered step limit: a fixed step count would cut slower-beating draws and
+    # No registered step limit: a fixed step count would cut faster-beating draws and
     # `duration_s` overrides short (the old limit was 738 steps for Hover's 3 s).
     for env_id in IDS:
         assert gym.spec(env_id).max_episode_steps is None
@@ -256,14 +256,16 @@ def test_episodes_end_on_the_envs_clock_whatever_the_beat_rate() -> None:
         assert not term
         steps += 1
     assert info["time_s"] >= 3.2 - 1 / 240 and steps > 738
-    # A draw whose wingbeat is slower than nominal runs to its full duration too.
-    env = gym.make("FlapMAV-Hover-v0", randomize=Randomization(mass_scale=0.8), duration_s=0.2)
+    # A heavier draw beats faster (~275 Hz at 1.3 m) and needs more steps for the
+    # same 3 s: it runs to its full duration too.
+    env = gym.make("FlapMAV-Hover-v0", randomize=Randomization(mass_scale=1.3))
     env.reset(seed=0)
-    trunc = False
+    steps, trunc = 0, False
     while not trunc:
         _, _, term, trunc, info = env.step(np.zeros(6, np.float32))
         assert not term
-    assert 0.2 - 1 / 200 <= info["time_s"] < 0.2 + 1 / 200
+        steps += 1
+    assert steps > 738 and 3.0 <= info["time_s"] < 3.0 + 1 / 250
 
 
 def test_vector_info_reports_draws_where_episodes_start() -> None:

@@ -220,14 +220,27 @@ impl Batch {
             ));
         }
         let cfg = self.cfg;
-        let mut out: Vec<Vec<(f64, State)>> = vec![Vec::new(); self.vehicles.len()];
+        // Every buffer is reserved before any vehicle moves: a recording too large
+        // for memory is an error that leaves the batch as it was, not an abort.
+        let per_vehicle = usize::try_from(k)
+            .ok()
+            .and_then(|k| k.checked_mul(samples_per_beat as usize))
+            .and_then(|m| m.checked_add(1))
+            .ok_or_else(|| CoreError::OutOfMemory {
+                field: "samples".to_string(),
+                bytes: usize::MAX,
+            })?;
+        let mut out: Vec<Vec<(f64, State)>> = try_vec(self.vehicles.len(), "samples")?;
+        for _ in 0..self.vehicles.len() {
+            out.push(try_vec(per_vehicle, "samples")?);
+        }
         let vehicles = &mut self.vehicles;
         let mut work = || {
             vehicles
                 .par_iter_mut()
                 .zip(out.par_iter_mut())
                 .for_each(|(v, o)| {
-                    *o = v.advance(&cfg, Until::RightCycles(k), Some(samples_per_beat));
+                    v.advance_into(&cfg, Until::RightCycles(k), Some(samples_per_beat), o);
                 });
         };
         match &self.pool {

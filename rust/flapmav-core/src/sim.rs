@@ -377,6 +377,19 @@ impl Vehicle {
         samples_per_beat: Option<u32>,
     ) -> Vec<(f64, State)> {
         let mut record = Vec::new();
+        self.advance_into(cfg, until, samples_per_beat, &mut record);
+        record
+    }
+
+    /// [`Vehicle::advance`], appending the samples to `record` (whose capacity
+    /// the caller may have reserved).
+    pub fn advance_into(
+        &mut self,
+        cfg: &SimConfig,
+        until: Until,
+        samples_per_beat: Option<u32>,
+        record: &mut Vec<(f64, State)>,
+    ) {
         let start = self.begin_advance();
         let sample_dphi = samples_per_beat.map(|s| TAU / f64::from(s.max(1)));
         while let Some(iv) = self.plan_interval(cfg, until, start) {
@@ -390,7 +403,6 @@ impl Vehicle {
                 record.extend(samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
             }
         }
-        record
     }
 
     /// Mass properties (derived from the parameters).

@@ -1,11 +1,13 @@
 //! `Batch`: N vehicles stepped together. Arguments are extracted while holding
 //! the GIL; the stepping itself runs in `py.detach` (GIL released), in parallel.
 
+use flapmav_core::error::try_vec;
 use flapmav_core::limit_cycle::hover_limit_cycle;
 use flapmav_core::sim::{FRAME_STEPS_PER_BEAT, IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
 use flapmav_core::{Batch, Divergence, Fidelity, Integrator, SimConfig, State, StrokeRule};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
+use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PySequence;
 
@@ -126,7 +128,7 @@ fn param_list(
                 format!("`num_vehicles` must be in [1, 10000000], got {n}"),
             ));
         }
-        let mut out = flapmav_core::error::try_vec(n, "num_vehicles").map_err(core_err)?;
+        let mut out = try_vec(n, "num_vehicles").map_err(core_err)?;
         out.resize(n, p.0);
         return Ok(out);
     }
@@ -384,22 +386,31 @@ impl PyBatch {
                 format!("`samples_per_beat` must be in [1, 4096], got {samples_per_beat}"),
             )
         })?;
+        // The output arrays are reserved first (as the core reserves its
+        // buffers): too large a recording raises MemoryError before any step.
+        let n = self.inner.len();
+        let m = usize::try_from(k).unwrap_or(0) * s as usize;
+        let nan_filled = |len: Option<usize>| -> PyResult<Vec<f64>> {
+            let len = len.ok_or_else(|| PyMemoryError::new_err("recording size overflows"))?;
+            let mut v = try_vec(len, "samples").map_err(core_err)?;
+            v.resize(len, f64::NAN);
+            Ok(v)
+        };
+        let mut times = nan_filled(n.checked_mul(m))?;
+        let mut states = nan_filled(n.checked_mul(m).and_then(|l| l.checked_mul(12)))?;
         let inner = &mut self.inner;
         let rec = py
             .detach(|| guarded(|| inner.step_recorded(k, s)))?
             .map_err(core_err)?;
-        let m = usize::try_from(k).unwrap_or(0) * s as usize;
-        let n = rec.len();
-        let mut times = Array2::from_elem((n, m), f64::NAN);
-        let mut states = Array3::from_elem((n, m, 12), f64::NAN);
         for (i, samples) in rec.iter().enumerate() {
             for (j, (t, x)) in samples.iter().take(m).enumerate() {
-                times[[i, j]] = *t;
-                for c in 0..12 {
-                    states[[i, j, c]] = x[c];
-                }
+                times[i * m + j] = *t;
+                states[(i * m + j) * 12..(i * m + j + 1) * 12].copy_from_slice(x);
             }
         }
+        let shape_err = |e: numpy::ndarray::ShapeError| error(Kind::Internal, e.to_string());
+        let times = Array2::from_shape_vec((n, m), times).map_err(shape_err)?;
+        let states = Array3::from_shape_vec((n, m, 12), states).map_err(shape_err)?;
         Ok((times.into_pyarray(py), states.into_pyarray(py)))
     }
 

@@ -175,7 +175,10 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
     let controller =
         ControllerDesign::new(&design, &VehicleParams::nominal(), cfg).map_err(core_err)?;
     let sim = crate::batch::sim_config(
-        get::<i64>(d, "steps_per_beat")?,
+        match d.get_item("steps_per_beat")? {
+            Some(v) => crate::args::steps_per_beat(&v)?,
+            None => None,
+        },
         get::<String>(d, "integrator")?
             .as_deref()
             .unwrap_or("impulse_rk4"),
