@@ -42,36 +42,38 @@ pub fn int_in(obj: &Bound<'_, PyAny>, field: &str, lo: i64, hi: i64) -> PyResult
     }
 }
 
-/// As [`int_in`] for an optional argument (`None` stays `None`).
-pub fn opt_int_in(
-    obj: Option<&Bound<'_, PyAny>>,
-    field: &str,
-    lo: i64,
-    hi: i64,
-) -> PyResult<Option<i64>> {
-    obj.filter(|o| !o.is_none())
-        .map(|o| int_in(o, field, lo, hi))
-        .transpose()
+/// `extract(obj)` for an optional argument (`None` stays `None`).
+fn optional<T>(
+    obj: &Bound<'_, PyAny>,
+    extract: impl FnOnce(&Bound<'_, PyAny>) -> PyResult<T>,
+) -> PyResult<Option<T>> {
+    if obj.is_none() {
+        Ok(None)
+    } else {
+        extract(obj).map(Some)
+    }
 }
 
-/// As [`int_in`], for a count or index in `[lo, hi]` (both non-negative).
-pub fn usize_in(obj: &Bound<'_, PyAny>, field: &str, lo: usize, hi: usize) -> PyResult<usize> {
-    let to_i = |u: usize| i64::try_from(u).unwrap_or(i64::MAX);
+/// As [`int_in`], for a count or index in `[lo, hi]` (both non-negative), as
+/// any unsigned type that holds `hi`.
+pub fn unsigned_in<U: TryFrom<i64> + Copy>(
+    obj: &Bound<'_, PyAny>,
+    field: &str,
+    lo: U,
+    hi: U,
+) -> PyResult<U>
+where
+    i64: TryFrom<U>,
+{
+    let to_i = |u: U| i64::try_from(u).unwrap_or(i64::MAX);
     let v = int_in(obj, field, to_i(lo), to_i(hi))?;
     // In range and non-negative, so the conversion cannot fail.
-    Ok(usize::try_from(v).unwrap_or(lo))
+    Ok(U::try_from(v).unwrap_or(lo))
 }
 
-/// As [`usize_in`] for an optional argument.
-pub fn opt_usize_in(
-    obj: Option<&Bound<'_, PyAny>>,
-    field: &str,
-    lo: usize,
-    hi: usize,
-) -> PyResult<Option<usize>> {
-    obj.filter(|o| !o.is_none())
-        .map(|o| usize_in(o, field, lo, hi))
-        .transpose()
+/// [`unsigned_in`] for `usize`.
+pub fn usize_in(obj: &Bound<'_, PyAny>, field: &str, lo: usize, hi: usize) -> PyResult<usize> {
+    unsigned_in(obj, field, lo, hi)
 }
 
 /// A sequence of indices into `n` items (each in `[0, n)`), e.g. `indices`.
@@ -147,17 +149,17 @@ pub fn num_envs(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
 
 /// `num_vehicles` in [1, 10 000 000], or None.
 pub fn num_vehicles(obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
-    opt_usize_in(Some(obj), "num_vehicles", 1, 10_000_000)
+    optional(obj, |o| usize_in(o, "num_vehicles", 1, 10_000_000))
 }
 
 /// `num_threads` in [1, 256], or None.
 pub fn num_threads(obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
-    opt_usize_in(Some(obj), "num_threads", 1, 256)
+    optional(obj, |o| usize_in(o, "num_threads", 1, 256))
 }
 
 /// `steps_per_beat` in [4, 65 536], or None.
 pub fn steps_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<Option<i64>> {
-    opt_int_in(Some(obj), "steps_per_beat", 4, 65_536)
+    optional(obj, |o| int_in(o, "steps_per_beat", 4, 65_536))
 }
 
 /// `wingbeats_per_step` in [1, 10 000].
@@ -166,16 +168,16 @@ pub fn wingbeats_per_step(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
 }
 
 /// `num_beats` of `Batch.step`, in [0, 1 000 000].
-pub fn num_beats(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
-    int_in(obj, "num_beats", 0, 1_000_000)
+pub fn num_beats(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    unsigned_in(obj, "num_beats", 0, 1_000_000)
 }
 
 /// `num_beats` of `Batch.step_recorded`, in [1, 100 000].
-pub fn recorded_beats(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
-    int_in(obj, "num_beats", 1, 100_000)
+pub fn recorded_beats(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    unsigned_in(obj, "num_beats", 1, 100_000)
 }
 
 /// `samples_per_beat` in [1, 4096].
-pub fn samples_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
-    int_in(obj, "samples_per_beat", 1, 4096)
+pub fn samples_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<u32> {
+    unsigned_in(obj, "samples_per_beat", 1, 4096)
 }

@@ -338,19 +338,10 @@ impl PyBatch {
     fn step(
         &mut self,
         py: Python<'_>,
-        #[pyo3(from_py_with = args::num_beats)] num_beats: i64,
+        #[pyo3(from_py_with = args::num_beats)] num_beats: u64,
     ) -> PyResult<()> {
-        let k = u64::try_from(num_beats)
-            .ok()
-            .filter(|&k| k <= 1_000_000)
-            .ok_or_else(|| {
-                error(
-                    Kind::InvalidConfig,
-                    format!("`num_beats` must be in [0, 1000000], got {num_beats}"),
-                )
-            })?;
         let inner = &mut self.inner;
-        py.detach(|| guarded(|| inner.step(k)))
+        py.detach(|| guarded(|| inner.step(num_beats)))
     }
 
     /// Advance every vehicle by `duration_s` seconds (GIL released).
@@ -368,24 +359,10 @@ impl PyBatch {
     fn step_recorded<'py>(
         &mut self,
         py: Python<'py>,
-        #[pyo3(from_py_with = args::recorded_beats)] num_beats: i64,
-        #[pyo3(from_py_with = args::samples_per_beat)] samples_per_beat: i64,
+        #[pyo3(from_py_with = args::recorded_beats)] num_beats: u64,
+        #[pyo3(from_py_with = args::samples_per_beat)] samples_per_beat: u32,
     ) -> PyResult<Recording<'py>> {
-        let k = u64::try_from(num_beats)
-            .ok()
-            .filter(|&k| (1..=100_000).contains(&k))
-            .ok_or_else(|| {
-                error(
-                    Kind::InvalidConfig,
-                    format!("`num_beats` must be in [1, 100000], got {num_beats}"),
-                )
-            })?;
-        let s = u32::try_from(samples_per_beat).map_err(|_| {
-            error(
-                Kind::InvalidConfig,
-                format!("`samples_per_beat` must be in [1, 4096], got {samples_per_beat}"),
-            )
-        })?;
+        let (k, s) = (num_beats, samples_per_beat);
         // The output arrays are reserved first (as the core reserves its
         // buffers): too large a recording raises MemoryError before any step.
         let n = self.inner.len();
