@@ -42,8 +42,8 @@ lint: setup
 	cargo fmt --all -- --check
 	cargo clippy --release --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p flapmav-core --quiet
-	$(VENV)/bin/ruff check flapmav_env tests train baselines
-	$(VENV)/bin/ruff format --check flapmav_env tests train baselines
+	$(VENV)/bin/ruff check flapmav_env tests train baselines benchmarks
+	$(VENV)/bin/ruff format --check flapmav_env tests train baselines benchmarks
 	$(PY) -m mypy flapmav_env
 	$(PY) -m mypy.stubtest flapmav_env._core
 

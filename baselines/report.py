@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from baselines.evaluate import AXES, EnsemblePolicy, EpisodeMetrics, bootstrap_ci, load_policy, run_scenarios
+from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import PRESETS, Randomization
 
 HELD_OUT_SEED = 30_000_000
@@ -42,6 +43,18 @@ class ReportConfig:
     mission_duration_s: float = 120.0
     quick: bool = False
     """Short episodes and few draws (smoke tests)."""
+
+    def __post_init__(self) -> None:
+        for name, option, low in (
+            ("held_out_draws", "--draws", 1),
+            ("grid_points", "--grid", 2),
+            ("grid_draws", None, 1),
+            ("mission_draws", "--mission-draws", 1),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                flag = f" ({option})" if option else ""
+                raise InvalidConfigError(f"`{name}`{flag} must be an integer ≥ {low}; got {v!r}")
 
     def effective(self) -> ReportConfig:
         if not self.quick:
@@ -214,6 +227,22 @@ def _training_figure(run_dir: Path, path: Path) -> Path | None:
     return path
 
 
+def _check_control(path: str | Path, control: str, option: str) -> None:
+    """The report's columns are named by control mode: refuse a policy of the other mode."""
+    cfg = Path(path) / "config.json"
+    if not cfg.is_file():
+        raise InvalidConfigError(
+            f"{option} {str(path)!r} is not a policy directory (no config.json); the shipped policies "
+            "are in the repository's models/ (run from a clone, or pass the path)"
+        )
+    got = json.loads(cfg.read_text()).get("control")
+    if got != control:
+        other = "--direct-policy" if control == "residual" else "--policy"
+        raise InvalidConfigError(
+            f"{option} must be a control='{control}' policy; {str(path)!r} is control={got!r} (pass it as {other})"
+        )
+
+
 def _fmt_ci(v: float, ci: tuple[float, float], scale: float = 1.0, digits: int = 2) -> str:
     return f"{v * scale:.{digits}f} [{ci[0] * scale:.{digits}f}, {ci[1] * scale:.{digits}f}]"
 
@@ -223,9 +252,11 @@ def build(
 ) -> dict[str, Any]:
     """Run every evaluation and return the results (no files written)."""
     c = cfg.effective()
+    _check_control(policy_dir, "residual", "--policy")
     learned = load_policy(policy_dir)
     policies: dict[str, Any] = {"LQI": "lqi", "LQI + residual": learned}
     if direct_policy is not None:
+        _check_control(direct_policy, "direct", "--direct-policy")
         policies["direct"] = load_policy(direct_policy)
     res: dict[str, Any] = {"config": asdict(c), "policy": str(policy_dir)}
     if isinstance(learned, EnsemblePolicy):
@@ -324,9 +355,13 @@ def _headline(res: dict[str, Any]) -> list[str]:
         f"- Held-out draws ({lqi['episodes']}, {res['held_out']['task']} task, default randomisation, seed {res['held_out']['seed']}): "
         f"mean RMS position error LQI {lqi['mean_rms_position_m'] * 1e3:.2f} mm, LQI + residual "
         f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{_change(p['rms_position_reduction'])}** (goal: ≥ 30 % lower).",
-        f"- On the {p['both_survive']} draws both survive: LQI {p['lqi_rms_position_both_survive_m'] * 1e3:.2f} mm, "
-        f"LQI + residual {p['learned_rms_position_both_survive_m'] * 1e3:.2f} mm "
-        f"({_change(p['rms_position_reduction_both_survive'])}).",
+        (
+            f"- On the {p['both_survive']} draws both survive: LQI {p['lqi_rms_position_both_survive_m'] * 1e3:.2f} mm, "
+            f"LQI + residual {p['learned_rms_position_both_survive_m'] * 1e3:.2f} mm "
+            f"({_change(p['rms_position_reduction_both_survive'])})."
+            if p["both_survive"]
+            else "- No draw survives under both policies."
+        ),
         f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
         f"policy crashes where LQI survives in {p['learned_crashes_where_lqi_survives']} draws, and survives where LQI "
         f"crashes in {p['lqi_crashes_where_learned_survives']}.",
@@ -349,6 +384,14 @@ def c_grid_draws(res: dict[str, Any]) -> int:
 
 def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     lines = ["# flapmav benchmark: thesis LQI vs LQI + learned residual", ""]
+    if res["config"].get("quick"):
+        c = res["config"]
+        lines += [
+            f"**A `--quick` smoke run, not a result**: held-out episodes {c['held_out_duration_s']} s, "
+            f"mission {c['mission_duration_s']} s, {c['grid_points']}×{c['grid_points']} grid of "
+            f"{c['grid_draws']} draw(s), {c['mission_draws']} mission draw(s).",
+            "",
+        ]
     lines += ["## Headline", "", *_headline(res), ""]
     tc = res["training_config"]
     rule = (
@@ -365,7 +408,7 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
             rule = f"the mean action of the ensemble {', '.join(names)}"
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
-        f"`{tc['randomize']}`, a run of {tc['total_timesteps']} steps, seed {tc['seed']}; the policy is {rule}, "
+        f"`{tc['randomize']}`, a run configured for {tc['total_timesteps']:,} steps (SB3 rounds up to whole rollouts), seed {tc['seed']}; the policy is {rule}, "
         "see the training curve).",
         "",
         "## (a) Held-out uncertainty draws",
@@ -413,9 +456,12 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     ]
     for case, by in res["thesis_cases"].items():
         for name, s in by.items():
-            outcome = "completed" if s["lost_at_s"] is None else f"lost at {s['lost_at_s']:.2f} s"
+            lost = s["lost_at_s"] is not None
+            outcome = f"**lost at {s['lost_at_s']:.2f} s**" if lost else "completed"
+            until = " until lost" if lost else ""
             lines.append(
-                f"| {case} | {name} | {outcome} | {s['mean_rms_position_m'] * 1e3:.2f} | {s['mean_rms_phi'] * 1e3:.2f} | "
+                f"| {case} | {name} | {outcome} | {s['mean_rms_position_m'] * 1e3:.2f}{until} | "
+                f"{s['mean_rms_phi'] * 1e3:.2f}{until} | "
                 f"{s['mean_effort']:.4f} | {100 * s['mean_saturation_fraction']:.2f} |"
             )
     for key in ("hist_nominal", "hist_perturbed", "hist_thesis"):

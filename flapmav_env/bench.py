@@ -164,6 +164,8 @@ def main(quick: bool = False) -> int:
             f"numpy reference (N={n_ref}, classic RK4 at 80 steps/beat): {npr:,.0f} beats/s -> Rust is "
             f"{rk4 / npr:.0f}x faster with the same scheme, {rates[n_ref] / npr:.0f}x at the default"
         )
+    else:
+        print("numpy reference: skipped (benchmarks/numpy_step.py is in the repository, not the package)")
     vec, single = env_rates(1024 if not quick else 64)
     print(
         f"vector env (residual, LQI base in Rust, {1024 if not quick else 64} envs): {vec:,.0f} env-steps/s"

@@ -8,6 +8,7 @@ are added here as they land.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -117,16 +118,41 @@ def _figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _need_training_extra(command: str) -> None:
+    """`train` and `report` need torch and SB3, which the base install leaves out."""
+    import importlib.util
+
+    missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise InvalidConfigError(
+            f"`flapmav {command}` needs {' and '.join(missing)}: pip install 'flapmav-env[train]'"
+        )
+
+
+def _config_path(name: str) -> Path:
+    """`--config` as given, else one of the training configs installed with the package."""
+    import train
+
+    p = Path(name)
+    if p.is_file():
+        return p
+    shipped = Path(train.__file__).parent / p.name
+    if shipped.is_file():
+        return shipped
+    names = sorted(f.name for f in shipped.parent.glob("configs_*.json"))
+    raise InvalidConfigError(f"--config {name!r} not found (shipped configs: {', '.join(names)})")
+
+
 def _train(args: argparse.Namespace) -> int:
     import json as _json
-    import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _need_training_extra("train")
     from train.run import TrainConfig, train
 
     overrides: dict[str, object] = {}
     if args.config:
-        overrides.update(_json.loads(Path(args.config).read_text()))
+        overrides.update(_json.loads(_config_path(args.config).read_text()))
     for key in ("algo", "task", "control", "randomize", "num_envs", "total_timesteps", "seed"):
         v = getattr(args, key)
         if v is not None:
@@ -135,13 +161,15 @@ def _train(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
     print(
-        f"trained {cfg.algo} ({cfg.control}, {cfg.task}) for {cfg.total_timesteps} steps in "
+        f"trained {cfg.algo} ({cfg.control}, {cfg.task}), configured for {cfg.total_timesteps:,} steps "
+        "(SB3 rounds up to whole rollouts), in "
         f"{time.perf_counter() - t0:.0f} s -> {out}"
     )
     return 0
 
 
 def _report(args: argparse.Namespace) -> int:
+    _need_training_extra("report")
     from baselines.report import ReportConfig, write_report
 
     cfg = ReportConfig(
@@ -202,7 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     figures.set_defaults(func=_figures)
     tr = sub.add_parser("train", help="train a residual (or direct) policy with stable-baselines3")
     tr.add_argument("--out", required=True, help="run directory")
-    tr.add_argument("--config", help="JSON file of TrainConfig fields")
+    tr.add_argument(
+        "--config", help="JSON file of TrainConfig fields, or a shipped config's name (configs_*.json)"
+    )
     tr.add_argument("--algo", choices=["ppo", "sac"])
     tr.add_argument("--task", choices=["hover", "track", "mission"])
     tr.add_argument("--control", choices=["residual", "direct"])
@@ -243,6 +273,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # A bad option value is a usage error (exit 2 with the message), not a crash;
         # other errors (shapes, internal failures) keep their traceback.
         parser.exit(2, f"flapmav: error: {e}\n")
+    except BrokenPipeError:
+        # `flapmav demo | head`: the reader left; silence the flush at exit as well.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ residual" fly the same trajectory (to the rounding of mapping inputs to actions)
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -17,13 +18,19 @@ from flapmav_env._core import ControllerBank
 
 
 class LQIPolicy:
-    """Stateful thesis controller over one env (arrays of shape (6,)) or a vector
-    env (arrays (N, 6)); reset with the episode through ``info["episode_start"]``."""
+    """Stateful thesis controller over one env (arrays of shape (6,)), the native
+    vector env or the SB3 adapter (arrays (N, 6)); reset with the episode through
+    ``info["episode_start"]``. ``info`` is the env's info: a dict, or for the SB3
+    adapter its list of per-env dicts (``reset_infos`` after ``reset()``)."""
 
     def __init__(self, env: Any) -> None:
         driver = getattr(env, "driver", None) or getattr(getattr(env, "unwrapped", None), "driver", None)
         if driver is None:
-            raise TypeError("LQIPolicy needs a FlapMAV env (single, vector or SB3 adapter)")
+            raise TypeError(
+                "LQIPolicy needs a FlapMAV env: a single env, the native vector env "
+                "(gym.make_vec(..., vectorization_mode='vector_entry_point')) or "
+                "flapmav_env.sb3.FlapMAVVecEnv; Gymnasium's sync/async vector envs hide it"
+            )
         if driver.control != "direct":
             raise ValueError(
                 "LQIPolicy acts on control='direct' envs (in residual mode the base is built in)"
@@ -39,8 +46,18 @@ class LQIPolicy:
     def _rows(self, info: dict[str, Any], key: str, width: int) -> np.ndarray:
         return np.asarray(info[key], dtype=np.float64).reshape(self.num_envs, width)
 
-    def inputs(self, info: dict[str, Any]) -> np.ndarray:
+    def _merged(self, infos: Sequence[dict[str, Any]]) -> dict[str, Any]:
+        """SB3's per-env infos as one dict of rows (a finished env's row is the new episode's)."""
+        if len(infos) != self.num_envs:
+            raise ValueError(f"expected {self.num_envs} infos, got {len(infos)}")
+        rows = [d.get("reset_info", d) for d in infos]
+        keys = ("episode_start", "first_command", "measured_state", "command", "time_s")
+        return {k: np.array([r[k] for r in rows]) for k in keys}
+
+    def inputs(self, info: dict[str, Any] | Sequence[dict[str, Any]]) -> np.ndarray:
         """Physical inputs (N, 6) of the thesis controller for this info."""
+        if not isinstance(info, dict):
+            info = self._merged(info)
         start = np.asarray(info["episode_start"], dtype=bool).reshape(self.num_envs)
         first = self._rows(info, "first_command", 4)
         for i in np.flatnonzero(start):
@@ -51,7 +68,7 @@ class LQIPolicy:
             np.asarray(info["time_s"], dtype=np.float64).reshape(self.num_envs),
         )
 
-    def __call__(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+    def __call__(self, obs: np.ndarray, info: dict[str, Any] | Sequence[dict[str, Any]]) -> np.ndarray:
         """Direct-mode action (float64, in [-1, 1]) for the current step."""
         a = (self.inputs(info) - self.center) / self.half
         return a if self.vector else a[0]

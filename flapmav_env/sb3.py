@@ -3,8 +3,10 @@ SubprocVecEnv around single envs): all N envs step in one Rust call.
 
 SB3 semantics: ``step_wait`` resets finished envs in the same step and puts the
 last observation in ``infos[i]["terminal_observation"]``;
-``infos[i]["TimeLimit.truncated"]`` marks time-limit ends. Env ``i`` of seed ``s``
-uses seed ``s + i`` (as the Gymnasium vector env).
+``infos[i]["TimeLimit.truncated"]`` marks time-limit ends, and
+``infos[i]["reset_info"]`` is the info of the episode that starts in its place
+(what :class:`flapmav_env.LQIPolicy` needs to act on the new episode). Env ``i`` of
+seed ``s`` uses seed ``s + i`` (as the Gymnasium vector env).
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class FlapMAVVecEnv(VecEnv):
         if done_idx:
             r2 = self.driver.reset(done_idx)
             obs[done_idx] = np.clip(r2["obs"], -_OBS_BOUND, _OBS_BOUND)
+            for k, i in enumerate(done_idx):
+                infos[i]["reset_info"] = self.driver.info(r2, k, i, True)
             self._episode_returns[done_idx] = 0.0
             self._episode_lengths[done_idx] = 0
         return obs, reward, dones, infos

@@ -136,6 +136,47 @@ def test_residual_zero_is_the_thesis_controller_and_lqi_policy_matches() -> None
             break
 
 
+def test_lqi_policy_on_the_sb3_adapter_is_the_residual_base() -> None:
+    """LQIPolicy in direct mode flies what zero residuals fly, across the adapter's
+    same-step resets too (its `reset_info` starts the new episode's controller)."""
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    kw = {"task": "hover", "randomize": "default", "duration_s": 0.1, "seed": 5}
+    direct, residual = FlapMAVVecEnv(3, control="direct", **kw), FlapMAVVecEnv(3, control="residual", **kw)
+    policy = LQIPolicy(direct)
+    obs, infos = direct.reset(), direct.reset_infos
+    residual.reset()
+    resets, worst = 0, 0.0
+    for _ in range(60):
+        obs, _, done, infos = direct.step(policy(obs, infos))
+        _, _, done_r, infos_r = residual.step(np.zeros((3, 6), np.float32))
+        assert np.array_equal(done, done_r)
+        resets += int(done.sum())
+        for d, r in zip(infos, infos_r, strict=True):
+            worst = max(worst, float(np.abs(d["state"][:3] - r["state"][:3]).max()))
+            if "reset_info" in d:
+                assert d["reset_info"]["episode_start"] and not d["episode_start"]
+    # (The adapter passes float32 actions: direct-mode inputs are rounded to ~1e-8.)
+    assert resets >= 6 and worst < 1e-8, (resets, worst)
+    with pytest.raises(TypeError, match="vector_entry_point"):
+        LQIPolicy(gym.make_vec("FlapMAV-Hover-v0", num_envs=2, vectorization_mode="sync", control="direct"))
+
+
+def test_mission_losses_in_the_first_20_s_are_the_documented_share() -> None:
+    """docs/envs.md: 6 of 48 default draws (seed 0) lost by the zero-residual LQI in 20 s."""
+    from flapmav_env.envs import FlapMAVVectorEnv
+
+    n = 48
+    venv = FlapMAVVectorEnv(n, task="mission", randomize="default", duration_s=20.0)
+    venv.reset(seed=0)
+    lost, done = np.zeros(n, bool), np.zeros(n, bool)
+    while not done.all():
+        _, _, term, trunc, _ = venv.step(np.zeros((n, 6), np.float32))
+        lost |= term & ~done
+        done |= term | trunc
+    assert lost.sum() == 6
+
+
 def test_mission_env_meets_lqi_envelopes() -> None:
     for randomize in (None, "thesis_perturbed"):
         env = gym.make("FlapMAV-Mission-v0", randomize=randomize)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from baselines.evaluate import EnsemblePolicy, LearnedPolicy, bootstrap_ci, load_policy, run_scenarios
-from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, write_report
+from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, _headline, write_report
 from flapmav_env.errors import InvalidConfigError
 from train.run import TrainConfig, ensemble_members, eval_columns, new_crashes, selection_score, train
 
@@ -284,6 +284,50 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
     write_report(smoke_run / "ensemble", tmp_path / "ens", ReportConfig(held_out_draws=2, quick=True))
     md = (tmp_path / "ens" / "report.md").read_text()
     assert "checkpoints at 1,024, 2,048 steps (a checkpoint ensemble)" in md
+    # A quick run says so; lost flights' RMS says what it covers.
+    assert "**A `--quick` smoke run, not a result**: held-out episodes 1.0 s, mission 2.0 s" in md
+    lost = [ln for ln in md.splitlines() if "**lost at" in ln and ln.startswith("| ")]
+    assert all(ln.count(" until lost |") == 2 for ln in lost)
+
+
+def test_report_refuses_bad_policies_and_counts(smoke_run: Path, tmp_path: Path) -> None:
+    with pytest.raises(InvalidConfigError, match=r"`held_out_draws` \(--draws\) must be an integer ≥ 1"):
+        ReportConfig(held_out_draws=0)
+    with pytest.raises(InvalidConfigError, match="`mission_draws`"):
+        ReportConfig(mission_draws=True)
+    with pytest.raises(InvalidConfigError, match=r"no config\.json"):
+        write_report(tmp_path, tmp_path / "r", ReportConfig(quick=True))
+    # The columns are named by control mode: a residual run is not a direct policy.
+    with pytest.raises(InvalidConfigError, match="must be a control='direct' policy"):
+        write_report(
+            smoke_run / "best", tmp_path / "r", ReportConfig(quick=True), direct_policy=smoke_run / "best"
+        )
+
+
+def test_headline_with_no_common_survivor() -> None:
+    p = {
+        "both_survive": 0,
+        "rms_position_reduction": 0.1,
+        "learned_crashes_where_lqi_survives": 0,
+        "lqi_crashes_where_learned_survives": 0,
+    }
+    s = {"episodes": 2, "mean_rms_position_m": 0.01, "crash_rate": 1.0}
+    res = {
+        "held_out": {
+            "summary": {"LQI": s, "LQI + residual": s},
+            "paired_with_lqi": {"LQI + residual": p},
+            "task": "hover",
+            "seed": 1,
+        },
+        "thesis_cases": {
+            "nominal": {
+                "LQI": {"mean_rms_position_m": 0.01, "lost_at_s": None},
+                "LQI + residual": {"mean_rms_position_m": 0.01, "lost_at_s": None},
+            }
+        },
+    }
+    lines = _headline(res)
+    assert "- No draw survives under both policies." in lines and not any("nan" in ln for ln in lines)
 
 
 def test_headline_says_when_a_flight_was_lost() -> None:
@@ -317,8 +361,11 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     assert learned.crashed.tolist() == held["per_draw"]["LQI + residual"]["crashed"][:k]
 
 
-def test_sac_smoke(tmp_path: Path) -> None:
+@pytest.mark.parametrize("extra", [{}, {"use_sde": True}], ids=["plain", "gsde"])
+def test_sac_smoke(tmp_path: Path, extra: dict[str, object]) -> None:
+    # (With gSDE, SAC's mean head is a Sequential; the residual's zero init must find its Linear.)
     cfg = TrainConfig(
+        extra=extra,
         algo="sac",
         task="hover",
         num_envs=4,
@@ -380,3 +427,21 @@ def test_gsde_and_observation_mask(tmp_path: Path) -> None:
     resumed = train(again, tmp_path / "resumed", resume=ckpt, progress=False)
     rows = (resumed / "eval.csv").read_text().splitlines()[1:]
     assert int(rows[0].split(",")[0]) >= 512
+
+
+def test_cli_finds_shipped_configs_and_names_the_training_extra(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib.util
+
+    from flapmav_env import cli
+
+    monkeypatch.chdir(tmp_path)  # not the repository
+    assert cli._config_path("configs_residual_ppo_hover.json").is_file()
+    assert cli._config_path("train/configs_residual_ppo_hover.json").name == "configs_residual_ppo_hover.json"
+    with pytest.raises(InvalidConfigError, match=r"shipped configs: configs_direct_ppo_hover\.json"):
+        cli._config_path("nope.json")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda m: None if m == "torch" else real(m))
+    with pytest.raises(InvalidConfigError, match=r"needs torch: pip install 'flapmav-env\[train\]'"):
+        cli._need_training_extra("train")

@@ -406,9 +406,11 @@ def train(
         # Start from exactly the thesis controller: a zero action head gives a zero
         # residual for every observation (the default small random init does not,
         # and a constant bias of a few 1e-3 on uRW − uLW alone drifts the heading).
-        net = model.policy.action_net if cfg.algo == "ppo" else model.policy.actor.mu
-        torch.nn.init.zeros_(net.weight)
-        torch.nn.init.zeros_(net.bias)
+        head = model.policy.action_net if cfg.algo == "ppo" else model.policy.actor.mu
+        # (SAC with gSDE wraps its mean head in a Sequential: zero its last Linear.)
+        linears = [m for m in head.modules() if isinstance(m, torch.nn.Linear)]
+        torch.nn.init.zeros_(linears[-1].weight)
+        torch.nn.init.zeros_(linears[-1].bias)
     # The ensemble's checkpoints must be among the ones this run will save: refuse now
     # rather than after the training.
     start, end = model.num_timesteps, model.num_timesteps + cfg.total_timesteps

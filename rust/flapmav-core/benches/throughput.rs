@@ -7,21 +7,8 @@ use flapmav_core::limit_cycle::hover_limit_cycle;
 use flapmav_core::mission::{FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly};
 use flapmav_core::{Batch, SimConfig, StrokeRule, Until, Vehicle, VehicleParams};
 
-fn inputs(n: usize, k: usize) -> Vec<[f64; 6]> {
-    (0..n)
-        .map(|i| {
-            let s = ((i * 7 + k * 3) as f64 * 0.37).sin();
-            [
-                0.01 * s,
-                -0.01 * s,
-                0.5 + 0.01 * s,
-                0.5 - 0.01 * s,
-                0.5,
-                0.5,
-            ]
-        })
-        .collect()
-}
+mod common;
+use common::inputs;
 
 fn one_wingbeat(c: &mut Criterion) {
     let p = VehicleParams::nominal();
