@@ -219,15 +219,25 @@ mod tests {
 
     #[test]
     fn closed_form_equals_numeric_at_eps_zero() {
-        let c = AeroCoeffs::new(&VehicleParams::nominal());
+        // (At the nominal α = 45° sin α = cos α: another angle tells them apart.)
+        for alpha_deg in [45.0, 30.0] {
+            let p = VehicleParams {
+                alpha_deg,
+                ..VehicleParams::nominal()
+            };
+            closed_form_equals_numeric_for(&AeroCoeffs::new(&p));
+        }
+    }
+
+    fn closed_form_equals_numeric_for(c: &AeroCoeffs) {
         let inputs = WingInputs {
             a1: 0.62,
             a2: 0.41,
             u: 0.07,
         };
         for wing in Wing::BOTH {
-            let n = cycle_average_numeric(&c, wing, inputs, 0.0, 1500.0, StrokeRule::Physical);
-            let f = cycle_average_closed_form(&c, wing, inputs, 1500.0);
+            let n = cycle_average_numeric(c, wing, inputs, 0.0, 1500.0, StrokeRule::Physical);
+            let f = cycle_average_closed_form(c, wing, inputs, 1500.0);
             let fs = n[..3].iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let ms = n[3..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for k in 0..6 {
