@@ -6,8 +6,8 @@ use flapmav_core::averaging::{
     cycle_average_closed_form, cycle_average_numeric, d1, f1, g1, i1, i5, k1,
 };
 use flapmav_core::cdm::{
-    TRIM_INPUTS, averaged_loads, control_effectiveness, linear_cdm, nonlinear_cdm,
-    printed_b_entries,
+    TRIM_INPUTS, averaged_loads, control_effectiveness, control_jacobian, linear_cdm,
+    nonlinear_cdm, printed_b_entries,
 };
 use flapmav_core::normal_form::{THESIS_CASES, b5_closed_form, normal_form, output_selection};
 use flapmav_core::{StrokeRule, VehicleParams, Wing, WingInputs};
@@ -145,6 +145,51 @@ fn patch_corrections_approach_leading_order_terms() {
     }
 }
 
+/// `jac` against central finite differences (h = 1e-6) of the averaged loads at
+/// `op`, to 1e-6 of each row's largest entry (a vanishing row must vanish).
+fn assert_matches_finite_differences(
+    c: &AeroCoeffs,
+    op: &[f64; 6],
+    w0: f64,
+    jac: &flapmav_core::cdm::Matrix6,
+) {
+    let h = 1e-6;
+    for j in 0..6 {
+        let (mut up, mut dn) = (*op, *op);
+        up[j] += h;
+        dn[j] -= h;
+        let (lu, ld) = (averaged_loads(c, &up, w0), averaged_loads(c, &dn, w0));
+        for i in 0..6 {
+            let fd = (lu[i] - ld[i]) / (2.0 * h);
+            let row_scale = jac.row(i).amax();
+            if row_scale == 0.0 {
+                assert!(fd.abs() < 1e-15, "row {i} should vanish");
+                continue;
+            }
+            assert!(
+                (fd - jac[(i, j)]).abs() <= 1e-6 * row_scale,
+                "J[{i}][{j}] {} vs fd {fd}",
+                jac[(i, j)]
+            );
+        }
+    }
+}
+
+#[test]
+fn control_jacobian_off_hover_equals_finite_differences() {
+    // Away from trim (u ≠ 0, split amplitudes, offset roots) every term of the general
+    // derivatives of Eq. (4.4)–(4.34) counts, e.g. the (1 + u) of ∂ω²/∂u.
+    let p = VehicleParams {
+        root_dz_right_m: 2e-4,
+        root_dx_left_m: -1e-4,
+        ..VehicleParams::nominal()
+    };
+    let w0 = p.omega_star_rad_s();
+    let c = AeroCoeffs::new(&p);
+    let op = [0.12, -0.08, 0.61, 0.44, 0.38, 0.55];
+    assert_matches_finite_differences(&c, &op, w0, &control_jacobian(&c, &op, w0));
+}
+
 #[test]
 fn control_effectiveness_matches_reference_printed_forms_and_finite_differences() {
     let p = VehicleParams::nominal();
@@ -181,29 +226,8 @@ fn control_effectiveness_matches_reference_printed_forms_and_finite_differences(
     ] {
         assert!((got - want).abs() <= 1e-12 * want.abs(), "{got} vs {want}");
     }
-    // Central finite differences of the averaged loads (h = 1e-6).
-    let c = AeroCoeffs::new(&p);
-    let h = 1e-6;
-    for j in 0..6 {
-        let mut up = TRIM_INPUTS;
-        let mut dn = TRIM_INPUTS;
-        up[j] += h;
-        dn[j] -= h;
-        let (lu, ld) = (averaged_loads(&c, &up, w0), averaged_loads(&c, &dn, w0));
-        for i in 0..6 {
-            let fd = (lu[i] - ld[i]) / (2.0 * h);
-            let row_scale = ba.row(i).amax();
-            if row_scale == 0.0 {
-                assert!(fd.abs() < 1e-15, "row {i} should vanish");
-                continue;
-            }
-            assert!(
-                (fd - ba[(i, j)]).abs() <= 1e-6 * row_scale,
-                "B_A[{i}][{j}] {} vs fd {fd}",
-                ba[(i, j)]
-            );
-        }
-    }
+    // Central finite differences of the averaged loads.
+    assert_matches_finite_differences(&AeroCoeffs::new(&p), &TRIM_INPUTS, w0, &ba);
     // Rank 4: two singular values vanish.
     let mut sv: Vec<f64> = ba.singular_values().iter().copied().collect();
     sv.sort_by(|a, b| b.total_cmp(a));
@@ -311,6 +335,16 @@ fn normal_form_reproduces_eq_6_14_to_6_20() {
     // (B5 from B_A and G1+) equals the closed form b5 = −(m/J_yy)(Δx + …x_cp).
     assert!((nf.b5 - 77.3034).abs() <= 1e-4 * 77.3034, "b5 = {}", nf.b5);
     assert!((nf.b5 - b5_closed_form(&p)).abs() <= 1e-10 * nf.b5);
+    // The perturbed vehicle's α = 36° (sin α ≠ cos α, unlike the nominal 45°): an
+    // independent reimplementation of the closed form gives 56.19129636484586.
+    let q = VehicleParams::perturbed();
+    let nq = normal_form(&q, q.omega_star_rad_s());
+    for b5 in [nq.b5, b5_closed_form(&q)] {
+        assert!(
+            (b5 - 56.191_296_364_845_86).abs() <= 1e-10 * 56.19,
+            "b5 = {b5}"
+        );
+    }
     assert!(
         (nf.b5_b3_pinv - nf.b5).abs() <= 1e-10 * nf.b5,
         "B5 B3+ = {}",
