@@ -489,6 +489,14 @@ impl Vehicle {
             dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
         }
         let mut dt = dt_w[0].min(dt_w[1]);
+        // Each wing's phase lies strictly before its next boundary, so every
+        // interval advances time; if a bug broke that, fail loudly (a panic
+        // becomes `SimulationError` in Python) instead of looping forever.
+        assert!(
+            dt > 0.0,
+            "interval planning made no progress: phases {:?}, segments {seg:?}, next boundaries {next:?}",
+            self.wings.map(|w| w.phase_rad)
+        );
         let mut hits_end = false;
         if let Until::Time(t_end) = until {
             if t_end - self.time_s <= dt {

@@ -1,7 +1,7 @@
 //! Control-design models (Ch. 3–6.2) against the thesis's numbers and against
 //! the truth model.
 
-use flapmav_core::aero::AeroCoeffs;
+use flapmav_core::aero::{AeroCoeffs, wing_loads_at};
 use flapmav_core::averaging::{
     cycle_average_closed_form, cycle_average_numeric, d1, f1, g1, i1, i5, k1,
 };
@@ -421,4 +421,128 @@ fn patch_table_rows() {
             assert!((g / want - 1.0).abs() <= 0.05, "d = {d}: {got:?}");
         }
     }
+}
+
+/// The left wing is the mirror image (y → −y) of the right wing: a vehicle
+/// with the roots swapped between the wings has, at every phase, left-wing
+/// loads equal to the other's right-wing loads with Fy, Mx, Mz negated. Each
+/// wing's root enters only its own loads (so asymmetric roots are needed).
+#[test]
+fn left_wing_loads_mirror_the_right_wing_with_swapped_roots() {
+    let p = VehicleParams {
+        root_dx_right_m: -0.002,
+        root_dx_left_m: -0.006,
+        root_dz_right_m: 0.0015,
+        root_dz_left_m: -0.001,
+        ..VehicleParams::nominal()
+    };
+    let q = VehicleParams {
+        root_dx_right_m: p.root_dx_left_m,
+        root_dx_left_m: p.root_dx_right_m,
+        root_dz_right_m: p.root_dz_left_m,
+        root_dz_left_m: p.root_dz_right_m,
+        ..p
+    };
+    let (cp, cq) = (AeroCoeffs::new(&p), AeroCoeffs::new(&q));
+    let w0 = p.omega_star_rad_s();
+    let mirror = [1.0, -1.0, 1.0, -1.0, 1.0, -1.0];
+    let wi = WingInputs {
+        a1: 0.62,
+        a2: 0.41,
+        u: 0.05,
+    };
+    let shape = flapmav_core::wingbeat::CycleShape::new(wi.a1, wi.a2, 0.1);
+    let w = w0 * (1.0 + wi.u);
+    for j in 0..97 {
+        let lambda = std::f64::consts::TAU * (j as f64 + 0.3) / 97.0;
+        let seg = shape.segment_of(lambda);
+        let rule = StrokeRule::Physical;
+        let left = wing_loads_at(&cp, Wing::Left, &shape, seg, lambda, w, rule);
+        let right = wing_loads_at(&cq, Wing::Right, &shape, seg, lambda, w, rule);
+        for k in 0..6 {
+            let scale = if k < 3 { 1e-3 } else { 1e-5 };
+            assert!(
+                (left[k] - mirror[k] * right[k]).abs() <= 1e-15 * scale,
+                "λ = {lambda}, component {k}: {} vs {}",
+                left[k],
+                mirror[k] * right[k]
+            );
+        }
+    }
+    for eps in [0.0, 0.1] {
+        let left = cycle_average_numeric(&cp, Wing::Left, wi, eps, w0, StrokeRule::Physical);
+        let right = cycle_average_numeric(&cq, Wing::Right, wi, eps, w0, StrokeRule::Physical);
+        let cf_left = cycle_average_closed_form(&cp, Wing::Left, wi, w0);
+        let cf_right = cycle_average_closed_form(&cq, Wing::Right, wi, w0);
+        for k in 0..6 {
+            let scale = if k < 3 { 1e-3 } else { 1e-5 };
+            assert!((left[k] - mirror[k] * right[k]).abs() <= 1e-15 * scale);
+            assert!((cf_left[k] - mirror[k] * cf_right[k]).abs() <= 1e-15 * scale);
+        }
+    }
+}
+
+/// An independently computed (mutation-audit) left-wing M̄y at an offset left
+/// root, Δx_L = −6 mm (Δx_R −5 mm), ε = 0, a1 = 0.6, a2 = 0.4, u = 0, ω*:
+/// M̄y = −(kD Δx + (kL cos α + kD sin α) x_cp)/(2π) · (I5(a1) a1² − I5(a2) a2²) ω*².
+#[test]
+fn left_wing_pitch_moment_at_an_offset_root_equals_the_independent_value() {
+    let p = VehicleParams {
+        root_dx_left_m: -0.006,
+        ..VehicleParams::nominal()
+    };
+    let c = AeroCoeffs::new(&p);
+    let wi = WingInputs {
+        a1: 0.6,
+        a2: 0.4,
+        u: 0.0,
+    };
+    let want = 1.160_389_280_087_672_6e-6;
+    let w0 = p.omega_star_rad_s();
+    let cf = cycle_average_closed_form(&c, Wing::Left, wi, w0)[4];
+    let num = cycle_average_numeric(&c, Wing::Left, wi, 0.0, w0, StrokeRule::Physical)[4];
+    for got in [cf, num] {
+        assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}");
+    }
+}
+
+/// `stroke_rule = "thesis"` labels the segments S0…S4 [Down, Down, Up, Down,
+/// Down] whatever the sign of μ̇; with a2 > a1 the patches move the wing the
+/// other way, so the two rules differ there. Right wing, a1 = 0.3, a2 = 0.6,
+/// ε = 0.1, u = 0, ω*: the thesis rule's cycle averages (mutation-audit
+/// values), and the physical rule's F̄z of the opposite sign.
+#[test]
+fn thesis_stroke_rule_cycle_averages() {
+    let p = VehicleParams::nominal();
+    let c = AeroCoeffs::new(&p);
+    let wi = WingInputs {
+        a1: 0.3,
+        a2: 0.6,
+        u: 0.0,
+    };
+    let w0 = p.omega_star_rad_s();
+    let thesis = cycle_average_numeric(&c, Wing::Right, wi, 0.1, w0, StrokeRule::Thesis);
+    let physical = cycle_average_numeric(&c, Wing::Right, wi, 0.1, w0, StrokeRule::Physical);
+    for (k, want) in [
+        (2, -1.054_047_354_594_369_3e-3),
+        (3, -1.474_471_821_983_7e-5),
+        (4, -6.775_282_933_770_366e-6),
+    ] {
+        assert!(
+            (thesis[k] - want).abs() <= 1e-11 * want.abs(),
+            "component {k}: {} vs {want}",
+            thesis[k]
+        );
+    }
+    let want = 6.286_177_698_085e-4;
+    assert!(
+        (physical[2] - want).abs() <= 1e-11 * want,
+        "{}",
+        physical[2]
+    );
+    // With equal amplitudes the patches are still (Δa = 0): the rules agree.
+    let even = WingInputs { a2: 0.3, ..wi };
+    let a = cycle_average_numeric(&c, Wing::Right, even, 0.1, w0, StrokeRule::Thesis);
+    let b = cycle_average_numeric(&c, Wing::Right, even, 0.1, w0, StrokeRule::Physical);
+    assert_eq!(a, b);
 }
