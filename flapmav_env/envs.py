@@ -446,6 +446,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
       (names: ``position_scale_m``, ``heading_weight``, ``heading_scale_rad``,
       ``attitude_weight``, ``attitude_scale_rad``, ``effort_weight``,
       ``smoothness_weight``, ``crash_penalty``; see ``docs/envs.md``).
+    - ``num_threads``: ``None`` (one thread per core, default), ``1`` (the calling thread)
+      or 2–256 (the calling thread and n − 1 helper threads, which stay awake for 1 ms
+      after each step for the next one). Results are bit-identical whatever the choice.
 
     ## Version History
 

@@ -1,12 +1,10 @@
 //! A batch of independent vehicles stepped together, in parallel over
-//! vehicles with rayon, and (`step`, `advance_time` with the default
+//! vehicles ([`crate::workers`]), and (`step`, `advance_time` with the default
 //! integrator) in SIMD lockstep groups of up to 8 vehicles ([`crate::lockstep`];
 //! recorded steps go one vehicle at a time). Each vehicle is integrated by
 //! exactly the same sequential arithmetic whatever the batch size, grouping or
 //! thread count, so results are bit-identical for a vehicle alone, inside any
 //! batch, on any pool.
-
-use rayon::prelude::*;
 
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult, try_vec};
@@ -15,34 +13,20 @@ use crate::params::VehicleParams;
 use crate::sim::{
     Divergence, SimConfig, Until, Vehicle, check_carrier, check_state, validate_inputs,
 };
-
-/// A private rayon pool of `threads` threads (1–256), or `None` for the global pool.
-pub fn thread_pool(threads: Option<usize>) -> CoreResult<Option<rayon::ThreadPool>> {
-    match threads {
-        None => Ok(None),
-        Some(n) if (1..=256).contains(&n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map(Some)
-            .map_err(|e| CoreError::config("num_threads", e.to_string())),
-        Some(n) => Err(CoreError::config(
-            "num_threads",
-            format!("must be in [1, 256], got {n}"),
-        )),
-    }
-}
+use crate::workers::Workers;
 
 /// Many vehicles, each with its own parameters, inputs, carrier and state.
 #[derive(Debug)]
 pub struct Batch {
     vehicles: Vec<Vehicle>,
     cfg: SimConfig,
-    pool: Option<rayon::ThreadPool>,
+    workers: Workers,
 }
 
 impl Batch {
     /// A batch with one vehicle per parameter set, all at `initial` state.
-    /// `threads`: `None` = rayon's global pool, `Some(n)` = a private pool of n threads.
+    /// `threads`: `Some(1)` = the calling thread, `Some(n)` = the caller and
+    /// n − 1 helpers, `None` = one thread per core ([`Workers`]).
     pub fn new(
         params: &[VehicleParams],
         initial: State,
@@ -60,11 +44,11 @@ impl Batch {
         for p in params {
             vehicles.push(Vehicle::new(*p, initial)?);
         }
-        let pool = thread_pool(threads)?;
+        let workers = Workers::new(threads)?;
         Ok(Self {
             vehicles,
             cfg,
-            pool,
+            workers,
         })
     }
 
@@ -175,15 +159,9 @@ impl Batch {
             return;
         }
         let size = task_size(vehicles.len());
-        let mut work = move || {
-            vehicles
-                .par_chunks_mut(size)
-                .for_each(|group| advance_vehicles(group, &cfg, |_, v| until(v)));
-        };
-        match &self.pool {
-            Some(pool) => pool.install(work),
-            None => work(),
-        }
+        self.workers.for_each_chunk(vehicles, size, |_, group| {
+            advance_vehicles(group, &cfg, |_, v| until(v));
+        });
     }
 
     /// Advance every vehicle by `k` cycles of its right wing.
@@ -234,19 +212,12 @@ impl Batch {
         for _ in 0..self.vehicles.len() {
             out.push(try_vec(per_vehicle, "samples")?);
         }
-        let vehicles = &mut self.vehicles;
-        let mut work = || {
-            vehicles
-                .par_iter_mut()
-                .zip(out.par_iter_mut())
-                .for_each(|(v, o)| {
-                    v.advance_into(&cfg, Until::RightCycles(k), Some(samples_per_beat), o);
-                });
-        };
-        match &self.pool {
-            Some(pool) => pool.install(work),
-            None => work(),
-        }
+        let mut pairs: Vec<_> = self.vehicles.iter_mut().zip(out.iter_mut()).collect();
+        self.workers.for_each_chunk(&mut pairs, 1, |_, pair| {
+            for (v, o) in pair {
+                v.advance_into(&cfg, Until::RightCycles(k), Some(samples_per_beat), o);
+            }
+        });
         Ok(out)
     }
 

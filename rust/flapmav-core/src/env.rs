@@ -9,8 +9,6 @@
 
 use std::borrow::{Borrow, BorrowMut};
 
-use rayon::prelude::*;
-
 use crate::cdm::TRIM_INPUTS;
 use crate::control::{
     ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PrefilterState,
@@ -291,7 +289,7 @@ pub struct EnvCore {
     design: ControllerDesign,
     sim: SimConfig,
     cfg: EnvConfig,
-    pool: Option<rayon::ThreadPool>,
+    workers: crate::workers::Workers,
 }
 
 fn observation(c: &ErrorCoords, m: &State, last_inputs: &[f64; 6]) -> [f32; OBS_DIM] {
@@ -325,7 +323,7 @@ impl EnvCore {
                 format!("must be in [1, 1000000], got {num_envs}"),
             ));
         }
-        let pool = crate::batch::thread_pool(threads)?;
+        let workers = crate::workers::Workers::new(threads)?;
         let p = VehicleParams::nominal();
         let x0 = [0.0; 12];
         let schedule = Schedule::new(vec![(0.0, [0.0; 4])])?;
@@ -363,7 +361,7 @@ impl EnvCore {
             design,
             sim,
             cfg,
-            pool,
+            workers,
         })
     }
 
@@ -461,16 +459,10 @@ impl EnvCore {
         let (design, sim, cfg) = (self.design, self.sim, self.cfg);
         let slots = &mut self.slots;
         let size = task_size(slots.len());
-        let mut work = move || {
-            slots
-                .par_chunks_mut(size)
-                .zip(actions.par_chunks(size))
-                .for_each(|(group, acts)| step_group(group, acts, &design, &sim, &cfg));
-        };
-        match &self.pool {
-            Some(p) => p.install(work),
-            None => work(),
-        }
+        self.workers.for_each_chunk(slots, size, |k, group| {
+            let acts = &actions[k * size..k * size + group.len()];
+            step_group(group, acts, &design, &sim, &cfg);
+        });
         Ok(())
     }
 }

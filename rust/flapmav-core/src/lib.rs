@@ -46,6 +46,7 @@ pub mod riccati;
 pub mod sim;
 pub mod trig;
 pub mod wingbeat;
+pub mod workers;
 
 pub use batch::Batch;
 pub use dynamics::State;

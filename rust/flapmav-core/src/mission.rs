@@ -3,8 +3,6 @@
 //! tracking metrics. Each flight is independent, so a batch of flights runs in
 //! parallel and bit-identically for any thread count.
 
-use rayon::prelude::*;
-
 use crate::control::{
     Command, ControlOutput, ControllerDesign, ControllerState, Measurement, Timing,
 };
@@ -283,13 +281,12 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
     })
 }
 
-/// Fly many flights in parallel (rayon; `threads` = `None` for the global pool).
+/// Fly many flights in parallel (`threads` as for [`crate::workers::Workers`]).
 pub fn fly_all(specs: &[FlightSpec], threads: Option<usize>) -> CoreResult<Vec<FlightResult>> {
-    let work = || specs.par_iter().map(fly).collect::<CoreResult<Vec<_>>>();
-    match crate::batch::thread_pool(threads)? {
-        None => work(),
-        Some(pool) => pool.install(work),
-    }
+    crate::workers::Workers::new(threads)?
+        .map(specs, fly)
+        .into_iter()
+        .collect()
 }
 
 #[derive(Default)]
