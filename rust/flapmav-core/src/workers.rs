@@ -4,7 +4,7 @@
 //! A batch is stepped one short call at a time (one wingbeat, ~0.1–3 ms), so
 //! what happens between calls matters. A thread that sleeps between calls
 //! wakes up slow on this kind of VM: measured on the 2-core development
-//! machine (1 024 vehicles), a one-thread rayon pool steps 20–40 % fewer
+//! machine (1 024 vehicles), a one-thread rayon pool steps 15–30 % fewer
 //! wingbeats per second than the calling thread itself, and two threads that
 //! meet at a sleeping barrier every wingbeat lose ~13 % against free-running
 //! ones, ~4 % with a spinning barrier. So for `n` threads the caller works as
