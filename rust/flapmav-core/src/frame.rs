@@ -311,6 +311,7 @@ fn node_rates(
 
 /// One frame-split step of length `h` from `x0` (attitude trig `sc0`) under the
 /// body accelerations `acc` = [F/m, J⁻¹M] at the rule's nodes. Eq. (5.1)–(5.3).
+#[inline(always)]
 pub fn frame_step(
     body: &RigidBody,
     x0: &State,

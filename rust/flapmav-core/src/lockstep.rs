@@ -14,7 +14,7 @@
 use std::borrow::BorrowMut;
 
 use crate::aero::AeroCoeffs;
-use crate::dynamics::{RigidBody, State, attitude_sin_cos};
+use crate::dynamics::{RigidBody, State};
 use crate::real::{Lanes, Real};
 use crate::sim::{
     Fidelity, Integrator, Interval, SimConfig, Until, Vehicle, WingNodes, split_step,
@@ -71,11 +71,6 @@ impl Group {
     }
 
     #[inline(always)]
-    fn set_state(&mut self, i: usize, x: &State) {
-        self.set_state_with(i, x, attitude_sin_cos(x));
-    }
-
-    #[inline(always)]
     fn set_state_with(&mut self, i: usize, x: &State, sc: [(f64, f64); 3]) {
         for ((lx, li), &v) in self.x.iter_mut().zip(&mut self.integral).zip(x) {
             lx.0[i] = v;
@@ -90,7 +85,7 @@ impl Group {
     #[inline(always)]
     fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval) {
         let h = iv.step_s();
-        self.set_state(i, v.state());
+        self.set_state_with(i, v.state(), v.attitude_sc());
         self.h.0[i] = h;
         let nodes = v.wing_nodes(cfg, iv, crate::impulse::RULE3.nodes.map(|c| c * h), h);
         for (lw, w) in self.wings.iter_mut().zip(&nodes) {
@@ -121,6 +116,10 @@ impl Group {
 
     fn lane_x(&self, i: usize) -> State {
         std::array::from_fn(|j| self.x[j].0[i])
+    }
+
+    fn lane_sc(&self, i: usize) -> [(f64, f64); 3] {
+        std::array::from_fn(|k| (self.sc[k].0.0[i], self.sc[k].1.0[i]))
     }
 
     fn lane_integral(&self, i: usize) -> State {
@@ -159,29 +158,54 @@ pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
 /// Advance each of `vehicles` (1 to [`LANES`]; impulse-split integrator,
 /// blade-element loads) until its own `until(i, vehicle)`.
 ///
-/// The lane arithmetic is compiled twice: for the build's baseline target and,
-/// on x86-64, with AVX2 (4 f64 per instruction instead of SSE2's 2), chosen at
-/// run time. Neither version fuses multiply–adds, so both give the same bits.
+/// The lane arithmetic is compiled three times: for the build's baseline
+/// target and, on x86-64, with AVX2 + FMA (4 f64 per instruction) and with
+/// AVX-512F + FMA (the group's 8 lanes in one register), the widest the CPU
+/// has chosen at run time. Every multiply–add that fuses is written as
+/// `mul_add` (IEEE fused, the same bits in hardware and in the baseline's
+/// library call) and nothing else fuses, so all three give the same bits.
 fn advance_group<B: BorrowMut<Vehicle>>(
     vehicles: &mut [B],
     cfg: &SimConfig,
     until: impl Fn(usize, &Vehicle) -> Until,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: `advance_group_avx2` enables only AVX2 (and the AVX it implies),
-        // which the CPU was just found to have.
-        #[allow(unsafe_code)]
-        unsafe {
-            advance_group_avx2(vehicles, cfg, until);
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("fma") {
+            // SAFETY: the function enables only AVX-512F and FMA (and the AVX2
+            // and AVX they imply), which the CPU was just found to have.
+            #[allow(unsafe_code)]
+            unsafe {
+                advance_group_avx512(vehicles, cfg, until);
+            }
+            return;
         }
-        return;
+        if has!("avx2") && has!("fma") {
+            // SAFETY: the function enables only AVX2 and FMA (and the AVX they
+            // imply), which the CPU was just found to have.
+            #[allow(unsafe_code)]
+            unsafe {
+                advance_group_avx2(vehicles, cfg, until);
+            }
+            return;
+        }
     }
     advance_group_lanes(vehicles, cfg, until);
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx512f,fma")]
+fn advance_group_avx512<B: BorrowMut<Vehicle>>(
+    vehicles: &mut [B],
+    cfg: &SimConfig,
+    until: impl Fn(usize, &Vehicle) -> Until,
+) {
+    advance_group_lanes(vehicles, cfg, until);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
 fn advance_group_avx2<B: BorrowMut<Vehicle>>(
     vehicles: &mut [B],
     cfg: &SimConfig,
@@ -226,7 +250,13 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
             }
             let v = b.borrow_mut();
             if let Some(iv) = plans[i].take() {
-                v.finish_interval(&iv, g.lane_x(i), &g.lane_integral(i), untils[i]);
+                v.finish_interval(
+                    &iv,
+                    g.lane_x(i),
+                    g.lane_sc(i),
+                    &g.lane_integral(i),
+                    untils[i],
+                );
             }
             match v.plan_interval(cfg, untils[i], starts[i]) {
                 Some(iv) => {
@@ -276,31 +306,55 @@ mod tests {
                 .expect("inputs");
             v
         };
+        // Every compiled version of the lane code this CPU can run: baseline,
+        // and on x86-64 AVX2 + FMA and AVX-512F + FMA.
+        type Runner = fn(&mut [Vehicle], &SimConfig, &dyn Fn(usize, &Vehicle) -> Until);
+        let mut runners: Vec<(&str, Runner)> =
+            vec![("baseline", |g, c, u| advance_group_lanes(g, c, u))];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            #[allow(unsafe_code)]
+            if has!("avx2") && has!("fma") {
+                // SAFETY: the CPU has the features the function enables.
+                runners.push(("avx2", |g, c, u| unsafe { advance_group_avx2(g, c, u) }));
+            }
+            #[allow(unsafe_code)]
+            if has!("avx512f") && has!("fma") {
+                // SAFETY: as above.
+                runners.push(("avx512", |g, c, u| unsafe { advance_group_avx512(g, c, u) }));
+            }
+        }
         for n in [1, 3, LANES] {
-            // Run-time dispatch (AVX2 where the CPU has it) and the baseline lane code.
-            let mut group: Vec<Vehicle> = (0..n).map(make).collect();
-            let mut baseline: Vec<Vehicle> = (0..n).map(make).collect();
             let mut alone: Vec<Vehicle> = (0..n).map(make).collect();
+            let mut groups: Vec<Vec<Vehicle>> =
+                runners.iter().map(|_| (0..n).map(make).collect()).collect();
             for round in 0..4 {
-                if round % 2 == 0 {
-                    advance_group(&mut group, &cfg, |_, _| Until::RightCycles(2));
-                    advance_group_lanes(&mut baseline, &cfg, |_, _| Until::RightCycles(2));
-                    for v in &mut alone {
-                        v.advance(&cfg, Until::RightCycles(2), None);
+                // Whole cycles, then a time stop inside a segment.
+                let until = |v: &Vehicle| {
+                    if round % 2 == 0 {
+                        Until::RightCycles(2)
+                    } else {
+                        Until::Time(v.time_s() + 0.0057)
                     }
-                } else {
-                    let until = |_: usize, v: &Vehicle| Until::Time(v.time_s() + 0.0057);
-                    advance_group(&mut group, &cfg, until);
-                    advance_group_lanes(&mut baseline, &cfg, until);
-                    for v in &mut alone {
-                        v.advance(&cfg, Until::Time(v.time_s() + 0.0057), None);
-                    }
+                };
+                for ((_, run), group) in runners.iter().zip(&mut groups) {
+                    run(group, &cfg, &|_, v| until(v));
                 }
-                for ((a, b), c) in group.iter().zip(&alone).zip(&baseline) {
-                    assert_eq!(a, b, "group of {n}, round {round}");
-                    assert_eq!(c, b, "baseline lanes, group of {n}, round {round}");
+                for v in &mut alone {
+                    let u = until(v);
+                    v.advance(&cfg, u, None);
+                }
+                for ((name, _), group) in runners.iter().zip(&groups) {
+                    for (a, b) in group.iter().zip(&alone) {
+                        assert_eq!(a, b, "{name} lanes, group of {n}, round {round}");
+                    }
                 }
             }
         }
+        eprintln!(
+            "lane code versions checked: {:?}",
+            runners.iter().map(|r| r.0).collect::<Vec<_>>()
+        );
     }
 }

@@ -32,6 +32,8 @@ pub trait Real:
     fn splat(v: f64) -> Self;
     /// Square root, lane by lane.
     fn sqrt(self) -> Self;
+    /// `self · a + b` with one rounding (IEEE fused multiply–add), lane by lane.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// [`trig::sin_cos_small`] lane by lane.
     fn sin_cos_small(self) -> (Self, Self);
     /// [`trig::sin_cos_near`] lane by lane.
@@ -62,6 +64,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
     #[inline(always)]
     fn sin_cos_small(self) -> (Self, Self) {
@@ -227,6 +233,14 @@ impl<const L: usize> Real for Lanes<L> {
     fn sqrt(self) -> Self {
         self.map(f64::sqrt)
     }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        let mut out = self.0;
+        for ((v, x), y) in out.iter_mut().zip(a.0).zip(b.0) {
+            *v = v.mul_add(x, y);
+        }
+        Self(out)
+    }
     /// The series for every lane (branch-free, vectorised); the rare lane
     /// outside its range is redone by the scalar function, which takes the same
     /// branch, so each lane equals [`trig::sin_cos_small`] exactly.
@@ -235,10 +249,13 @@ impl<const L: usize> Real for Lanes<L> {
         let x2 = self * self;
         let mut p = Self::splat(trig::SIN_TAYLOR[9]);
         for k in (0..9).rev() {
-            p = p * x2 + trig::SIN_TAYLOR[k];
+            p = p.mul_add(x2, Self::splat(trig::SIN_TAYLOR[k]));
+        }
+        let mut c = Self::splat(trig::COS_TAYLOR[10]);
+        for k in (0..10).rev() {
+            c = c.mul_add(x2, Self::splat(trig::COS_TAYLOR[k]));
         }
         let mut s = self * p;
-        let mut c = (Self::splat(1.0) - s * s).sqrt();
         if self.any(|x| x.abs() > trig::SMALL_ARG_MAX) {
             for i in 0..L {
                 if self.0[i].abs() > trig::SMALL_ARG_MAX {
@@ -252,8 +269,8 @@ impl<const L: usize> Real for Lanes<L> {
     #[inline(always)]
     fn sin_cos_near(sin_a: Self, cos_a: Self, a: Self, delta: Self) -> (Self, Self) {
         let (sd, cd) = trig::near_series(delta);
-        let mut s = sin_a * cd + cos_a * sd;
-        let mut c = cos_a * cd - sin_a * sd;
+        let mut s = sin_a.mul_add(cd, cos_a * sd);
+        let mut c = cos_a.mul_add(cd, -(sin_a * sd));
         if delta.any(|d| d.abs() > trig::NEAR_MAX) {
             for i in 0..L {
                 if delta.0[i].abs() > trig::NEAR_MAX {

@@ -22,7 +22,7 @@ use crate::impulse::{
     Impulses, RULE3, SplitStep, impulse_state, near_attitude, split_rate_end, split_rk4_step,
 };
 use crate::params::VehicleParams;
-use crate::real::{Real, SMALL_EACH_MAX, sin_cos_small_each};
+use crate::real::{Real, SMALL_EACH_MAX, build, sin_cos_small_each};
 use crate::trig::{Rotor, sin_cos_near};
 use crate::wingbeat::{CycleShape, PatchTrig, StrokeRule, Wing, WingInputs};
 
@@ -126,6 +126,12 @@ struct WingState {
     averaged: Loads,
     /// Completed cycles since construction or the last reset.
     cycles: u64,
+    /// Phase rate ω0 (1 + u) of the current cycle (rad/s), its inverse (s/rad)
+    /// and the cycle period 2π/ω (s): set with the inputs or the carrier, so
+    /// planning an interval divides nothing.
+    omega_rad_s: f64,
+    inv_omega_s: f64,
+    period_s: f64,
     stats: CycleStats,
 }
 
@@ -205,6 +211,10 @@ pub struct Vehicle {
     /// The patch width's trigonometry (derived from the parameters).
     patch: PatchTrig,
     state: State,
+    /// (sin, cos) of the state's φ, θ, ψ: exact (library) when the state is set
+    /// and at each cycle end of either wing, carried from step to step by angle
+    /// addition in between (saves three library calls per interval).
+    attitude_sc: [(f64, f64); 3],
     time_s: f64,
     carrier_rad_s: f64,
     wings: [WingState; 2],
@@ -224,11 +234,13 @@ impl Vehicle {
             carrier_rad_s: params.omega_star_rad_s(),
             params,
             state,
+            attitude_sc: attitude_sin_cos(&state),
             time_s: 0.0,
             wings: [Self::fresh_wing(&params); 2],
             divergence: None,
             last_wrapped: [false; 2],
         };
+        v.refresh_rates();
         v.reset(state)?;
         Ok(v)
     }
@@ -242,7 +254,19 @@ impl Vehicle {
             shape: CycleShape::new(t.a1, t.a2, p.patch_width_rad),
             averaged: [0.0; 6],
             cycles: 0,
+            omega_rad_s: 0.0,
+            inv_omega_s: 0.0,
+            period_s: 0.0,
             stats: CycleStats::default(),
+        }
+    }
+
+    /// Refresh the wings' cached phase rates from the carrier and active inputs.
+    fn refresh_rates(&mut self) {
+        for ws in &mut self.wings {
+            ws.omega_rad_s = self.carrier_rad_s * (1.0 + ws.active.u);
+            ws.inv_omega_s = 1.0 / ws.omega_rad_s;
+            ws.period_s = TAU * ws.inv_omega_s;
         }
     }
 
@@ -250,6 +274,7 @@ impl Vehicle {
     pub fn reset(&mut self, state: State) -> CoreResult<()> {
         check_state(0, &state)?;
         self.state = state;
+        self.attitude_sc = attitude_sin_cos(&state);
         self.time_s = 0.0;
         for w in &mut self.wings {
             w.phase_rad = 0.0;
@@ -346,6 +371,7 @@ impl Vehicle {
     pub fn set_carrier(&mut self, carrier_rad_s: f64) -> CoreResult<()> {
         check_carrier(0, carrier_rad_s)?;
         self.carrier_rad_s = carrier_rad_s;
+        self.refresh_rates();
         Ok(())
     }
 
@@ -353,6 +379,7 @@ impl Vehicle {
     pub fn set_state(&mut self, state: State) -> CoreResult<()> {
         check_state(0, &state)?;
         self.state = state;
+        self.attitude_sc = attitude_sin_cos(&state);
         self.divergence = None;
         Ok(())
     }
@@ -360,6 +387,9 @@ impl Vehicle {
     fn latch(&mut self, w: usize, cfg: &SimConfig) {
         let ws = &mut self.wings[w];
         ws.active = ws.pending;
+        ws.omega_rad_s = self.carrier_rad_s * (1.0 + ws.active.u);
+        ws.inv_omega_s = 1.0 / ws.omega_rad_s;
+        ws.period_s = TAU * ws.inv_omega_s;
         ws.shape = CycleShape::with_trig(ws.active.a1, ws.active.a2, &self.patch);
         if cfg.fidelity == Fidelity::Averaged {
             let wing = Wing::BOTH[w];
@@ -398,9 +428,9 @@ impl Vehicle {
                 None => Vec::new(),
             };
             let t_start = self.time_s;
-            let (x_end, integral, samples) = self.integrate_interval(cfg, &iv, &sample_taus);
-            if self.finish_interval(&iv, x_end, &integral, until) {
-                record.extend(samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
+            let end = self.integrate_interval(cfg, &iv, &sample_taus);
+            if self.finish_interval(&iv, end.x, end.sc, &end.integral, until) {
+                record.extend(end.samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
             }
         }
     }
@@ -408,6 +438,11 @@ impl Vehicle {
     /// Mass properties (derived from the parameters).
     pub(crate) fn body(&self) -> &RigidBody {
         &self.body
+    }
+
+    /// (sin, cos) of the state's Euler angles (carried; see the field).
+    pub(crate) fn attitude_sc(&self) -> [(f64, f64); 3] {
+        self.attitude_sc
     }
 
     /// Load-formula constants (derived from the parameters).
@@ -482,11 +517,11 @@ impl Vehicle {
         let mut period_s = [0.0f64; 2];
         for w in 0..2 {
             let ws = &self.wings[w];
-            omega[w] = self.carrier_rad_s * (1.0 + ws.active.u);
-            period_s[w] = TAU / omega[w];
+            omega[w] = ws.omega_rad_s;
+            period_s[w] = ws.period_s;
             seg[w] = ws.shape.segment_of(ws.phase_rad);
             next[w] = ws.shape.bounds[seg[w] + 1];
-            dt_w[w] = (next[w] - ws.phase_rad) / omega[w];
+            dt_w[w] = (next[w] - ws.phase_rad) * ws.inv_omega_s;
         }
         let mut dt = dt_w[0].min(dt_w[1]);
         // Each wing's phase lies strictly before its next boundary, so every
@@ -504,9 +539,9 @@ impl Vehicle {
                 hits_end = true;
             }
         }
-        // (= (2π / max ω) / steps exactly: rounding is monotone.)
-        let h_max = period_s[0].min(period_s[1]) / f64::from(cfg.steps_per_beat);
-        let n = ceil_at_least_one((dt / h_max) - 1e-9);
+        // Steps of at most one `steps_per_beat`-th of the faster wing's period.
+        let steps_per_s = f64::from(cfg.steps_per_beat) * omega[0].max(omega[1]) * (1.0 / TAU);
+        let n = ceil_at_least_one(dt.mul_add(steps_per_s, -1e-9));
         Some(Interval {
             seg,
             omega,
@@ -548,11 +583,13 @@ impl Vehicle {
         &mut self,
         iv: &Interval,
         x_end: State,
+        sc_end: [(f64, f64); 3],
         integral: &State,
         until: Until,
     ) -> bool {
-        let before = self.state;
+        let (before, sc_before) = (self.state, self.attitude_sc);
         self.state = x_end;
+        self.attitude_sc = sc_end;
         let dt = iv.dt;
         for ws in &mut self.wings {
             for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
@@ -575,6 +612,8 @@ impl Vehicle {
                     st.running_duration_s = 0.0;
                     st.last_start_state = st.start_state;
                     st.start_state = self.state;
+                    // Bound the carried trigonometry's round-off drift to one cycle.
+                    self.attitude_sc = attitude_sin_cos(&self.state);
                 } else {
                     ws.phase_rad = iv.next[w];
                 }
@@ -588,6 +627,7 @@ impl Vehicle {
         };
         if let Some(reason) = diverged(&self.state) {
             self.state = before;
+            self.attitude_sc = sc_before;
             self.divergence = Some(reason);
             return false;
         }
@@ -609,9 +649,10 @@ impl Vehicle {
         cfg: &SimConfig,
         iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, State, Vec<(f64, State)>) {
+    ) -> IntervalEnd {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: `integrate_interval_avx2` enables only AVX2 (and the AVX it
             // implies), which the CPU was just found to have.
             #[allow(unsafe_code)]
@@ -621,13 +662,13 @@ impl Vehicle {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn integrate_interval_avx2(
         &self,
         cfg: &SimConfig,
         iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, State, Vec<(f64, State)>) {
+    ) -> IntervalEnd {
         self.integrate_interval_any(cfg, iv, sample_taus)
     }
 
@@ -637,7 +678,7 @@ impl Vehicle {
         cfg: &SimConfig,
         iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, State, Vec<(f64, State)>) {
+    ) -> IntervalEnd {
         match cfg.integrator {
             Integrator::Rk4 => self.integrate_interval_rk4(cfg, iv, sample_taus),
             Integrator::ImpulseRk4 => self.integrate_interval_split(cfg, iv, sample_taus),
@@ -654,14 +695,14 @@ impl Vehicle {
         cfg: &SimConfig,
         iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, State, Vec<(f64, State)>) {
+    ) -> IntervalEnd {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let rule = &frame::GAUSS5;
         let mut node = NodeLoads::new(self, cfg, iv, rule.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
-        let mut sc = attitude_sin_cos(&x);
+        let mut sc = self.attitude_sc;
         for i in 0..n {
             let t0 = f64::from(i) * h;
             let acc = node.next(&self.coeffs).map(|l| self.body.accelerations(&l));
@@ -683,7 +724,12 @@ impl Vehicle {
                 });
             }
         }
-        (x, integral, samples.out)
+        IntervalEnd {
+            x,
+            sc,
+            integral,
+            samples: samples.out,
+        }
     }
 
     /// [`Integrator::ImpulseRk4`] over one interval (see [`crate::impulse`]).
@@ -695,13 +741,13 @@ impl Vehicle {
         cfg: &SimConfig,
         iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, State, Vec<(f64, State)>) {
+    ) -> IntervalEnd {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let mut node = NodeLoads::new(self, cfg, iv, RULE3.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
-        let mut sc = attitude_sin_cos(&x);
+        let mut sc = self.attitude_sc;
         for i in 0..n {
             let t0 = f64::from(i) * h;
             let loads = node.next(&self.coeffs);
@@ -720,7 +766,12 @@ impl Vehicle {
                 });
             }
         }
-        (x, integral, samples.out)
+        IntervalEnd {
+            x,
+            sc,
+            integral,
+            samples: samples.out,
+        }
     }
 
     /// Z and W of the loads from offset `t0` to `t1` of the current interval
@@ -797,7 +848,7 @@ impl Vehicle {
         cfg: &SimConfig,
         iv: &Interval,
         sample_taus: &[f64],
-    ) -> (State, State, Vec<(f64, State)>) {
+    ) -> IntervalEnd {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let mut x = self.state;
@@ -810,22 +861,20 @@ impl Vehicle {
         let [mut loads_start] = node.next(&self.coeffs);
         // Attitude trig exactly at the interval start, then carried from node to
         // node by angle addition (the attitude moves ~1e-5 rad per step).
-        let mut sc = attitude_sin_cos(&x);
+        let mut sc = self.attitude_sc;
         for i in 0..n {
             let t0 = f64::from(i) * h;
             let [loads_mid] = node.next(&self.coeffs);
             let [loads_end] = node.next(&self.coeffs);
             let stage_sc = |xs: &State| -> [(f64, f64); 3] {
-                std::array::from_fn(|k| {
-                    sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k])
-                })
+                build(|k| sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k]))
             };
             let k1 = state_derivative_with(&self.body, &x, &loads_start, &sc);
-            let x2: State = std::array::from_fn(|j| x[j] + 0.5 * h * k1[j]);
+            let x2: State = build(|j| x[j] + 0.5 * h * k1[j]);
             let k2 = state_derivative_with(&self.body, &x2, &loads_mid, &stage_sc(&x2));
-            let x3: State = std::array::from_fn(|j| x[j] + 0.5 * h * k2[j]);
+            let x3: State = build(|j| x[j] + 0.5 * h * k2[j]);
             let k3 = state_derivative_with(&self.body, &x3, &loads_mid, &stage_sc(&x3));
-            let x4: State = std::array::from_fn(|j| x[j] + h * k3[j]);
+            let x4: State = build(|j| x[j] + h * k3[j]);
             let k4 = state_derivative_with(&self.body, &x4, &loads_end, &stage_sc(&x4));
             let x_old = x;
             for j in 0..12 {
@@ -833,9 +882,7 @@ impl Vehicle {
                 integral[j] += h / 6.0 * (x[j] + 2.0 * x2[j] + 2.0 * x3[j] + x4[j]);
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
-            sc = std::array::from_fn(|k| {
-                sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k])
-            });
+            sc = build(|k| sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k]));
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
                 let f1 = state_derivative(&self.body, &x, &loads_end);
@@ -845,8 +892,25 @@ impl Vehicle {
             }
             loads_start = loads_end;
         }
-        (x, integral, samples.out)
+        IntervalEnd {
+            x,
+            sc,
+            integral,
+            samples: samples.out,
+        }
     }
+}
+
+/// What integrating one interval produced.
+pub(crate) struct IntervalEnd {
+    /// State at the interval end.
+    x: State,
+    /// (sin, cos) of its Euler angles, carried by angle addition.
+    sc: [(f64, f64); 3],
+    /// ∫ state dt over the interval.
+    integral: State,
+    /// The requested samples (offset in the interval (s), state).
+    samples: Vec<(f64, State)>,
 }
 
 /// One interval between consecutive segment boundaries of either wing
@@ -1043,7 +1107,7 @@ impl<const K: usize> NodeLoads<K> {
     }
 
     /// Loads at the current stride's K nodes, then step to the next stride.
-    #[inline]
+    #[inline(always)]
     fn next(&mut self, coeffs: &AeroCoeffs) -> [Loads; K] {
         match self {
             Self::Averaged(l) => [*l; K],
@@ -1208,8 +1272,8 @@ mod tests {
                             assert_eq!((r.step_sin, r.step_cos), step);
                         }
                     }
-                    let (x_end, integral, _) = v.integrate_interval(&cfg, &iv, &[]);
-                    v.finish_interval(&iv, x_end, &integral, until);
+                    let end = v.integrate_interval(&cfg, &iv, &[]);
+                    v.finish_interval(&iv, end.x, end.sc, &end.integral, until);
                 }
             }
         }
@@ -1252,8 +1316,8 @@ mod tests {
                     assert_eq!(one, generic);
                     compared += 1;
                 }
-                let (x_end, integral, _) = v.integrate_interval(&cfg, &iv, &[]);
-                v.finish_interval(&iv, x_end, &integral, until);
+                let end = v.integrate_interval(&cfg, &iv, &[]);
+                v.finish_interval(&iv, end.x, end.sc, &end.integral, until);
             }
             compared
         }
