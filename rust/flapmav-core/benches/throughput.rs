@@ -2,9 +2,8 @@
 //! batch sizes (inputs changing every wingbeat), and the 120-s thesis mission.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use flapmav_core::control::{ControllerConfig, ControllerDesign};
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::mission::{FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly};
+use flapmav_core::mission::fly;
 use flapmav_core::{Batch, SimConfig, StrokeRule, Until, Vehicle, VehicleParams};
 
 mod common;
@@ -59,17 +58,7 @@ fn batch_step(c: &mut Criterion) {
 }
 
 fn mission(c: &mut Criterion) {
-    let p = VehicleParams::nominal();
-    let spec = FlightSpec {
-        plant: p,
-        controller: ControllerDesign::new(&p, &p, ControllerConfig::default()).expect("design"),
-        sim: SimConfig::default(),
-        schedule: Schedule::thesis_mission(),
-        duration_s: THESIS_MISSION_DURATION_S,
-        initial_state: None,
-        loss: LossCriteria::default(),
-        record: false,
-    };
+    let spec = common::thesis_mission();
     let mut g = c.benchmark_group("mission");
     g.sample_size(10);
     g.bench_function("thesis_mission_120s", |b| {

@@ -6,9 +6,8 @@
 //!
 //! `cargo run --release -p flapmav-core --example fingerprints [-- --dump F | --against F]`
 
-use flapmav_core::control::{ControllerConfig, ControllerDesign};
 use flapmav_core::limit_cycle::hover_limit_cycle;
-use flapmav_core::mission::{FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly};
+use flapmav_core::mission::fly;
 use flapmav_core::{
     Batch, Fidelity, Integrator, SimConfig, StrokeRule, Until, Vehicle, VehicleParams,
 };
@@ -57,17 +56,7 @@ fn time_stops(cfg: SimConfig) -> Vec<f64> {
 }
 
 fn mission() -> Vec<f64> {
-    let p = VehicleParams::nominal();
-    let spec = FlightSpec {
-        plant: p,
-        controller: ControllerDesign::new(&p, &p, ControllerConfig::default()).expect("design"),
-        sim: SimConfig::default(),
-        schedule: Schedule::thesis_mission(),
-        duration_s: THESIS_MISSION_DURATION_S,
-        initial_state: None,
-        loss: LossCriteria::default(),
-        record: false,
-    };
+    let spec = common::thesis_mission();
     let m = fly(&spec).expect("flight").metrics;
     let mut out = m.max_abs_error.to_vec();
     out.extend_from_slice(&m.rms_error);

@@ -4,7 +4,7 @@
 //! recorded steps go one vehicle at a time). Each vehicle is integrated by
 //! exactly the same sequential arithmetic whatever the batch size, grouping or
 //! thread count, so results are bit-identical for a vehicle alone, inside any
-//! batch, on any pool.
+//! batch, on any number of threads.
 
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult, try_vec};
@@ -98,9 +98,15 @@ impl Batch {
         for (i, row) in inputs.iter().enumerate() {
             validate_inputs(i, row)?;
         }
-        for (v, row) in self.vehicles.iter_mut().zip(inputs) {
-            v.set_inputs(row)?;
-        }
+        // Each vehicle's struct is a cache miss in a large batch: spread them over
+        // the threads, in the groups the next step gives each thread.
+        let size = task_size(self.vehicles.len());
+        self.workers
+            .for_each_chunk(&mut self.vehicles, size, |k, group| {
+                for (v, row) in group.iter_mut().zip(&inputs[k * size..]) {
+                    v.set_validated_inputs(row);
+                }
+            });
         Ok(())
     }
 

@@ -3,9 +3,11 @@
 //! ([`Lanes`]: one vehicle per lane, the same IEEE operation per lane).
 //!
 //! Every [`Lanes`] operation is the scalar operation applied lane by lane, in
-//! the same order, with no fused multiply–add (Rust never contracts `a * b + c`),
-//! so a vehicle's result is bit-identical whichever lane, group or thread it
-//! runs in, and identical to the scalar path. The compiler turns the lane loops
+//! the same order. Fused multiply–adds appear only where written
+//! ([`Real::mul_add`], IEEE-exact: the FMA instruction and the library's
+//! software fallback round identically; Rust never contracts `a * b + c`), so a
+//! vehicle's result is bit-identical whichever lane, group, thread or compiled
+//! version of the lane code it runs in, and identical to the scalar path. The compiler turns the lane loops
 //! into SIMD instructions of whatever width the target offers.
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};

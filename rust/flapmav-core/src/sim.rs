@@ -361,10 +361,15 @@ impl Vehicle {
     /// Set the inputs for the wings' next cycles (validated).
     pub fn set_inputs(&mut self, inputs: &[f64; 6]) -> CoreResult<()> {
         validate_inputs(0, inputs)?;
+        self.set_validated_inputs(inputs);
+        Ok(())
+    }
+
+    /// [`Vehicle::set_inputs`] for inputs [`validate_inputs`] has accepted.
+    pub(crate) fn set_validated_inputs(&mut self, inputs: &[f64; 6]) {
         let [r, l] = wing_inputs(inputs);
         self.wings[0].pending = r;
         self.wings[1].pending = l;
-        Ok(())
     }
 
     /// Set the carrier frequency ω0 (rad/s).
@@ -640,10 +645,11 @@ impl Vehicle {
     /// (ascending, in (0, dt]) by interpolation inside each step, so sampling
     /// never changes the trajectory.
     ///
-    /// Compiled twice, like the lockstep lanes: for the build's baseline target
-    /// and, on x86-64, with AVX2 (the 12-component state updates run 4 f64 wide
-    /// instead of 2), chosen at run time. Neither fuses multiply–adds, so both
-    /// give the same bits.
+    /// Compiled twice: for the build's baseline target and, on x86-64, with
+    /// AVX2 + FMA (the 12-component state updates run 4 f64 wide instead of 2,
+    /// and `mul_add` is one instruction instead of a library call), chosen at
+    /// run time. Both give the same bits (see [`crate::real`]). (AVX-512 made
+    /// the one-vehicle path slower: the 120-s mission 0.185 s against 0.14 s.)
     fn integrate_interval(
         &self,
         cfg: &SimConfig,
@@ -653,8 +659,8 @@ impl Vehicle {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
-            // SAFETY: `integrate_interval_avx2` enables only AVX2 (and the AVX it
-            // implies), which the CPU was just found to have.
+            // SAFETY: `integrate_interval_avx2` enables only AVX2 and FMA (and
+            // the AVX they imply), which the CPU was just found to have.
             #[allow(unsafe_code)]
             return unsafe { self.integrate_interval_avx2(cfg, iv, sample_taus) };
         }
