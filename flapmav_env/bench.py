@@ -38,15 +38,24 @@ def _rate(fn: Any, work: float, min_time_s: float = 0.5, rounds: int = 3) -> flo
     return max(_window(fn, work, min_time_s) for _ in range(rounds))
 
 
-def _batch_stepper(n: int, threads: int, integrator: Integrator) -> tuple[Callable[[], None], int]:
+def _batch_stepper(
+    n: int, threads: int, integrator: Integrator, unequal_rates: bool = False
+) -> tuple[Callable[[], None], int]:
     """A function that flies a batch of `n` vehicles ~2048 wingbeats in all, with
-    inputs changing every wingbeat, and that wingbeat count."""
+    inputs changing every wingbeat, and that wingbeat count. The amplitudes vary
+    (0.5 ± 0.01, each wing its own); with `unequal_rates` the phase rates too
+    (uRW = −uLW ~ 0.01 N(0, 1), as a yaw command gives), so the wings' cycles drift
+    apart and their segment boundaries interleave more."""
     p = VehicleParams()
     b = Batch(
         p, num_vehicles=n, initial_state=hover_limit_cycle(p), num_threads=threads, integrator=integrator
     )
     rng = np.random.default_rng(0)
     us = [np.column_stack([np.zeros((n, 2)), 0.5 + 0.01 * rng.standard_normal((n, 4))]) for _ in range(4)]
+    if unequal_rates:
+        for u in us:
+            u[:, 0] = 0.01 * rng.standard_normal(n)
+            u[:, 1] = -u[:, 0]
     k = [0]
     beats = max(1, 2048 // n)
     x0 = np.tile(hover_limit_cycle(p), (n, 1))
@@ -65,9 +74,13 @@ def _batch_stepper(n: int, threads: int, integrator: Integrator) -> tuple[Callab
 
 
 def batch_rate(
-    n: int, threads: int, min_time_s: float = 0.5, integrator: Integrator = "impulse_rk4"
+    n: int,
+    threads: int,
+    min_time_s: float = 0.5,
+    integrator: Integrator = "impulse_rk4",
+    unequal_rates: bool = False,
 ) -> float:
-    return _rate(*_batch_stepper(n, threads, integrator), min_time_s)
+    return _rate(*_batch_stepper(n, threads, integrator, unequal_rates), min_time_s)
 
 
 def batch_scaling(n: int, min_time_s: float = 0.5, rounds: int = 4) -> tuple[float, float]:
@@ -147,6 +160,12 @@ def main(quick: bool = False) -> int:
         r1, r2 = batch_scaling(n, t)
         rates[n] = r2
         print(f"{n:10d} {r1:20,.0f} {r2:20,.0f} {r2 / r1:8.2f}")
+    hard = {n: batch_rate(n, 2, t, unequal_rates=True) for n in sizes if n >= 64}
+    print(
+        "the same, 2 threads, unequal wing phase rates (uRW = -uLW ~ 0.01 N(0,1)): "
+        + ", ".join(f"N={n}: {r:,.0f}" for n, r in hard.items())
+        + " beats/s"
+    )
     n_ref = 1024 if not quick else 64
     rk4 = batch_rate(n_ref, 2, t, integrator="rk4")
     print(
