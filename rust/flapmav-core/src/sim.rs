@@ -202,6 +202,15 @@ pub enum Until {
     NextCycleStart,
 }
 
+impl WingState {
+    /// Cache the phase rate ω0 (1 + u) of the active inputs, its inverse and the period.
+    fn set_rate(&mut self, carrier_rad_s: f64) {
+        self.omega_rad_s = carrier_rad_s * (1.0 + self.active.u);
+        self.inv_omega_s = 1.0 / self.omega_rad_s;
+        self.period_s = TAU * self.inv_omega_s;
+    }
+}
+
 /// One simulated vehicle: parameters, flight state, both wings' cycle state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vehicle {
@@ -264,9 +273,7 @@ impl Vehicle {
     /// Refresh the wings' cached phase rates from the carrier and active inputs.
     fn refresh_rates(&mut self) {
         for ws in &mut self.wings {
-            ws.omega_rad_s = self.carrier_rad_s * (1.0 + ws.active.u);
-            ws.inv_omega_s = 1.0 / ws.omega_rad_s;
-            ws.period_s = TAU * ws.inv_omega_s;
+            ws.set_rate(self.carrier_rad_s);
         }
     }
 
@@ -392,9 +399,7 @@ impl Vehicle {
     fn latch(&mut self, w: usize, cfg: &SimConfig) {
         let ws = &mut self.wings[w];
         ws.active = ws.pending;
-        ws.omega_rad_s = self.carrier_rad_s * (1.0 + ws.active.u);
-        ws.inv_omega_s = 1.0 / ws.omega_rad_s;
-        ws.period_s = TAU * ws.inv_omega_s;
+        ws.set_rate(self.carrier_rad_s);
         ws.shape = CycleShape::with_trig(ws.active.a1, ws.active.a2, &self.patch);
         if cfg.fidelity == Fidelity::Averaged {
             let wing = Wing::BOTH[w];
