@@ -309,8 +309,11 @@ mod tests {
         // Every compiled version of the lane code this CPU can run: baseline,
         // and on x86-64 AVX2 + FMA and AVX-512F + FMA.
         type Runner = fn(&mut [Vehicle], &SimConfig, &dyn Fn(usize, &Vehicle) -> Until);
-        let mut runners: Vec<(&str, Runner)> =
-            vec![("baseline", |g, c, u| advance_group_lanes(g, c, u))];
+        // (and the run-time dispatcher, which picks one of them).
+        let mut runners: Vec<(&str, Runner)> = vec![
+            ("dispatch", |g, c, u| advance_group(g, c, u)),
+            ("baseline", |g, c, u| advance_group_lanes(g, c, u)),
+        ];
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
