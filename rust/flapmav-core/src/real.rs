@@ -113,10 +113,23 @@ pub const SMALL_EACH_MAX: usize = 16;
 #[inline(always)]
 pub fn sin_cos_small_each(x: &[f64; SMALL_EACH_MAX], n: usize) -> [(f64, f64); SMALL_EACH_MAX] {
     let mut out = [(0.0, 1.0); SMALL_EACH_MAX];
-    for c in (0..n.min(SMALL_EACH_MAX)).step_by(4) {
-        let (s, co) = Lanes::<4>([x[c], x[c + 1], x[c + 2], x[c + 3]]).sin_cos_small();
+    // As few series as the count allows, each as wide as it needs: the series
+    // is one chain of dependent multiply–adds, so its latency, not its width,
+    // is the cost (two 4-wide chains in a loop cost twice one 8-wide).
+    if n <= 4 {
+        let (s, c) = Lanes::<4>(std::array::from_fn(|i| x[i])).sin_cos_small();
         for i in 0..4 {
-            out[c + i] = (s.0[i], co.0[i]);
+            out[i] = (s.0[i], c.0[i]);
+        }
+    } else if n <= 8 {
+        let (s, c) = Lanes::<8>(std::array::from_fn(|i| x[i])).sin_cos_small();
+        for i in 0..8 {
+            out[i] = (s.0[i], c.0[i]);
+        }
+    } else {
+        let (s, c) = Lanes::<16>(*x).sin_cos_small();
+        for i in 0..SMALL_EACH_MAX {
+            out[i] = (s.0[i], c.0[i]);
         }
     }
     out
