@@ -115,14 +115,15 @@ pub fn sin_cos_small_each(x: &[f64; SMALL_EACH_MAX], n: usize) -> [(f64, f64); S
     let mut out = [(0.0, 1.0); SMALL_EACH_MAX];
     // As few series as the count allows, each as wide as it needs: the series
     // is one chain of dependent multiply–adds, so its latency, not its width,
-    // is the cost (two 4-wide chains in a loop cost twice one 8-wide).
+    // is the cost (two 4-wide chains in a loop cost twice one 8-wide). (Array
+    // literals: built by `from_fn`, the one-vehicle path's series was not vectorised.)
     if n <= 4 {
-        let (s, c) = Lanes::<4>(std::array::from_fn(|i| x[i])).sin_cos_small();
+        let (s, c) = Lanes::<4>([x[0], x[1], x[2], x[3]]).sin_cos_small();
         for i in 0..4 {
             out[i] = (s.0[i], c.0[i]);
         }
     } else if n <= 8 {
-        let (s, c) = Lanes::<8>(std::array::from_fn(|i| x[i])).sin_cos_small();
+        let (s, c) = Lanes::<8>([x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]]).sin_cos_small();
         for i in 0..8 {
             out[i] = (s.0[i], c.0[i]);
         }

@@ -877,16 +877,19 @@ impl Vehicle {
             let t0 = f64::from(i) * h;
             let [loads_mid] = node.next(&self.coeffs);
             let [loads_end] = node.next(&self.coeffs);
-            let stage_sc = |xs: &State| -> [(f64, f64); 3] {
-                build(|k| sin_cos_near(sc[k].0, sc[k].1, x[3 + k], xs[3 + k] - x[3 + k]))
-            };
+            // Stage attitude trig from the step start's. (Not through a closure: once
+            // the compiler left one out of line, it was built without FMA and called
+            // the library's fused multiply–add, and RK4 ran at half speed.)
             let k1 = state_derivative_with(&self.body, &x, &loads_start, &sc);
             let x2: State = build(|j| x[j] + 0.5 * h * k1[j]);
-            let k2 = state_derivative_with(&self.body, &x2, &loads_mid, &stage_sc(&x2));
+            let k2 =
+                state_derivative_with(&self.body, &x2, &loads_mid, &near_attitude(&sc, &x, &x2));
             let x3: State = build(|j| x[j] + 0.5 * h * k2[j]);
-            let k3 = state_derivative_with(&self.body, &x3, &loads_mid, &stage_sc(&x3));
+            let k3 =
+                state_derivative_with(&self.body, &x3, &loads_mid, &near_attitude(&sc, &x, &x3));
             let x4: State = build(|j| x[j] + h * k3[j]);
-            let k4 = state_derivative_with(&self.body, &x4, &loads_end, &stage_sc(&x4));
+            let k4 =
+                state_derivative_with(&self.body, &x4, &loads_end, &near_attitude(&sc, &x, &x4));
             let x_old = x;
             for j in 0..12 {
                 // RK4 for the augmented component ∫x: its stage derivatives are the stage states.
