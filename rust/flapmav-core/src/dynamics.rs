@@ -36,11 +36,41 @@ impl<const L: usize> RigidBody<Lanes<L>> {
     pub fn from_lanes(body: impl Fn(usize) -> RigidBody) -> Self {
         let b: [RigidBody; L] = std::array::from_fn(body);
         Self {
-            mass_kg: Lanes::gather(&b, |b| b.mass_kg),
-            gravity_m_s2: Lanes::gather(&b, |b| b.gravity_m_s2),
-            inertia_kg_m2: std::array::from_fn(|k| Lanes::gather(&b, |b| b.inertia_kg_m2[k])),
-            inv_mass: Lanes::gather(&b, |b| b.inv_mass),
-            inv_inertia: std::array::from_fn(|k| Lanes::gather(&b, |b| b.inv_inertia[k])),
+            mass_kg: Lanes::gather(
+                &b,
+                #[inline(always)]
+                |b| b.mass_kg,
+            ),
+            gravity_m_s2: Lanes::gather(
+                &b,
+                #[inline(always)]
+                |b| b.gravity_m_s2,
+            ),
+            inertia_kg_m2: std::array::from_fn(
+                #[inline(always)]
+                |k| {
+                    Lanes::gather(
+                        &b,
+                        #[inline(always)]
+                        |b| b.inertia_kg_m2[k],
+                    )
+                },
+            ),
+            inv_mass: Lanes::gather(
+                &b,
+                #[inline(always)]
+                |b| b.inv_mass,
+            ),
+            inv_inertia: std::array::from_fn(
+                #[inline(always)]
+                |k| {
+                    Lanes::gather(
+                        &b,
+                        #[inline(always)]
+                        |b| b.inv_inertia[k],
+                    )
+                },
+            ),
         }
     }
 }
@@ -54,7 +84,10 @@ impl RigidBody {
             gravity_m_s2: p.gravity_m_s2,
             inertia_kg_m2: j,
             inv_mass: 1.0 / p.mass_kg,
-            inv_inertia: j.map(|v| 1.0 / v),
+            inv_inertia: j.map(
+                #[inline(always)]
+                |v| 1.0 / v,
+            ),
         }
     }
 }
@@ -135,16 +168,19 @@ impl<T: Real> KinematicMaps<T> {
     /// [Rᵀ a[0..3], E a[3..6]] of a stacked body (velocity, rate) 6-vector.
     #[inline(always)]
     pub fn apply(&self, a: &[T; 6]) -> [T; 6] {
-        let m = |m: &[[T; 3]; 3], o: usize, i: usize| {
+        // (A function, not a closure: the compiler may leave a closure out of
+        // line, and then builds it without the caller's FMA and vector width.)
+        #[inline(always)]
+        fn m<T: Real>(m: &[[T; 3]; 3], a: &[T; 6], o: usize, i: usize) -> T {
             m[i][0] * a[o] + m[i][1] * a[o + 1] + m[i][2] * a[o + 2]
-        };
+        }
         [
-            m(&self.rt, 0, 0),
-            m(&self.rt, 0, 1),
-            m(&self.rt, 0, 2),
-            m(&self.e, 3, 0),
-            m(&self.e, 3, 1),
-            m(&self.e, 3, 2),
+            m(&self.rt, a, 0, 0),
+            m(&self.rt, a, 0, 1),
+            m(&self.rt, a, 0, 2),
+            m(&self.e, a, 3, 0),
+            m(&self.e, a, 3, 1),
+            m(&self.e, a, 3, 2),
         ]
     }
 }

@@ -154,7 +154,7 @@ pub fn validate_inputs(vehicle: usize, inputs: &[f64; 6]) -> CoreResult<()> {
     const NAMES: [&str; 6] = ["uRW", "uLW", "aRW1", "aLW1", "aRW2", "aLW2"];
     for (k, (&v, name)) in inputs.iter().zip(NAMES).enumerate() {
         let (ok, allowed) = if k < 2 {
-            (v > -1.0 && v < 1.0, "(-1, 1) (|u| < 1)")
+            (v > -1.0 && v < 1.0, "(-1, 1) (#[inline(always)] |u| < 1)")
         } else {
             ((0.0..=1.0).contains(&v), "[0, 1] rad")
         };
@@ -351,7 +351,12 @@ impl Vehicle {
     /// `None` before that wing's first completed cycle.
     pub fn last_cycle_mean(&self, wing: Wing) -> Option<State> {
         let st = &self.wings[wing.index()].stats;
-        (st.last_duration_s > 0.0).then(|| st.last_integral.map(|v| v / st.last_duration_s))
+        (st.last_duration_s > 0.0).then(|| {
+            st.last_integral.map(
+                #[inline(always)]
+                |v| v / st.last_duration_s,
+            )
+        })
     }
 
     /// State at the start of the last completed cycle of `wing` (the current
@@ -431,7 +436,10 @@ impl Vehicle {
         record: &mut Vec<(f64, State)>,
     ) {
         let start = self.begin_advance();
-        let sample_dphi = samples_per_beat.map(|s| TAU / f64::from(s.max(1)));
+        let sample_dphi = samples_per_beat.map(
+            #[inline(always)]
+            |s| TAU / f64::from(s.max(1)),
+        );
         while let Some(iv) = self.plan_interval(cfg, until, start) {
             let sample_taus = match sample_dphi {
                 Some(d) => self.sample_offsets(&iv, d),
@@ -440,7 +448,10 @@ impl Vehicle {
             let t_start = self.time_s;
             let end = self.integrate_interval(cfg, &iv, &sample_taus);
             if self.finish_interval(&iv, end.x, end.sc, &end.integral, until) {
-                record.extend(end.samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
+                record.extend(end.samples.into_iter().map(
+                    #[inline(always)]
+                    |(tau, x)| (t_start + tau, x),
+                ));
             }
         }
     }
@@ -511,7 +522,14 @@ impl Vehicle {
         match until {
             Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => return None,
             Until::Time(t_end) if self.time_s >= t_end => return None,
-            Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => return None,
+            Until::NextCycleStart
+                if self.last_wrapped.iter().any(
+                    #[inline(always)]
+                    |&w| w,
+                ) =>
+            {
+                return None;
+            }
             _ => {}
         }
         for w in 0..2 {
@@ -540,7 +558,10 @@ impl Vehicle {
         assert!(
             dt > 0.0,
             "interval planning made no progress: phases {:?}, segments {seg:?}, next boundaries {next:?}",
-            self.wings.map(|w| w.phase_rad)
+            self.wings.map(
+                #[inline(always)]
+                |w| w.phase_rad
+            )
         );
         let mut hits_end = false;
         if let Until::Time(t_end) = until {
@@ -710,13 +731,25 @@ impl Vehicle {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let rule = &frame::GAUSS5;
-        let mut node = NodeLoads::new(self, cfg, iv, rule.nodes.map(|c| c * h), h);
+        let mut node = NodeLoads::new(
+            self,
+            cfg,
+            iv,
+            rule.nodes.map(
+                #[inline(always)]
+                |c| c * h,
+            ),
+            h,
+        );
         let mut x = self.state;
         let mut integral = [0.0; 12];
         let mut sc = self.attitude_sc;
         for i in 0..n {
             let t0 = f64::from(i) * h;
-            let acc = node.next(&self.coeffs).map(|l| self.body.accelerations(&l));
+            let acc = node.next(&self.coeffs).map(
+                #[inline(always)]
+                |l| self.body.accelerations(&l),
+            );
             let (x_old, sc_old) = (x, sc);
             let step = frame::frame_step(&self.body, &x, &sc, h, &acc);
             (x, sc) = (step.x_end, step.sc_end);
@@ -725,14 +758,22 @@ impl Vehicle {
             }
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
-                samples.take(t1, &x, |tau| {
-                    let hs = tau - t0;
-                    let acc_s = rule.nodes.map(|c| {
-                        self.body
-                            .accelerations(&self.loads_at(cfg, iv, t0 + c * hs))
-                    });
-                    frame::frame_step(&self.body, &x_old, &sc_old, hs, &acc_s).x_end
-                });
+                samples.take(
+                    t1,
+                    &x,
+                    #[inline(always)]
+                    |tau| {
+                        let hs = tau - t0;
+                        let acc_s = rule.nodes.map(
+                            #[inline(always)]
+                            |c| {
+                                self.body
+                                    .accelerations(&self.loads_at(cfg, iv, t0 + c * hs))
+                            },
+                        );
+                        frame::frame_step(&self.body, &x_old, &sc_old, hs, &acc_s).x_end
+                    },
+                );
             }
         }
         IntervalEnd {
@@ -755,7 +796,16 @@ impl Vehicle {
     ) -> IntervalEnd {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
-        let mut node = NodeLoads::new(self, cfg, iv, RULE3.nodes.map(|c| c * h), h);
+        let mut node = NodeLoads::new(
+            self,
+            cfg,
+            iv,
+            RULE3.nodes.map(
+                #[inline(always)]
+                |c| c * h,
+            ),
+            h,
+        );
         let mut x = self.state;
         let mut integral = [0.0; 12];
         let mut sc = self.attitude_sc;
@@ -767,14 +817,25 @@ impl Vehicle {
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
                 let s_end = impulse_state(&step.maps, &imp.z_end, &imp.w_end);
-                let y_end: State = std::array::from_fn(|j| x[j] - s_end[j]);
+                let y_end: State = std::array::from_fn(
+                    #[inline(always)]
+                    |j| x[j] - s_end[j],
+                );
                 let f1 = split_rate_end(&self.body, &x, &sc, &step.maps, &imp);
-                samples.take(t1, &x, |tau| {
-                    let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
-                    let (z, w) = self.impulses_between(cfg, iv, t0, tau);
-                    let s_tau = impulse_state(&step.maps, &z, &w);
-                    std::array::from_fn(|j| y[j] + s_tau[j])
-                });
+                samples.take(
+                    t1,
+                    &x,
+                    #[inline(always)]
+                    |tau| {
+                        let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
+                        let (z, w) = self.impulses_between(cfg, iv, t0, tau);
+                        let s_tau = impulse_state(&step.maps, &z, &w);
+                        std::array::from_fn(
+                            #[inline(always)]
+                            |j| y[j] + s_tau[j],
+                        )
+                    },
+                );
             }
         }
         IntervalEnd {
@@ -821,7 +882,10 @@ impl Vehicle {
     /// Both wings' cycle-averaged loads summed (averaged fidelity).
     fn averaged_total(&self) -> Loads {
         let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
-        std::array::from_fn(|k| a[k] + b[k])
+        std::array::from_fn(
+            #[inline(always)]
+            |k| a[k] + b[k],
+        )
     }
 
     /// Summed loads at offset `tau` (s) of the current interval, from the formulas
@@ -881,13 +945,22 @@ impl Vehicle {
             // the compiler left one out of line, it was built without FMA and called
             // the library's fused multiply–add, and RK4 ran at half speed.)
             let k1 = state_derivative_with(&self.body, &x, &loads_start, &sc);
-            let x2: State = build(|j| x[j] + 0.5 * h * k1[j]);
+            let x2: State = build(
+                #[inline(always)]
+                |j| x[j] + 0.5 * h * k1[j],
+            );
             let k2 =
                 state_derivative_with(&self.body, &x2, &loads_mid, &near_attitude(&sc, &x, &x2));
-            let x3: State = build(|j| x[j] + 0.5 * h * k2[j]);
+            let x3: State = build(
+                #[inline(always)]
+                |j| x[j] + 0.5 * h * k2[j],
+            );
             let k3 =
                 state_derivative_with(&self.body, &x3, &loads_mid, &near_attitude(&sc, &x, &x3));
-            let x4: State = build(|j| x[j] + h * k3[j]);
+            let x4: State = build(
+                #[inline(always)]
+                |j| x[j] + h * k3[j],
+            );
             let k4 =
                 state_derivative_with(&self.body, &x4, &loads_end, &near_attitude(&sc, &x, &x4));
             let x_old = x;
@@ -896,13 +969,19 @@ impl Vehicle {
                 integral[j] += h / 6.0 * (x[j] + 2.0 * x2[j] + 2.0 * x3[j] + x4[j]);
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
-            sc = build(|k| sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k]));
+            sc = build(
+                #[inline(always)]
+                |k| sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k]),
+            );
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
                 let f1 = state_derivative(&self.body, &x, &loads_end);
-                samples.take(t1, &x, |tau| {
-                    hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h)
-                });
+                samples.take(
+                    t1,
+                    &x,
+                    #[inline(always)]
+                    |tau| hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h),
+                );
             }
             loads_start = loads_end;
         }
@@ -1186,11 +1265,17 @@ fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> St
     let h10 = s3 - 2.0 * s2 + s;
     let h01 = -2.0 * s3 + 3.0 * s2;
     let h11 = s3 - s2;
-    std::array::from_fn(|j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j])
+    std::array::from_fn(
+        #[inline(always)]
+        |j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j],
+    )
 }
 
 fn diverged(x: &State) -> Option<Divergence> {
-    if x.iter().any(|v| !v.is_finite()) {
+    if x.iter().any(
+        #[inline(always)]
+        |v| !v.is_finite(),
+    ) {
         Some(Divergence::NonFinite)
     } else if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
         // (|θ| < 1.5 has |cos θ| > 0.07: the library cosine only near the singularity.)
