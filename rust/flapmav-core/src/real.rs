@@ -114,32 +114,33 @@ pub fn build<T: Copy + Default, const N: usize>(f: impl Fn(usize) -> T) -> [T; N
 /// Capacity of [`sin_cos_small_each`]: up to this many angles per call.
 pub const SMALL_EACH_MAX: usize = 16;
 
-/// [`trig::sin_cos_small`] of `x[..n]` (n ≤ [`SMALL_EACH_MAX`]), four lanes at a
-/// time: each value equals the scalar function's bit for bit.
+/// [`trig::sin_cos_small`] of `x[..n]` (n ≤ [`SMALL_EACH_MAX`]) in SIMD lanes:
+/// each value equals the scalar function's bit for bit.
 #[inline(always)]
 pub fn sin_cos_small_each(x: &[f64; SMALL_EACH_MAX], n: usize) -> [(f64, f64); SMALL_EACH_MAX] {
     let mut out = [(0.0, 1.0); SMALL_EACH_MAX];
     // As few series as the count allows, each as wide as it needs: the series
     // is one chain of dependent multiply–adds, so its latency, not its width,
-    // is the cost (two 4-wide chains in a loop cost twice one 8-wide). (Array
-    // literals: built by `from_fn`, the one-vehicle path's series was not vectorised.)
+    // is the cost (two 4-wide chains in a loop cost twice one 8-wide).
     if n <= 4 {
-        let (s, c) = Lanes::<4>([x[0], x[1], x[2], x[3]]).sin_cos_small();
-        for i in 0..4 {
-            out[i] = (s.0[i], c.0[i]);
-        }
+        series_into::<4>(x, &mut out);
     } else if n <= 8 {
-        let (s, c) = Lanes::<8>([x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]]).sin_cos_small();
-        for i in 0..8 {
-            out[i] = (s.0[i], c.0[i]);
-        }
+        series_into::<8>(x, &mut out);
     } else {
-        let (s, c) = Lanes::<16>(*x).sin_cos_small();
-        for i in 0..SMALL_EACH_MAX {
-            out[i] = (s.0[i], c.0[i]);
-        }
+        series_into::<SMALL_EACH_MAX>(x, &mut out);
     }
     out
+}
+
+/// [`trig::sin_cos_small`] of `x[..L]` into `out[..L]`, in one L-wide series.
+#[inline(always)]
+fn series_into<const L: usize>(x: &[f64], out: &mut [(f64, f64)]) {
+    let mut lanes = [0.0; L];
+    lanes.copy_from_slice(&x[..L]);
+    let (s, c) = Lanes(lanes).sin_cos_small();
+    for (o, (s, c)) in out.iter_mut().zip(s.0.into_iter().zip(c.0)) {
+        *o = (s, c);
+    }
 }
 
 /// `L` vehicles' values of one quantity, side by side.
