@@ -2,8 +2,9 @@
 //! changing every wingbeat (the `flapmav bench` workload), on a fixed number
 //! of threads. Prints wingbeats per second (best of the repetitions).
 //!
-//! `cargo run --release -p flapmav-core --example batch_probe -- [vehicles] [beats] [threads] [reps]`
-//! (defaults 1024, 120, 1, 5); `benchmarks/profile.py` runs it under `perf`.
+//! `cargo run --release -p flapmav-core --example batch_probe -- [vehicles] [beats] [threads] [reps] [inputs]`
+//! (defaults 1024, 120, 1, 5, `sine`; `drifting` is `flapmav bench`'s unequal-rate
+//! workload, see `common::drifting_inputs`); `benchmarks/profile.py` runs it under `perf`.
 
 use flapmav_core::limit_cycle::hover_limit_cycle;
 use flapmav_core::{Batch, SimConfig, StrokeRule, VehicleParams};
@@ -19,6 +20,12 @@ fn arg(i: usize, default: usize) -> usize {
 
 fn main() {
     let (n, beats, threads, reps) = (arg(1, 1024), arg(2, 120), arg(3, 1), arg(4, 5));
+    let drifting = match std::env::args().nth(5).as_deref() {
+        None | Some("sine") => false,
+        Some("drifting") => true,
+        Some(other) => panic!("inputs must be `sine` or `drifting`, got {other:?}"),
+    };
+    let sets: Vec<Vec<[f64; 6]>> = (0..4).map(|k| common::drifting_inputs(n, k)).collect();
     let p = VehicleParams::nominal();
     let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
     let mut batch =
@@ -27,8 +34,11 @@ fn main() {
     for _ in 0..reps {
         let t = std::time::Instant::now();
         for k in 0..beats {
-            let inputs = common::inputs(n, k);
-            batch.set_inputs(&inputs).expect("inputs");
+            if drifting {
+                batch.set_inputs(&sets[k % 4]).expect("inputs");
+            } else {
+                batch.set_inputs(&common::inputs(n, k)).expect("inputs");
+            }
             batch.step(1);
         }
         best = best.min(t.elapsed().as_secs_f64());

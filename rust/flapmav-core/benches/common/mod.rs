@@ -24,6 +24,30 @@ pub fn inputs(n: usize, k: usize) -> Vec<[f64; 6]> {
         .collect()
 }
 
+/// `flapmav bench`'s workload with unequal phase rates: four input sets, used
+/// in turn (set k % 4 at wingbeat k), with amplitudes 0.5 + 0.01 N(0, 1) (each
+/// of the four its own) and uRW = −uLW ~ 0.01 N(0, 1). The wings' cycles drift
+/// apart without bound, so their boundaries interleave at every relative phase
+/// (unlike [`inputs`], whose rates average out), and which wing ends an
+/// interval is unpredictable.
+#[allow(dead_code)]
+pub fn drifting_inputs(n: usize, k: usize) -> Vec<[f64; 6]> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64((k % 4) as u64);
+    // Box–Muller: a standard normal from two uniforms.
+    let mut normal = move || {
+        let (a, b): (f64, f64) = (rng.random(), rng.random());
+        (-2.0 * (1.0 - a).ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    };
+    (0..n)
+        .map(|_| {
+            let u = 0.01 * normal();
+            let a: [f64; 4] = std::array::from_fn(|_| 0.5 + 0.01 * normal());
+            [u, -u, a[0], a[1], a[2], a[3]]
+        })
+        .collect()
+}
+
 /// The 120-s thesis mission with the LQI on the nominal vehicle (default
 /// simulator settings, nothing recorded).
 #[allow(dead_code)]
