@@ -8,9 +8,10 @@ resolving the inlined frames with ``addr2line -i``; library calls (libm) are
 listed by symbol. Needs Linux ``perf``, ``addr2line`` and ``readelf``; a VM
 without hardware counters is fine (``cpu-clock`` is a software event).
 
-    python benchmarks/profile.py [vehicles] [beats] [reps] [--detail FUNCTION]
+    python benchmarks/profile.py [vehicles] [beats] [reps] [--detail FUNCTION] [--inputs sine|drifting]
 
-(``--detail split_step`` splits that function's share by the functions it calls.)
+(``--detail split_step`` splits that function's share by the functions it calls;
+``--inputs drifting`` flies ``flapmav bench``'s unequal-rate workload.)
 
 Developer tool, not part of the package or the test suite.
 """
@@ -130,11 +131,16 @@ def main() -> None:
         k = argv.index("--detail")
         detail = argv[k + 1]
         del argv[k : k + 2]
+    inputs = "sine"
+    if "--inputs" in argv:
+        k = argv.index("--inputs")
+        inputs = argv[k + 1]
+        del argv[k : k + 2]
     vehicles, beats, reps = (argv + ["1024", "120", "5"][len(argv) :])[:3]
     build()
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "perf.data"
-        print(record(data, [vehicles, beats, "1", reps]))
+        print(record(data, [vehicles, beats, "1", reps, inputs]))
         own, other = samples(data)
     by = attribute(own, detail)
     total = sum(own.values()) + sum(other.values())
