@@ -39,53 +39,15 @@ impl<const L: usize> AeroCoeffs<Lanes<L>> {
     /// Lane i holds `coeffs(i)`.
     pub fn from_lanes(coeffs: impl Fn(usize) -> AeroCoeffs) -> Self {
         let c: [AeroCoeffs; L] = std::array::from_fn(coeffs);
-        let root = |w: usize, k: usize| {
-            Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.roots_m[w][k],
-            )
-        };
+        let root = |w: usize, k: usize| Lanes::gather(&c, |c| c.roots_m[w][k]);
         Self {
-            k_lift: Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.k_lift,
-            ),
-            k_drag: Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.k_drag,
-            ),
-            x_cp_m: Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.x_cp_m,
-            ),
-            y_cp_m: Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.y_cp_m,
-            ),
-            sin_alpha: Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.sin_alpha,
-            ),
-            cos_alpha: Lanes::gather(
-                &c,
-                #[inline(always)]
-                |c| c.cos_alpha,
-            ),
-            roots_m: std::array::from_fn(
-                #[inline(always)]
-                |w| {
-                    std::array::from_fn(
-                        #[inline(always)]
-                        |k| root(w, k),
-                    )
-                },
-            ),
+            k_lift: Lanes::gather(&c, |c| c.k_lift),
+            k_drag: Lanes::gather(&c, |c| c.k_drag),
+            x_cp_m: Lanes::gather(&c, |c| c.x_cp_m),
+            y_cp_m: Lanes::gather(&c, |c| c.y_cp_m),
+            sin_alpha: Lanes::gather(&c, |c| c.sin_alpha),
+            cos_alpha: Lanes::gather(&c, |c| c.cos_alpha),
+            roots_m: std::array::from_fn(|w| std::array::from_fn(|k| root(w, k))),
         }
     }
 }

@@ -36,41 +36,11 @@ impl<const L: usize> RigidBody<Lanes<L>> {
     pub fn from_lanes(body: impl Fn(usize) -> RigidBody) -> Self {
         let b: [RigidBody; L] = std::array::from_fn(body);
         Self {
-            mass_kg: Lanes::gather(
-                &b,
-                #[inline(always)]
-                |b| b.mass_kg,
-            ),
-            gravity_m_s2: Lanes::gather(
-                &b,
-                #[inline(always)]
-                |b| b.gravity_m_s2,
-            ),
-            inertia_kg_m2: std::array::from_fn(
-                #[inline(always)]
-                |k| {
-                    Lanes::gather(
-                        &b,
-                        #[inline(always)]
-                        |b| b.inertia_kg_m2[k],
-                    )
-                },
-            ),
-            inv_mass: Lanes::gather(
-                &b,
-                #[inline(always)]
-                |b| b.inv_mass,
-            ),
-            inv_inertia: std::array::from_fn(
-                #[inline(always)]
-                |k| {
-                    Lanes::gather(
-                        &b,
-                        #[inline(always)]
-                        |b| b.inv_inertia[k],
-                    )
-                },
-            ),
+            mass_kg: Lanes::gather(&b, |b| b.mass_kg),
+            gravity_m_s2: Lanes::gather(&b, |b| b.gravity_m_s2),
+            inertia_kg_m2: std::array::from_fn(|k| Lanes::gather(&b, |b| b.inertia_kg_m2[k])),
+            inv_mass: Lanes::gather(&b, |b| b.inv_mass),
+            inv_inertia: std::array::from_fn(|k| Lanes::gather(&b, |b| b.inv_inertia[k])),
         }
     }
 }
@@ -84,10 +54,7 @@ impl RigidBody {
             gravity_m_s2: p.gravity_m_s2,
             inertia_kg_m2: j,
             inv_mass: 1.0 / p.mass_kg,
-            inv_inertia: j.map(
-                #[inline(always)]
-                |v| 1.0 / v,
-            ),
+            inv_inertia: j.map(|v| 1.0 / v),
         }
     }
 }

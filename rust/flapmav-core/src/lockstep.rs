@@ -123,24 +123,15 @@ impl Group {
     }
 
     fn lane_x(&self, i: usize) -> State {
-        std::array::from_fn(
-            #[inline(always)]
-            |j| self.x[j].0[i],
-        )
+        std::array::from_fn(|j| self.x[j].0[i])
     }
 
     fn lane_sc(&self, i: usize) -> [(f64, f64); 3] {
-        std::array::from_fn(
-            #[inline(always)]
-            |k| (self.sc[k].0.0[i], self.sc[k].1.0[i]),
-        )
+        std::array::from_fn(|k| (self.sc[k].0.0[i], self.sc[k].1.0[i]))
     }
 
     fn lane_integral(&self, i: usize) -> State {
-        std::array::from_fn(
-            #[inline(always)]
-            |j| self.integral[j].0[i],
-        )
+        std::array::from_fn(|j| self.integral[j].0[i])
     }
 }
 
@@ -161,12 +152,7 @@ pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
 ) {
     for (k, group) in vehicles.chunks_mut(LANES).enumerate() {
         if lockstep_applies(cfg) && group.len() >= MIN_GROUP {
-            advance_group(
-                group,
-                cfg,
-                #[inline(always)]
-                |i, v| until(k * LANES + i, v),
-            );
+            advance_group(group, cfg, |i, v| until(k * LANES + i, v));
         } else {
             for (i, b) in group.iter_mut().enumerate() {
                 let v = b.borrow_mut();

@@ -158,10 +158,7 @@ impl<const L: usize> Lanes<L> {
     /// Lane i holds `field(&items[i])` (gathering one quantity of L structs).
     #[inline]
     pub fn gather<S>(items: &[S; L], field: impl Fn(&S) -> f64) -> Self {
-        Self(std::array::from_fn(
-            #[inline(always)]
-            |i| field(&items[i]),
-        ))
+        Self(std::array::from_fn(|i| field(&items[i])))
     }
 
     /// Whether `pred` holds in any lane (branch-free, so it vectorises).

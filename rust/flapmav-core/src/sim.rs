@@ -154,7 +154,7 @@ pub fn validate_inputs(vehicle: usize, inputs: &[f64; 6]) -> CoreResult<()> {
     const NAMES: [&str; 6] = ["uRW", "uLW", "aRW1", "aLW1", "aRW2", "aLW2"];
     for (k, (&v, name)) in inputs.iter().zip(NAMES).enumerate() {
         let (ok, allowed) = if k < 2 {
-            (v > -1.0 && v < 1.0, "(-1, 1) (#[inline(always)] |u| < 1)")
+            (v > -1.0 && v < 1.0, "(-1, 1) (|u| < 1)")
         } else {
             ((0.0..=1.0).contains(&v), "[0, 1] rad")
         };
@@ -351,12 +351,7 @@ impl Vehicle {
     /// `None` before that wing's first completed cycle.
     pub fn last_cycle_mean(&self, wing: Wing) -> Option<State> {
         let st = &self.wings[wing.index()].stats;
-        (st.last_duration_s > 0.0).then(|| {
-            st.last_integral.map(
-                #[inline(always)]
-                |v| v / st.last_duration_s,
-            )
-        })
+        (st.last_duration_s > 0.0).then(|| st.last_integral.map(|v| v / st.last_duration_s))
     }
 
     /// State at the start of the last completed cycle of `wing` (the current
@@ -436,10 +431,7 @@ impl Vehicle {
         record: &mut Vec<(f64, State)>,
     ) {
         let start = self.begin_advance();
-        let sample_dphi = samples_per_beat.map(
-            #[inline(always)]
-            |s| TAU / f64::from(s.max(1)),
-        );
+        let sample_dphi = samples_per_beat.map(|s| TAU / f64::from(s.max(1)));
         while let Some(iv) = self.plan_interval(cfg, until, start) {
             let sample_taus = match sample_dphi {
                 Some(d) => self.sample_offsets(&iv, d),
@@ -448,10 +440,7 @@ impl Vehicle {
             let t_start = self.time_s;
             let end = self.integrate_interval(cfg, &iv, &sample_taus);
             if self.finish_interval(&iv, end.x, end.sc, &end.integral, until) {
-                record.extend(end.samples.into_iter().map(
-                    #[inline(always)]
-                    |(tau, x)| (t_start + tau, x),
-                ));
+                record.extend(end.samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
             }
         }
     }
@@ -882,10 +871,7 @@ impl Vehicle {
     /// Both wings' cycle-averaged loads summed (averaged fidelity).
     fn averaged_total(&self) -> Loads {
         let (a, b) = (&self.wings[0].averaged, &self.wings[1].averaged);
-        std::array::from_fn(
-            #[inline(always)]
-            |k| a[k] + b[k],
-        )
+        std::array::from_fn(|k| a[k] + b[k])
     }
 
     /// Summed loads at offset `tau` (s) of the current interval, from the formulas
@@ -1265,17 +1251,11 @@ fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> St
     let h10 = s3 - 2.0 * s2 + s;
     let h01 = -2.0 * s3 + 3.0 * s2;
     let h11 = s3 - s2;
-    std::array::from_fn(
-        #[inline(always)]
-        |j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j],
-    )
+    std::array::from_fn(|j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j])
 }
 
 fn diverged(x: &State) -> Option<Divergence> {
-    if x.iter().any(
-        #[inline(always)]
-        |v| !v.is_finite(),
-    ) {
+    if x.iter().any(|v| !v.is_finite()) {
         Some(Divergence::NonFinite)
     } else if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
         // (|θ| < 1.5 has |cos θ| > 0.07: the library cosine only near the singularity.)

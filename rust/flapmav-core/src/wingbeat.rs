@@ -139,10 +139,7 @@ impl PatchTrig {
         let (t1, t2) = (trig.t1, trig.t2);
         let bounds = [0.0, t1, FRAC_PI_2, 1.5 * PI, t2];
         let shift = [0.0, t1, 0.0, t2, 0.0];
-        trig.segment_start = std::array::from_fn(
-            #[inline(always)]
-            |k| (bounds[k] - shift[k]).sin_cos(),
-        );
+        trig.segment_start = std::array::from_fn(|k| (bounds[k] - shift[k]).sin_cos());
         trig
     }
 
@@ -205,10 +202,7 @@ impl CycleShape {
     /// are skipped. λ ≥ 2π maps to the last segment.
     pub fn segment_of(&self, lambda: f64) -> usize {
         (0..SEGMENTS)
-            .find(
-                #[inline(always)]
-                |&i| lambda < self.bounds[i + 1],
-            )
+            .find(|&i| lambda < self.bounds[i + 1])
             .unwrap_or(SEGMENTS - 1)
     }
 
