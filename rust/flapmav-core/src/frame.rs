@@ -267,10 +267,7 @@ fn attitude_of(
             (st, ct),
             (-c0[1] * inv_ct, c0[0] * inv_ct),
         ];
-        let dang: [f64; 3] = build(
-            #[inline(always)]
-            |k| angle_increment(sc[k].0, sc[k].1, sc0[k].0, sc0[k].1),
-        );
+        let dang: [f64; 3] = build(|k| angle_increment(sc[k].0, sc[k].1, sc0[k].0, sc0[k].1));
         (dang, sc)
     };
     let (dang, sc) = if ct_abs > 0.3 {
@@ -280,13 +277,7 @@ fn attitude_of(
         let size = |d: &[f64; 3]| d[0].abs() + d[1].abs() + d[2].abs();
         if size(&b.0) < size(&a.0) { b } else { a }
     };
-    (
-        build(
-            #[inline(always)]
-            |k| x0[3 + k] + dang[k],
-        ),
-        sc,
-    )
+    (build(|k| x0[3 + k] + dang[k]), sc)
 }
 
 /// Rodrigues coefficients, the rotated moments Q M and the body rates
@@ -301,14 +292,8 @@ fn node_rates(
     moments: &[V3; NODES],
     d: &[V3; NODES],
 ) -> ([(f64, f64); NODES], [V3; NODES], [V3; NODES]) {
-    let ab: [(f64, f64); NODES] = build(
-        #[inline(always)]
-        |i| rodrigues(d[i]),
-    );
-    let qm: [V3; NODES] = build(
-        #[inline(always)]
-        |i| rotate(d[i], ab[i], moments[i], false),
-    );
+    let ab: [(f64, f64); NODES] = build(|i| rodrigues(d[i]));
+    let qm: [V3; NODES] = build(|i| rotate(d[i], ab[i], moments[i], false));
     let mut om = [[0.0; 3]; NODES];
     for i in 0..NODES {
         let mut hb = h0;
@@ -338,38 +323,21 @@ pub fn frame_step(
     let j = body.inertia_kg_m2;
     let omega0 = [x0[9], x0[10], x0[11]];
     let h0 = [j[0] * omega0[0], j[1] * omega0[1], j[2] * omega0[2]];
-    let moments: [V3; NODES] = build(
-        #[inline(always)]
-        |i| [j[0] * acc[i][3], j[1] * acc[i][4], j[2] * acc[i][5]],
-    );
+    let moments: [V3; NODES] = build(|i| [j[0] * acc[i][3], j[1] * acc[i][4], j[2] * acc[i][5]]);
     // Predictor: δ(τ) ≈ ω₀ τ + ω̇₀ τ²/2 + W_ω(τ) (gyroscopic ω̇₀, rate impulse W_ω).
     let gyro = cross(omega0, h0);
     let omega_dot = [-gyro[0] / j[0], -gyro[1] / j[1], -gyro[2] / j[2]];
-    let mut d: [V3; NODES] = build(
-        #[inline(always)]
-        |i| {
-            let tau = h * rule.nodes[i];
-            build(
-                #[inline(always)]
-                |k| {
-                    let w: f64 = (0..NODES)
-                        .map(
-                            #[inline(always)]
-                            |m| rule.b[i][m] * acc[m][3 + k],
-                        )
-                        .sum();
-                    omega0[k] * tau + omega_dot[k] * (0.5 * tau * tau) + h * h * w
-                },
-            )
-        },
-    );
+    let mut d: [V3; NODES] = build(|i| {
+        let tau = h * rule.nodes[i];
+        build(|k| {
+            let w: f64 = (0..NODES).map(|m| rule.b[i][m] * acc[m][3 + k]).sum();
+            omega0[k] * tau + omega_dot[k] * (0.5 * tau * tau) + h * h * w
+        })
+    });
     // ω at the nodes from H = J ω₀ + ∫ Q M in B₀, for the current δ.
     for _ in 0..SWEEPS {
         let (_, _, om) = node_rates(rule, h, j, h0, &moments, &d);
-        let rate: [V3; NODES] = build(
-            #[inline(always)]
-            |i| delta_rate(d[i], om[i]),
-        );
+        let rate: [V3; NODES] = build(|i| delta_rate(d[i], om[i]));
         let mut nd = [[0.0; 3]; NODES];
         for i in 0..NODES {
             for m in 0..NODES {
@@ -382,10 +350,7 @@ pub fn frame_step(
         d = nd;
     }
     let (ab, qm, om) = node_rates(rule, h, j, h0, &moments, &d);
-    let qa: [V3; NODES] = build(
-        #[inline(always)]
-        |i| rotate(d[i], ab[i], [acc[i][0], acc[i][1], acc[i][2]], false),
-    );
+    let qa: [V3; NODES] = build(|i| rotate(d[i], ab[i], [acc[i][0], acc[i][1], acc[i][2]], false));
 
     // Step-end rotation, angular momentum, velocity and position in B₀.
     let mut d_end = [0.0; 3];
@@ -416,14 +381,8 @@ pub fn frame_step(
     let dpi_i = mat_vec(&rt0, dpi);
     let (ang, sc_end) = attitude_of(&rt0, d_end, ab_end, x0, sc0);
     // v = R V = Qᵀ (R₀ V), and R₀ V = v₀ + ∫ Q a_v + R₀ g_I h is the B₀ velocity.
-    let g_b0: V3 = build(
-        #[inline(always)]
-        |k| rt0[0][k] * g_i[0],
-    );
-    let v_b0: V3 = build(
-        #[inline(always)]
-        |k| v0[k] + dv[k] + g_b0[k] * h,
-    );
+    let g_b0: V3 = build(|k| rt0[0][k] * g_i[0]);
+    let v_b0: V3 = build(|k| v0[k] + dv[k] + g_b0[k] * h);
     let v_end = rotate(d_end, ab_end, v_b0, true);
     let mut x_end = [0.0; 12];
     for k in 0..3 {
@@ -443,19 +402,9 @@ pub fn frame_step(
         let w = h * rule.weights[i];
         let tau = h * rule.nodes[i];
         let (ang_i, _) = attitude_of(&rt0, d[i], ab[i], x0, sc0);
-        let vb: V3 = build(
-            #[inline(always)]
-            |k| {
-                v0[k]
-                    + g_b0[k] * tau
-                    + h * (0..NODES)
-                        .map(
-                            #[inline(always)]
-                            |m| rule.a[i][m] * qa[m][k],
-                        )
-                        .sum::<f64>()
-            },
-        );
+        let vb: V3 = build(|k| {
+            v0[k] + g_b0[k] * tau + h * (0..NODES).map(|m| rule.a[i][m] * qa[m][k]).sum::<f64>()
+        });
         let v_i = rotate(d[i], ab[i], vb, true);
         for k in 0..3 {
             integral[3 + k] += w * ang_i[k];

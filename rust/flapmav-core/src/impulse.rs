@@ -159,54 +159,27 @@ pub fn split_rk4_step<T: Real>(
     let s_end = impulse_state(&maps, &imp.z_end, &imp.w_end);
     let half_h = h * 0.5;
     let k1 = state_derivative_with(body, x0, &[T::splat(0.0); 6], sc0);
-    let y2: [T; 12] = build(
-        #[inline(always)]
-        |j| half_h.mul_add(k1[j], x0[j]),
-    );
-    let x2: [T; 12] = build(
-        #[inline(always)]
-        |j| y2[j] + s_half[j],
-    );
+    let y2: [T; 12] = build(|j| half_h.mul_add(k1[j], x0[j]));
+    let x2: [T; 12] = build(|j| y2[j] + s_half[j]);
     let k2 = split_rhs(body, &x2, &near_attitude(sc0, x0, &x2), &maps, &imp.z_half);
-    let y3: [T; 12] = build(
-        #[inline(always)]
-        |j| half_h.mul_add(k2[j], x0[j]),
-    );
-    let x3: [T; 12] = build(
-        #[inline(always)]
-        |j| y3[j] + s_half[j],
-    );
+    let y3: [T; 12] = build(|j| half_h.mul_add(k2[j], x0[j]));
+    let x3: [T; 12] = build(|j| y3[j] + s_half[j]);
     let k3 = split_rhs(body, &x3, &near_attitude(sc0, x0, &x3), &maps, &imp.z_half);
-    let y4: [T; 12] = build(
-        #[inline(always)]
-        |j| h.mul_add(k3[j], x0[j]),
-    );
-    let x4: [T; 12] = build(
-        #[inline(always)]
-        |j| y4[j] + s_end[j],
-    );
+    let y4: [T; 12] = build(|j| h.mul_add(k3[j], x0[j]));
+    let x4: [T; 12] = build(|j| y4[j] + s_end[j]);
     let k4 = split_rhs(body, &x4, &near_attitude(sc0, x0, &x4), &maps, &imp.z_end);
     let s_int = impulse_state(&maps, &imp.w_end, &imp.v_end);
     let sixth_h = h / 6.0;
     // (Two builds, same additions: as one, its closure was not inlined into the
     // lane code and ran one component per call.)
-    let k_sum: [T; 12] = build(
-        #[inline(always)]
-        |j| (k2[j] + k3[j]).mul_add(T::splat(2.0), k1[j] + k4[j]),
-    );
-    let x_end = build(
-        #[inline(always)]
-        |j| sixth_h.mul_add(k_sum[j], x0[j]) + s_end[j],
-    );
-    let integral = build(
-        #[inline(always)]
-        |j| {
-            sixth_h.mul_add(
-                (y2[j] + y3[j]).mul_add(T::splat(2.0), x0[j] + y4[j]),
-                s_int[j],
-            )
-        },
-    );
+    let k_sum: [T; 12] = build(|j| (k2[j] + k3[j]).mul_add(T::splat(2.0), k1[j] + k4[j]));
+    let x_end = build(|j| sixth_h.mul_add(k_sum[j], x0[j]) + s_end[j]);
+    let integral = build(|j| {
+        sixth_h.mul_add(
+            (y2[j] + y3[j]).mul_add(T::splat(2.0), x0[j] + y4[j]),
+            s_int[j],
+        )
+    });
     SplitStep {
         x_end,
         integral,

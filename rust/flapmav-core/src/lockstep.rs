@@ -87,15 +87,7 @@ impl Group {
         let h = iv.step_s();
         self.set_state_with(i, v.state(), v.attitude_sc());
         self.h.0[i] = h;
-        let nodes = v.wing_nodes(
-            cfg,
-            iv,
-            crate::impulse::RULE3.nodes.map(
-                #[inline(always)]
-                |c| c * h,
-            ),
-            h,
-        );
+        let nodes = v.wing_nodes(cfg, iv, crate::impulse::RULE3.nodes.map(|c| c * h), h);
         for (lw, w) in self.wings.iter_mut().zip(&nodes) {
             lw.dir.0[i] = w.dir;
             lw.offset.0[i] = w.offset;
@@ -234,24 +226,15 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
         "a group holds 1 to {LANES} vehicles"
     );
     let lane = |i: usize| vehicles[i.min(n - 1)].borrow();
-    let body = RigidBody::<V>::from_lanes(
-        #[inline(always)]
-        |i| *lane(i).body(),
-    );
-    let coeffs = AeroCoeffs::<V>::from_lanes(
-        #[inline(always)]
-        |i| *lane(i).coeffs(),
-    );
+    let body = RigidBody::<V>::from_lanes(|i| *lane(i).body());
+    let coeffs = AeroCoeffs::<V>::from_lanes(|i| *lane(i).coeffs());
     let mut g = Group::new();
     let mut untils = [Until::RightCycles(0); LANES];
     let mut starts = [0u64; LANES];
     let mut plans: [Option<Interval>; LANES] = [None; LANES];
     let mut left = [0u32; LANES];
     // Lanes beyond the group's vehicles idle throughout.
-    let mut done: [bool; LANES] = std::array::from_fn(
-        #[inline(always)]
-        |i| i >= n,
-    );
+    let mut done: [bool; LANES] = std::array::from_fn(|i| i >= n);
     for i in 0..LANES {
         g.idle(i, lane(i).state());
     }
@@ -287,10 +270,7 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
                 }
             }
         }
-        if done.iter().all(
-            #[inline(always)]
-            |&d| d,
-        ) {
+        if done.iter().all(|&d| d) {
             break;
         }
         let loads = wing_node_loads(&coeffs, &mut g.wings);

@@ -10,11 +10,12 @@
 //! version of the lane code it runs in, and identical to the scalar path. The compiler turns the lane loops
 //! into SIMD instructions of whatever width the target offers.
 //!
-//! The hot loop's closures are marked `#[inline(always)]`: a closure the
-//! compiler leaves out of line is built for the baseline target, without the
-//! caller's FMA and vector width, and then calls the library's fused
-//! multiply–add (this halved classic RK4's speed once, and made 16-lane groups
-//! 2.6× slower).
+//! A closure the compiler leaves out of line is built for the baseline target,
+//! without the caller's FMA and vector width, and then calls the library's
+//! fused multiply–add: classic RK4 ran at half speed once for a `let` closure
+//! in its stage loop, and 16-lane groups 2.6× slower. So the hot loop calls
+//! functions marked `#[inline(always)]`, and its few closures are short
+//! arguments of such functions.
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
@@ -164,11 +165,7 @@ impl<const L: usize> Lanes<L> {
     /// Whether `pred` holds in any lane (branch-free, so it vectorises).
     #[inline(always)]
     pub fn any(self, pred: impl Fn(f64) -> bool) -> bool {
-        self.0.iter().fold(
-            false,
-            #[inline(always)]
-            |acc, &v| acc | pred(v),
-        )
+        self.0.iter().fold(false, |acc, &v| acc | pred(v))
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
@@ -194,20 +191,20 @@ macro_rules! lane_op {
             type Output = Self;
             #[inline(always)]
             fn $m(self, o: Self) -> Self {
-                self.zip(o, #[inline(always)] |a, b| a $op b)
+                self.zip(o, |a, b| a $op b)
             }
         }
         impl<const L: usize> $tr<f64> for Lanes<L> {
             type Output = Self;
             #[inline(always)]
             fn $m(self, o: f64) -> Self {
-                self.map(#[inline(always)] |a| a $op o)
+                self.map(|a| a $op o)
             }
         }
         impl<const L: usize> $tra for Lanes<L> {
             #[inline(always)]
             fn $ma(&mut self, o: Self) {
-                *self = self.zip(o, #[inline(always)] |a, b| a $op b);
+                *self = self.zip(o, |a, b| a $op b);
             }
         }
     };
@@ -219,52 +216,35 @@ impl<const L: usize> Mul for Lanes<L> {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
-        self.zip(
-            o,
-            #[inline(always)]
-            |a, b| a * b,
-        )
+        self.zip(o, |a, b| a * b)
     }
 }
 impl<const L: usize> Mul<f64> for Lanes<L> {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: f64) -> Self {
-        self.map(
-            #[inline(always)]
-            |a| a * o,
-        )
+        self.map(|a| a * o)
     }
 }
 impl<const L: usize> Div for Lanes<L> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: Self) -> Self {
-        self.zip(
-            o,
-            #[inline(always)]
-            |a, b| a / b,
-        )
+        self.zip(o, |a, b| a / b)
     }
 }
 impl<const L: usize> Div<f64> for Lanes<L> {
     type Output = Self;
     #[inline(always)]
     fn div(self, o: f64) -> Self {
-        self.map(
-            #[inline(always)]
-            |a| a / o,
-        )
+        self.map(|a| a / o)
     }
 }
 impl<const L: usize> Neg for Lanes<L> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
-        self.map(
-            #[inline(always)]
-            |a| -a,
-        )
+        self.map(|a| -a)
     }
 }
 
@@ -300,10 +280,7 @@ impl<const L: usize> Real for Lanes<L> {
             c = c.mul_add(x2, Self::splat(trig::COS_TAYLOR[k]));
         }
         let mut s = self * p;
-        if self.any(
-            #[inline(always)]
-            |x| x.abs() > trig::SMALL_ARG_MAX,
-        ) {
+        if self.any(|x| x.abs() > trig::SMALL_ARG_MAX) {
             for i in 0..L {
                 if self.0[i].abs() > trig::SMALL_ARG_MAX {
                     (s.0[i], c.0[i]) = trig::sin_cos_small(self.0[i]);
@@ -318,10 +295,7 @@ impl<const L: usize> Real for Lanes<L> {
         let (sd, cd) = trig::near_series(delta);
         let mut s = sin_a.mul_add(cd, cos_a * sd);
         let mut c = cos_a.mul_add(cd, -(sin_a * sd));
-        if delta.any(
-            #[inline(always)]
-            |d| d.abs() > trig::NEAR_MAX,
-        ) {
+        if delta.any(|d| d.abs() > trig::NEAR_MAX) {
             for i in 0..L {
                 if delta.0[i].abs() > trig::NEAR_MAX {
                     (s.0[i], c.0[i]) =

@@ -511,12 +511,7 @@ impl Vehicle {
         match until {
             Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => return None,
             Until::Time(t_end) if self.time_s >= t_end => return None,
-            Until::NextCycleStart
-                if self.last_wrapped.iter().any(
-                    #[inline(always)]
-                    |&w| w,
-                ) =>
-            {
+            Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => {
                 return None;
             }
             _ => {}
@@ -547,10 +542,7 @@ impl Vehicle {
         assert!(
             dt > 0.0,
             "interval planning made no progress: phases {:?}, segments {seg:?}, next boundaries {next:?}",
-            self.wings.map(
-                #[inline(always)]
-                |w| w.phase_rad
-            )
+            self.wings.map(|w| w.phase_rad)
         );
         let mut hits_end = false;
         if let Until::Time(t_end) = until {
@@ -720,25 +712,13 @@ impl Vehicle {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let rule = &frame::GAUSS5;
-        let mut node = NodeLoads::new(
-            self,
-            cfg,
-            iv,
-            rule.nodes.map(
-                #[inline(always)]
-                |c| c * h,
-            ),
-            h,
-        );
+        let mut node = NodeLoads::new(self, cfg, iv, rule.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
         let mut sc = self.attitude_sc;
         for i in 0..n {
             let t0 = f64::from(i) * h;
-            let acc = node.next(&self.coeffs).map(
-                #[inline(always)]
-                |l| self.body.accelerations(&l),
-            );
+            let acc = node.next(&self.coeffs).map(|l| self.body.accelerations(&l));
             let (x_old, sc_old) = (x, sc);
             let step = frame::frame_step(&self.body, &x, &sc, h, &acc);
             (x, sc) = (step.x_end, step.sc_end);
@@ -747,22 +727,14 @@ impl Vehicle {
             }
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
-                samples.take(
-                    t1,
-                    &x,
-                    #[inline(always)]
-                    |tau| {
-                        let hs = tau - t0;
-                        let acc_s = rule.nodes.map(
-                            #[inline(always)]
-                            |c| {
-                                self.body
-                                    .accelerations(&self.loads_at(cfg, iv, t0 + c * hs))
-                            },
-                        );
-                        frame::frame_step(&self.body, &x_old, &sc_old, hs, &acc_s).x_end
-                    },
-                );
+                samples.take(t1, &x, |tau| {
+                    let hs = tau - t0;
+                    let acc_s = rule.nodes.map(|c| {
+                        self.body
+                            .accelerations(&self.loads_at(cfg, iv, t0 + c * hs))
+                    });
+                    frame::frame_step(&self.body, &x_old, &sc_old, hs, &acc_s).x_end
+                });
             }
         }
         IntervalEnd {
@@ -785,16 +757,7 @@ impl Vehicle {
     ) -> IntervalEnd {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
-        let mut node = NodeLoads::new(
-            self,
-            cfg,
-            iv,
-            RULE3.nodes.map(
-                #[inline(always)]
-                |c| c * h,
-            ),
-            h,
-        );
+        let mut node = NodeLoads::new(self, cfg, iv, RULE3.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
         let mut sc = self.attitude_sc;
@@ -806,25 +769,14 @@ impl Vehicle {
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
                 let s_end = impulse_state(&step.maps, &imp.z_end, &imp.w_end);
-                let y_end: State = std::array::from_fn(
-                    #[inline(always)]
-                    |j| x[j] - s_end[j],
-                );
+                let y_end: State = std::array::from_fn(|j| x[j] - s_end[j]);
                 let f1 = split_rate_end(&self.body, &x, &sc, &step.maps, &imp);
-                samples.take(
-                    t1,
-                    &x,
-                    #[inline(always)]
-                    |tau| {
-                        let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
-                        let (z, w) = self.impulses_between(cfg, iv, t0, tau);
-                        let s_tau = impulse_state(&step.maps, &z, &w);
-                        std::array::from_fn(
-                            #[inline(always)]
-                            |j| y[j] + s_tau[j],
-                        )
-                    },
-                );
+                samples.take(t1, &x, |tau| {
+                    let y = hermite(&x_old, &step.y_rate_start, &y_end, &f1, h, (tau - t0) / h);
+                    let (z, w) = self.impulses_between(cfg, iv, t0, tau);
+                    let s_tau = impulse_state(&step.maps, &z, &w);
+                    std::array::from_fn(|j| y[j] + s_tau[j])
+                });
             }
         }
         IntervalEnd {
@@ -931,22 +883,13 @@ impl Vehicle {
             // the compiler left one out of line, it was built without FMA and called
             // the library's fused multiply–add, and RK4 ran at half speed.)
             let k1 = state_derivative_with(&self.body, &x, &loads_start, &sc);
-            let x2: State = build(
-                #[inline(always)]
-                |j| x[j] + 0.5 * h * k1[j],
-            );
+            let x2: State = build(|j| x[j] + 0.5 * h * k1[j]);
             let k2 =
                 state_derivative_with(&self.body, &x2, &loads_mid, &near_attitude(&sc, &x, &x2));
-            let x3: State = build(
-                #[inline(always)]
-                |j| x[j] + 0.5 * h * k2[j],
-            );
+            let x3: State = build(|j| x[j] + 0.5 * h * k2[j]);
             let k3 =
                 state_derivative_with(&self.body, &x3, &loads_mid, &near_attitude(&sc, &x, &x3));
-            let x4: State = build(
-                #[inline(always)]
-                |j| x[j] + h * k3[j],
-            );
+            let x4: State = build(|j| x[j] + h * k3[j]);
             let k4 =
                 state_derivative_with(&self.body, &x4, &loads_end, &near_attitude(&sc, &x, &x4));
             let x_old = x;
@@ -955,19 +898,13 @@ impl Vehicle {
                 integral[j] += h / 6.0 * (x[j] + 2.0 * x2[j] + 2.0 * x3[j] + x4[j]);
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
-            sc = build(
-                #[inline(always)]
-                |k| sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k]),
-            );
+            sc = build(|k| sin_cos_near(sc[k].0, sc[k].1, x_old[3 + k], x[3 + k] - x_old[3 + k]));
             let t1 = if i + 1 == n { dt } else { t0 + h };
             if samples.due(t1) {
                 let f1 = state_derivative(&self.body, &x, &loads_end);
-                samples.take(
-                    t1,
-                    &x,
-                    #[inline(always)]
-                    |tau| hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h),
-                );
+                samples.take(t1, &x, |tau| {
+                    hermite(&x_old, &k1, &x, &f1, h, (tau - t0) / h)
+                });
             }
             loads_start = loads_end;
         }
