@@ -511,9 +511,7 @@ impl Vehicle {
         match until {
             Until::RightCycles(k) if self.wings[0].cycles - start_cycles >= k => return None,
             Until::Time(t_end) if self.time_s >= t_end => return None,
-            Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => {
-                return None;
-            }
+            Until::NextCycleStart if self.last_wrapped.iter().any(|&w| w) => return None,
             _ => {}
         }
         for w in 0..2 {
