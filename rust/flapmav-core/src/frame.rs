@@ -55,7 +55,7 @@ pub struct NodeRule {
     pub b: [[f64; NODES]; NODES],
 }
 
-/// The rule (40-digit values rounded to 17 digits; `rule_is_exact_on_polynomials` checks them).
+/// The 5-point rule (40-digit values rounded to 17 digits; `rule_is_exact_on_polynomials` checks them).
 #[allow(clippy::excessive_precision)] // (17 significant digits, as computed)
 pub const GAUSS5: NodeRule = NodeRule {
     nodes: [
@@ -173,16 +173,22 @@ fn cross(a: V3, b: V3) -> V3 {
 fn rodrigues(d: V3) -> (f64, f64) {
     let n2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     if n2 < 1e-2 {
-        // Series to |δ|¹⁰ (remainder < 1e-17 for |δ| < 0.1).
-        let a = 1.0
-            - n2 / 6.0
-                * (1.0 - n2 / 20.0 * (1.0 - n2 / 42.0 * (1.0 - n2 / 72.0 * (1.0 - n2 / 110.0))));
-        let b = 0.5
-            * (1.0
-                - n2 / 12.0
-                    * (1.0
-                        - n2 / 30.0 * (1.0 - n2 / 56.0 * (1.0 - n2 / 90.0 * (1.0 - n2 / 132.0)))));
-        (a, b)
+        // Taylor series in |δ|² to |δ|⁸ (remainder < 3e-18 for |δ| < 0.1; a
+        // step turns by ~1e-3 rad at hover), reciprocal factorials as constants:
+        // the divisions were the step's longest dependency chain.
+        const A: [f64; 5] = [1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
+        const B: [f64; 5] = [
+            0.5,
+            -1.0 / 24.0,
+            1.0 / 720.0,
+            -1.0 / 40_320.0,
+            1.0 / 3_628_800.0,
+        ];
+        #[inline(always)]
+        fn horner(c: &[f64; 5], x: f64) -> f64 {
+            (((c[4] * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0]
+        }
+        (horner(&A, n2), horner(&B, n2))
     } else {
         let n = n2.sqrt();
         (n.sin() / n, (1.0 - n.cos()) / n2)
@@ -208,9 +214,9 @@ fn delta_rate(d: V3, w: V3) -> V3 {
     let c1 = cross(d, w);
     let c2 = cross(d, c1);
     [
-        w[0] + 0.5 * c1[0] + c2[0] / 12.0,
-        w[1] + 0.5 * c1[1] + c2[1] / 12.0,
-        w[2] + 0.5 * c1[2] + c2[2] / 12.0,
+        w[0] + 0.5 * c1[0] + c2[0] * (1.0 / 12.0),
+        w[1] + 0.5 * c1[1] + c2[1] * (1.0 / 12.0),
+        w[2] + 0.5 * c1[2] + c2[2] * (1.0 / 12.0),
     ]
 }
 
@@ -259,7 +265,7 @@ fn attitude_of(
     // branch with the smaller change, so a pitch through ±π/2 continues as θ > π/2
     // (as RK4 on the Euler rates does) instead of jumping.
     let st = c0[2];
-    let ct_abs = c0[0].hypot(c0[1]);
+    let ct_abs = (c0[0] * c0[0] + c0[1] * c0[1]).sqrt(); // (a unit vector's: no overflow)
     let branch = |ct: f64| {
         let inv_ct = 1.0 / ct;
         let sc = [
@@ -285,9 +291,8 @@ fn attitude_of(
 #[inline(always)]
 #[allow(clippy::type_complexity)]
 fn node_rates(
-    rule: &NodeRule,
-    h: f64,
-    j: V3,
+    ha: &[[f64; NODES]; NODES],
+    inv_j: V3,
     h0: V3,
     moments: &[V3; NODES],
     d: &[V3; NODES],
@@ -298,35 +303,46 @@ fn node_rates(
     for i in 0..NODES {
         let mut hb = h0;
         for m in 0..NODES {
-            let a = h * rule.a[i][m];
             for k in 0..3 {
-                hb[k] += a * qm[m][k];
+                hb[k] += ha[i][m] * qm[m][k];
             }
         }
         let hb = rotate(d[i], ab[i], hb, true);
-        om[i] = [hb[0] / j[0], hb[1] / j[1], hb[2] / j[2]];
+        om[i] = [hb[0] * inv_j[0], hb[1] * inv_j[1], hb[2] * inv_j[2]];
     }
     (ab, qm, om)
 }
 
 /// One frame-split step of length `h` from `x0` (attitude trig `sc0`) under the
-/// body accelerations `acc` = [F/m, J⁻¹M] at the rule's nodes. Eq. (5.1)–(5.3).
+/// body accelerations `acc` = [F/m, J⁻¹M] at the rule's nodes, with `sweeps`
+/// collocation sweeps for the rotation ([`SWEEPS`] on full steps). Eq. (5.1)–(5.3).
 #[inline(always)]
 pub fn frame_step(
     body: &RigidBody,
     x0: &State,
     sc0: &[(f64, f64); 3],
     h: f64,
+    sweeps: usize,
     acc: &[[f64; 6]; NODES],
 ) -> FrameStep {
     let rule = &GAUSS5;
     let j = body.inertia_kg_m2;
+    let inv_j = j.map(|v| 1.0 / v);
+    // h · (integration matrix), shared by every sweep.
+    let mut ha = [[0.0; NODES]; NODES];
+    for (row, a) in ha.iter_mut().zip(&rule.a) {
+        *row = a.map(|v| h * v);
+    }
     let omega0 = [x0[9], x0[10], x0[11]];
     let h0 = [j[0] * omega0[0], j[1] * omega0[1], j[2] * omega0[2]];
     let moments: [V3; NODES] = build(|i| [j[0] * acc[i][3], j[1] * acc[i][4], j[2] * acc[i][5]]);
     // Predictor: δ(τ) ≈ ω₀ τ + ω̇₀ τ²/2 + W_ω(τ) (gyroscopic ω̇₀, rate impulse W_ω).
     let gyro = cross(omega0, h0);
-    let omega_dot = [-gyro[0] / j[0], -gyro[1] / j[1], -gyro[2] / j[2]];
+    let omega_dot = [
+        -gyro[0] * inv_j[0],
+        -gyro[1] * inv_j[1],
+        -gyro[2] * inv_j[2],
+    ];
     let mut d: [V3; NODES] = build(|i| {
         let tau = h * rule.nodes[i];
         build(|k| {
@@ -335,21 +351,20 @@ pub fn frame_step(
         })
     });
     // ω at the nodes from H = J ω₀ + ∫ Q M in B₀, for the current δ.
-    for _ in 0..SWEEPS {
-        let (_, _, om) = node_rates(rule, h, j, h0, &moments, &d);
+    for _ in 0..sweeps {
+        let (_, _, om) = node_rates(&ha, inv_j, h0, &moments, &d);
         let rate: [V3; NODES] = build(|i| delta_rate(d[i], om[i]));
         let mut nd = [[0.0; 3]; NODES];
         for i in 0..NODES {
             for m in 0..NODES {
-                let a = h * rule.a[i][m];
                 for k in 0..3 {
-                    nd[i][k] += a * rate[m][k];
+                    nd[i][k] += ha[i][m] * rate[m][k];
                 }
             }
         }
         d = nd;
     }
-    let (ab, qm, om) = node_rates(rule, h, j, h0, &moments, &d);
+    let (ab, qm, om) = node_rates(&ha, inv_j, h0, &moments, &d);
     let qa: [V3; NODES] = build(|i| rotate(d[i], ab[i], [acc[i][0], acc[i][1], acc[i][2]], false));
 
     // Step-end rotation, angular momentum, velocity and position in B₀.
@@ -389,7 +404,7 @@ pub fn frame_step(
         x_end[k] = x0[k] + v0_i[k] * h + g_i[k] * (0.5 * h * h) + dp_i[k];
         x_end[3 + k] = ang[k];
         x_end[6 + k] = v_end[k];
-        x_end[9 + k] = hb[k] / j[k];
+        x_end[9 + k] = hb[k] * inv_j[k];
     }
 
     // ∫x: position from the rotated-load quadrature (third impulse); attitude, velocity and rates by the Gauss rule at the
@@ -459,7 +474,7 @@ mod tests {
         let x0: State = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 3.0, 0.0, 0.0];
         let sc0 = attitude_sin_cos(&x0);
         let h = 1e-3;
-        let s = frame_step(&body, &x0, &sc0, h, &[[0.0; 6]; NODES]);
+        let s = frame_step(&body, &x0, &sc0, h, SWEEPS, &[[0.0; 6]; NODES]);
         // Roll spin: φ = 3 h, rates unchanged; u along body x = inertial x, free fall.
         assert!((s.x_end[3] - 3.0 * h).abs() < 1e-16);
         assert!((s.x_end[9] - 3.0).abs() < 1e-15 && s.x_end[10] == 0.0 && s.x_end[11] == 0.0);

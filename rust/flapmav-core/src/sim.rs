@@ -710,6 +710,12 @@ impl Vehicle {
         let mut samples = Samples::new(sample_taus);
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let rule = &frame::GAUSS5;
+        // One collocation sweep where a short step turns the body by < 1e-3 rad
+        // (patches and slivers at flight rates; the 120-s mission has more such
+        // steps than full ones): it changes the trajectory by < 1e-12 relative.
+        let w = &self.state[9..12];
+        let turn = (w[0].abs() + w[1].abs() + w[2].abs()) * dt;
+        let sweeps = if iv.is_short() && turn < 1e-3 { 1 } else { frame::SWEEPS };
         let mut node = NodeLoads::new(self, cfg, iv, rule.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
@@ -718,7 +724,7 @@ impl Vehicle {
             let t0 = f64::from(i) * h;
             let acc = node.next(&self.coeffs).map(|l| self.body.accelerations(&l));
             let (x_old, sc_old) = (x, sc);
-            let step = frame::frame_step(&self.body, &x, &sc, h, &acc);
+            let step = frame::frame_step(&self.body, &x, &sc, h, sweeps, &acc);
             (x, sc) = (step.x_end, step.sc_end);
             for (a, v) in integral.iter_mut().zip(&step.integral) {
                 *a += v;
@@ -731,7 +737,7 @@ impl Vehicle {
                         self.body
                             .accelerations(&self.loads_at(cfg, iv, t0 + c * hs))
                     });
-                    frame::frame_step(&self.body, &x_old, &sc_old, hs, &acc_s).x_end
+                    frame::frame_step(&self.body, &x_old, &sc_old, hs, sweeps, &acc_s).x_end
                 });
             }
         }
@@ -954,6 +960,12 @@ impl Interval {
     #[inline]
     pub(crate) fn step_s(&self) -> f64 {
         self.dt / f64::from(self.n)
+    }
+
+    /// One step of at most a twentieth of the faster wing's period (a patch,
+    /// or a sliver between the two wings' boundaries).
+    pub(crate) fn is_short(&self) -> bool {
+        self.n == 1 && self.dt * self.omega[0].max(self.omega[1]) <= TAU / 20.0
     }
 }
 
