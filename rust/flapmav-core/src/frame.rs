@@ -190,8 +190,10 @@ fn rodrigues(d: V3) -> (f64, f64) {
         }
         (horner(&A, n2), horner(&B, n2))
     } else {
+        // Half-angle forms: 1 − cos |δ| would cancel.
         let n = n2.sqrt();
-        (n.sin() / n, (1.0 - n.cos()) / n2)
+        let (s, c) = (0.5 * n).sin_cos();
+        (2.0 * s * c / n, 2.0 * s * s / n2)
     }
 }
 
@@ -437,6 +439,72 @@ pub fn frame_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The series branch of [`rodrigues`] equals the closed form to round-off
+    /// on both sides of its switch-over, and is exact at δ = 0.
+    #[test]
+    fn rodrigues_series_matches_closed_form() {
+        assert_eq!(rodrigues([0.0; 3]), (1.0, 0.5));
+        for n in [1e-4, 1e-3, 0.01, 0.05, 0.0999, 0.1001, 0.3] {
+            let d = [0.6 * n, -0.8 * n, 0.0];
+            let (a, b) = rodrigues(d);
+            let (sa, sb) = (n.sin() / n, 2.0 * (0.5 * n).sin().powi(2) / (n * n));
+            assert!(
+                (a - sa).abs() < 4e-16 && (b - sb).abs() < 4e-16,
+                "|δ| = {n}: {a} {b} vs {sa} {sb}"
+            );
+        }
+    }
+
+    /// One collocation sweep where a step turns the body by < 1e-3 rad (the
+    /// short steps of `Vehicle`'s frame split) agrees with the full two to
+    /// round-off: hover-like rates and loads, a step of 1/20 of a beat.
+    #[test]
+    fn one_sweep_suffices_on_short_slow_steps() {
+        use crate::dynamics::attitude_sin_cos;
+        use crate::params::VehicleParams;
+        let body = RigidBody::new(&VehicleParams::nominal());
+        let x0: State = [
+            0.01, 0.0, 0.0, 0.02, 0.01, -0.01, 0.05, 0.01, -0.02, 1.0, -0.95, 0.8,
+        ];
+        let sc0 = attitude_sin_cos(&x0);
+        let h = 1.0 / (241.0 * 20.0);
+        let acc: [[f64; 6]; NODES] = build(|i| {
+            let c = GAUSS5.nodes[i];
+            [
+                9.8 + 3.0 * c,
+                0.4 - c,
+                2.0 * c * c,
+                50.0 * c,
+                -300.0 + 600.0 * c,
+                80.0 * c * c,
+            ]
+        });
+        let one = frame_step(&body, &x0, &sc0, h, 1, &acc);
+        let two = frame_step(&body, &x0, &sc0, h, SWEEPS, &acc);
+        // End state to round-off (1e-14); the step mean (from the node values, which
+        // converge one order later than the end) to < 1e-13.
+        for k in 0..12 {
+            let scale = x0[k].abs().max(1.0);
+            let de = (one.x_end[k] - two.x_end[k]).abs() / scale;
+            let di = (one.integral[k] - two.integral[k]).abs() / (scale * h);
+            assert!(
+                de <= 1e-14 && di <= 1e-13,
+                "component {k}: end {de:e}, mean {di:e}"
+            );
+        }
+        // (while on a full step of a fast tumble, ~0.03 rad, one sweep is
+        // 2e-10 off: the reason full steps keep two)
+        let mut fast = x0;
+        fast[9..12].copy_from_slice(&[30.0, -20.0, 25.0]);
+        let (h6, sc) = (1.0 / (241.0 * 6.0), attitude_sin_cos(&fast));
+        let one = frame_step(&body, &fast, &sc, h6, 1, &acc);
+        let two = frame_step(&body, &fast, &sc, h6, SWEEPS, &acc);
+        let gap = (0..6)
+            .map(|k| (one.x_end[3 + k] - two.x_end[3 + k]).abs())
+            .fold(0.0, f64::max);
+        assert!(gap > 1e-11, "{gap:e}");
+    }
 
     /// The weights and matrices integrate polynomials of the stated degrees exactly.
     #[test]

@@ -715,7 +715,11 @@ impl Vehicle {
         // steps than full ones): it changes the trajectory by < 1e-12 relative.
         let w = &self.state[9..12];
         let turn = (w[0].abs() + w[1].abs() + w[2].abs()) * dt;
-        let sweeps = if iv.is_short() && turn < 1e-3 { 1 } else { frame::SWEEPS };
+        let sweeps = if iv.is_short() && turn < 1e-3 {
+            1
+        } else {
+            frame::SWEEPS
+        };
         let mut node = NodeLoads::new(self, cfg, iv, rule.nodes.map(|c| c * h), h);
         let mut x = self.state;
         let mut integral = [0.0; 12];
