@@ -34,8 +34,9 @@ use crate::real::build;
 /// Gauss–Legendre nodes per step.
 pub const NODES: usize = 5;
 
-/// Collocation sweeps for δ at the nodes (2: converged in the tumble test, a
-/// third changes the attitude by < 3e-9 rad; 1 leaves ~2e-6 rad there).
+/// Collocation sweeps for δ at the nodes of a full step (2: converged in the
+/// tumble test, a third changes the attitude by < 3e-9 rad; 1 leaves ~2e-6 rad
+/// there). A short step that turns the body by < 1e-3 rad needs one.
 pub const SWEEPS: usize = 2;
 
 type V3 = [f64; 3];
