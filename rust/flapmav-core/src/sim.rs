@@ -711,8 +711,8 @@ impl Vehicle {
         let (dt, n, h) = (iv.dt, iv.n, iv.step_s());
         let rule = &frame::GAUSS5;
         // One collocation sweep where a short step turns the body by < 1e-3 rad
-        // (patches and slivers at flight rates; the 120-s mission has more such
-        // steps than full ones): it changes the trajectory by < 1e-12 relative.
+        // (patches and slivers at flight rates, about half the 120-s mission's
+        // steps): it changes the trajectory by < 1e-12 relative.
         let w = &self.state[9..12];
         let turn = (w[0].abs() + w[1].abs() + w[2].abs()) * dt;
         let sweeps = if iv.is_short() && turn < 1e-3 {
