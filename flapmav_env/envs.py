@@ -513,6 +513,27 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         return render_frame(np.asarray(self._trail), self._info)
 
 
+def _seed_list(seed: Any, num_envs: int) -> list[int | None]:
+    """A per-env seed list: `num_envs` entries, each a non-negative integer or None."""
+    try:
+        entries = list(seed)
+    except TypeError:
+        raise InvalidConfigError(
+            f"`seed` must be an integer, a list of {num_envs} integers or None, or None; got {seed!r}"
+        ) from None
+    if len(entries) != num_envs:
+        raise InvalidConfigError(f"`seed` list must have {num_envs} entries, got {len(entries)}")
+    out: list[int | None] = []
+    for i, s in enumerate(entries):
+        if s is None:
+            out.append(None)
+        elif isinstance(s, int | np.integer) and not isinstance(s, bool) and s >= 0:
+            out.append(int(s))
+        else:
+            raise InvalidConfigError(f"`seed[{i}]` must be a non-negative integer or None, got {s!r}")
+    return out
+
+
 class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """N episodes of a FlapMAV task stepped in one Rust call (no Python loop over envs).
 
@@ -565,16 +586,20 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         _check_options(options)
+        first = not hasattr(self, "_seeded")
         if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs if not hasattr(self, "_seeded") else []
-        elif isinstance(seed, int | np.integer):
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(self.num_envs)]
+            # The vector env's own generator, as Gymnasium's VectorEnv.reset seeds it.
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         else:
-            if len(seed) != self.num_envs:
-                raise InvalidConfigError(f"`seed` list must have {self.num_envs} entries, got {len(seed)}")
-            seeds = list(seed)
+            seeds = _seed_list(seed, self.num_envs)
         for i, s in enumerate(seeds):
-            self.driver.seed(i, s)
+            # A None entry keeps env i's stream going, as a single env's reset() does
+            # (only the first reset starts it from fresh entropy).
+            if s is not None or first:
+                self.driver.seed(i, s)
         self._seeded = True
         idx = list(range(self.num_envs))
         rep = self.driver.reset(idx)

@@ -12,7 +12,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import flapmav_env
 from flapmav_env import LQIPolicy, Randomization, errors
-from flapmav_env.envs import FlapMAVEnv
+from flapmav_env.envs import FlapMAVEnv, FlapMAVVectorEnv
+from flapmav_env.errors import InvalidConfigError
 from flapmav_env.render import plot_episode
 
 IDS = ["FlapMAV-Hover-v0", "FlapMAV-Track-v0", "FlapMAV-Mission-v0"]
@@ -373,3 +374,28 @@ def test_the_drawn_vehicle_is_the_one_flown() -> None:
     u, a = steady[1.2][:2].mean(), steady[1.2][2:].mean()
     assert abs(steady[1.0][2:].mean() - 0.5) < 1e-3 and abs(steady[1.0][:2].mean()) < 1e-3
     assert (1 + u) * a == pytest.approx(0.5 * np.sqrt(1.2), rel=2e-3), (u, a)
+
+
+def test_vector_seed_list_none_entries_continue_their_streams() -> None:
+    """A None entry of a seed list keeps that env's stream going (as a single env's
+    reset() does), so the call repeats bit for bit; NumPy integers are accepted, and
+    a scalar seed also seeds the vector env's own generator (Gymnasium's VectorEnv)."""
+
+    def run() -> tuple[np.ndarray, float]:
+        venv = FlapMAVVectorEnv(2, randomize="default", duration_s=0.02)
+        venv.reset(seed=[0, np.int64(1)])
+        obs, info = venv.reset(seed=[5, None])
+        return obs, info["draw"][1]["params"]["mass_kg"]
+
+    (o1, m1), (o2, m2) = run(), run()
+    assert np.array_equal(o1, o2) and m1 == m2
+    single = gym.make("FlapMAV-Hover-v0", randomize="default", duration_s=0.02)
+    single.reset(seed=1)
+    so, sinfo = single.reset()
+    assert np.array_equal(o1[1], so) and m1 == sinfo["draw"]["params"]["mass_kg"]
+    venv = FlapMAVVectorEnv(2)
+    venv.reset(seed=3)
+    assert venv.np_random_seed == 3
+    for bad in ([1, -2], [1, 2.5], [1, True], [1], 1.5):
+        with pytest.raises(InvalidConfigError, match="seed"):
+            venv.reset(seed=bad)  # type: ignore[arg-type]

@@ -172,6 +172,12 @@ def test_config_validation() -> None:
         TrainConfig(num_envs="8")  # type: ignore[arg-type]
     with pytest.raises(InvalidConfigError, match=r"mission_envs.*\[0, num_envs - 1 = 7\]"):
         TrainConfig(num_envs=8, mission_envs=8)
+    # A None seed would let SB3 and torch draw from global entropy: refused.
+    for bad_seed in (None, -1, 1.5, True, 2**32):
+        with pytest.raises(InvalidConfigError, match=r"`seed` must be an integer in \[0, 2\*\*32 - 1\]"):
+            TrainConfig.from_dict({"seed": bad_seed})
+    with pytest.raises(InvalidConfigError, match="eval_seed"):
+        TrainConfig(eval_seed=None)  # type: ignore[arg-type]
 
 
 def test_selection_rules_on_synthetic_validations() -> None:

@@ -120,6 +120,11 @@ class TrainConfig:
             v = getattr(self, name)
             if not positive_int(v):
                 raise InvalidConfigError(f"`{name}` must be a positive integer, got {v!r}")
+        for name in ("seed", "eval_seed"):
+            # Required: a None seed would let SB3 and torch draw from global entropy.
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32):
+                raise InvalidConfigError(f"`{name}` must be an integer in [0, 2**32 - 1], got {v!r}")
         if not isinstance(self.extra_eval_sets, tuple | list):
             raise InvalidConfigError(
                 f"`extra_eval_sets` must be a list of [seed, draws] pairs, got {self.extra_eval_sets!r}"
