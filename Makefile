@@ -1,4 +1,4 @@
-# One place for the project's commands. `make demo` and `make test` are the
+# One place for the project's commands. `make report` and `make test` are the
 # README's two fresh-machine commands; both set up the environment first.
 SHELL := /bin/bash
 VENV ?= .venv

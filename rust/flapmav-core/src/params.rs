@@ -1,4 +1,4 @@
-//! Vehicle parameters (Table 7.1 plus the defaults pinned in `model-notes.md`)
+//! Vehicle parameters (Table 7.1 plus the defaults pinned in `docs/model-notes.md`)
 //! and the quantities derived from them.
 //!
 //! Every field is SI with its unit in the name, except `alpha_deg`: Eq. (2.3)
