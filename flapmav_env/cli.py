@@ -109,10 +109,23 @@ def _mission(args: argparse.Namespace) -> int:
     return 0
 
 
+def _writable_dir(out: str) -> None:
+    """Create the output directory `out`, or say clearly why it cannot be."""
+    try:
+        Path(out).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InvalidConfigError(
+            f"--out {out!r}: cannot create the output directory ({e.strerror})"
+        ) from None
+    if not os.access(out, os.W_OK):
+        raise InvalidConfigError(f"--out {out!r}: the output directory is not writable")
+
+
 def _figures(args: argparse.Namespace) -> int:
     from flapmav_env.figures import thesis_figures
 
     opts = _flight_options(args)
+    _writable_dir(args.out)
     for path in thesis_figures(args.out, **opts):
         print(path)
     return 0
@@ -152,12 +165,24 @@ def _train(args: argparse.Namespace) -> int:
 
     overrides: dict[str, object] = {}
     if args.config:
-        overrides.update(_json.loads(_config_path(args.config).read_text()))
+        path = _config_path(args.config)
+        try:
+            loaded = _json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, _json.JSONDecodeError) as e:
+            raise InvalidConfigError(f"--config {str(path)!r} is not a readable JSON file: {e}") from None
+        if not isinstance(loaded, dict):
+            raise InvalidConfigError(
+                f"--config {str(path)!r} must hold a JSON object of options, got {type(loaded).__name__}"
+            )
+        overrides.update(loaded)
+    if args.resume is not None and not any(Path(c).is_file() for c in (args.resume, args.resume + ".zip")):
+        raise InvalidConfigError(f"--resume {args.resume!r}: no such checkpoint file")
     for key in ("algo", "task", "control", "randomize", "num_envs", "total_timesteps", "seed"):
         v = getattr(args, key)
         if v is not None:
             overrides[key] = v
     cfg = TrainConfig.from_dict(overrides)
+    _writable_dir(args.out)
     t0 = time.perf_counter()
     out = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
     print(

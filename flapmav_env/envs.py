@@ -22,7 +22,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from flapmav_env._core import EnvCore, VehicleParams, hover_limit_cycle, thesis_mission_schedule
-from flapmav_env.errors import InvalidConfigError
+from flapmav_env.errors import DTypeError, InvalidConfigError
 from flapmav_env.randomization import Randomization, resolve
 
 # The native core's option values (validated there; a bad one raises InvalidConfigError).
@@ -192,8 +192,25 @@ class Driver:
             raise InvalidConfigError(
                 f"`reward` must be a dict of weight overrides, e.g. {{'effort_weight': 0.2}}; got {reward!r}"
             )
+        # Types first, so that a wrong one is named here rather than by the binding.
+        for name, v in (
+            ("control", control),
+            ("fidelity", fidelity),
+            ("prefilter", prefilter),
+            ("measurement", measurement),
+            ("integrator", integrator),
+        ):
+            if not isinstance(v, str):
+                raise DTypeError(f"`{name}` must be a string, got {type(v).__name__} {v!r}")
+        for key, w in (reward or {}).items():
+            if not isinstance(w, numbers.Real) or isinstance(w, bool):
+                raise DTypeError(f"`reward[{key!r}]` must be a real number, got {type(w).__name__} {w!r}")
         scale = _residual_scale(residual_scale)
         if duration_s is not None:
+            if not isinstance(duration_s, numbers.Real) or isinstance(duration_s, bool):
+                raise DTypeError(
+                    f"`duration_s` must be a real number of seconds, got {type(duration_s).__name__} {duration_s!r}"
+                )
             self.task = Task(self.task.name, float(duration_s), self.task.start_offsets)
         self.randomization = resolve(randomize)
         self.control = control
@@ -494,8 +511,6 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
 
             raise ShapeError(f"`action` must have shape (6,); got {a.shape}")
         if a.dtype not in (np.float32, np.float64):
-            from flapmav_env.errors import DTypeError
-
             raise DTypeError(f"`action` must be float32 or float64; got dtype {a.dtype}")
         rep = self.driver.step(a.reshape(1, 6))
         terminated = bool(rep["terminated"][0])

@@ -36,6 +36,12 @@ from flapmav_env.errors import InvalidConfigError
 __all__ = ["PRESETS", "Randomization", "resolve"]
 
 
+# Upper bounds other than the default ones (0.9 for *_rel, 1 otherwise): the wing-root
+# offsets are added to the base vehicle's (±5 mm, ±4 mm), so their ranges stay at the
+# vehicle's scale and every draw is a valid vehicle.
+_LIMITS = {"root_dx_m": 0.01, "root_dz_m": 0.01}
+
+
 @dataclass(frozen=True)
 class Randomization:
     """Distributions of one episode's vehicle and initial state (see module doc)."""
@@ -84,14 +90,24 @@ class Randomization:
                 if not (isinstance(v, float) and np.isfinite(v) and 0.1 <= v <= 3.0):
                     raise InvalidConfigError(f"randomization `{f.name}` = {v!r}: allowed [0.1, 3]")
                 continue
-            limit = 0.9 if f.name.endswith("_rel") else 1.0
+            limit = _LIMITS.get(f.name, 0.9 if f.name.endswith("_rel") else 1.0)
             if not (isinstance(v, float) and np.isfinite(v) and 0.0 <= v <= limit):
                 raise InvalidConfigError(f"randomization `{f.name}` = {v!r}: allowed [0, {limit}]")
         if self.eps_range_rad is not None:
             r = self.eps_range_rad
-            ok = len(r) == 2 and all(np.isfinite(x) for x in r) and 0.0 <= r[0] <= r[1] <= np.pi / 4
+            ok = (
+                isinstance(r, tuple | list | np.ndarray)
+                and len(r) == 2
+                and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in r)
+                and all(np.isfinite(x) for x in r)
+                and 0.0 <= r[0] <= r[1] <= np.pi / 4
+            )
             if not ok:
-                raise InvalidConfigError(f"randomization `eps_range_rad` = {r!r}: need 0 <= lo <= hi <= pi/4")
+                raise InvalidConfigError(
+                    f"randomization `eps_range_rad` = {r!r}: need a pair (lo, hi) with 0 <= lo <= hi <= pi/4"
+                )
+            # Stored as a tuple of floats (keeps the frozen dataclass hashable).
+            object.__setattr__(self, "eps_range_rad", (float(r[0]), float(r[1])))
         if self.design not in ("nominal", "thesis_perturbed", "true"):
             raise InvalidConfigError(
                 f"randomization `design` = {self.design!r}: allowed 'nominal', 'thesis_perturbed', 'true'"

@@ -14,19 +14,29 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from flapmav_env.envs import _OBS_BOUND, Driver, _check_kwargs, _spaces
-from flapmav_env.errors import InvalidConfigError, ShapeError
+from flapmav_env.envs import _OBS_BOUND, Driver, FlapMAVEnv, _check_kwargs, _spaces
+from flapmav_env.errors import DTypeError, InvalidConfigError, ShapeError
 
 
 def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
-    """The (num_envs, 6) float32 actions; any other shape is an error, not a reshape."""
+    """The (num_envs, 6) float32/float64 actions, as the Gymnasium envs take them: any
+    other shape is an error, not a reshape, and any other dtype an error, not a cast
+    (values are checked, and clipped to the action box, by the native step)."""
     a = np.asarray(actions)
     if a.shape != (num_envs, 6):
         raise ShapeError(f"`actions` must have shape ({num_envs}, 6); got {a.shape}")
-    return a.astype(np.float32)
+    if a.dtype not in (np.float32, np.float64):
+        raise DTypeError(f"`actions` must be float32 or float64; got dtype {a.dtype}")
+    return a
+
+
+# Per-env attributes of the adapter's envs; every other attribute belongs to the one
+# native driver that all envs share.
+_ENV_ATTRS = {"render_mode": None, "spec": None, "metadata": FlapMAVEnv.metadata}
 
 
 class FlapMAVVecEnv(VecEnv):
@@ -67,12 +77,16 @@ class FlapMAVVecEnv(VecEnv):
         return np.clip(rep["obs"], -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
 
     def step_async(self, actions: np.ndarray) -> None:
+        if not hasattr(self, "_seeded"):
+            raise gym.error.ResetNeeded("call reset() before step()")
         self._actions = _actions(actions, self.num_envs)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_async must be called before step_wait")
-        rep = self.driver.step(self._actions)
+        # Taken before stepping: rejected actions are not retried by the next call.
+        actions, self._actions = self._actions, None
+        rep = self.driver.step(actions)
         obs = np.clip(rep["obs"], -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
         reward = rep["reward"].astype(np.float32)
         terminated = rep["terminated"]
@@ -98,25 +112,46 @@ class FlapMAVVecEnv(VecEnv):
     def close(self) -> None:
         return None
 
-    def _indices(self, indices: VecEnvIndices) -> Sequence[int]:
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
-            return range(self.num_envs)
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices)
+            return list(range(self.num_envs))
+        raw = [indices] if isinstance(indices, int | np.integer) else list(indices)
+        out = []
+        for i in raw:
+            if not (isinstance(i, int | np.integer) and not isinstance(i, bool) and 0 <= i < self.num_envs):
+                raise InvalidConfigError(
+                    f"`indices` entries must be integers in [0, {self.num_envs - 1}], got {i!r}"
+                )
+            out.append(int(i))
+        return out
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        idx = self._indices(indices)
+        if attr_name == "np_random":
+            return [self.driver.rngs[i] for i in idx]
+        if attr_name in _ENV_ATTRS:
+            return [_ENV_ATTRS[attr_name] for _ in idx]
         value = getattr(self.driver, attr_name)
-        return [value for _ in self._indices(indices)]
+        return [value for _ in idx]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        # All envs share one native driver, so an attribute can only be set for all.
+        if sorted(set(self._indices(indices))) != list(range(self.num_envs)):
+            raise InvalidConfigError(
+                f"`{attr_name}` is shared by all {self.num_envs} envs of this VecEnv (one native "
+                "driver); set it with indices=None"
+            )
         setattr(self.driver, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        fn = getattr(self.driver, method_name)
-        return [fn(*method_args, **method_kwargs) for _ in self._indices(indices)]
+        # There are no per-env objects to call: the envs are rows of one native driver.
+        self._indices(indices)
+        raise NotImplementedError(
+            f"env_method({method_name!r}): the envs of FlapMAVVecEnv are rows of one native "
+            "driver, not separate env objects; use reset()/step() or the driver (`.driver`)"
+        )
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._indices(indices)]

@@ -152,7 +152,11 @@ def test_divergence_is_flagged_per_vehicle() -> None:
     b.set_inputs(np.array([TRIM[0], [0.0, 0.0, 0.9, 0.9, 0.1, 0.1]]))
     b.step(200)
     assert b.diverged.tolist() == [False, True]
-    assert b.divergence_reasons[0] is None and b.divergence_reasons[1] in ("non_finite", "gimbal_lock")
+    assert b.divergence_reasons[0] is None and b.divergence_reasons[1] in (
+        "non_finite",
+        "runaway",
+        "gimbal_lock",
+    )
     assert np.all(np.isfinite(b.states))
     alone = Batch([good])
     alone.set_inputs(TRIM.copy())
@@ -273,3 +277,97 @@ def test_an_allocation_too_large_raises_memory_error() -> None:
     assert out.returncode == 0, out.stderr
     assert out.stdout.count("MemoryError: not enough memory for `") == 3, out.stdout
     assert "`num_vehicles`" in out.stdout and "`num_envs`" in out.stdout and "`samples`" in out.stdout
+
+
+def test_audit_defects_stay_fixed(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Findings of a bad-input audit (session 15): each used to hang, crash later or
+    fail without naming the field."""
+    from flapmav_env import Randomization, climb_stability
+    from flapmav_env.mission import fly_mission
+
+    # A NaN speed stalled the eigenvalue iteration forever.
+    for bad in (float("nan"), float("inf"), 1e3):
+        with pytest.raises(errors.InvalidInputError, match=r"speeds\[1\].*\|u0\| <= 100 m/s"):
+            climb_stability([0.1, bad])
+    # A vehicle that diverged in the first (trim) beat of a beat-mean measurement
+    # stopped advancing, and the mission loop waited for its first mean forever.
+    r = fly_mission(duration_s=0.02, record=False, initial_state=[0.0] * 9 + [3e4, 0.0, 0.0])
+    assert r["lost_reason"] == "diverged" and r["lost_at_s"] is not None and r["lost_at_s"] < 0.01
+    # Absurd but in-range fields: caught through the hover rate they imply.
+    with pytest.raises(errors.InvalidParameterError, match=r"omega_star_rad_s.*\[1, 1e5\] rad/s"):
+        VehicleParams(mass_kg=1e-300)
+    # Finite runaways are flagged, not stepped towards overflow; huge states and
+    # commands are refused with the range (and huge values print in exponent form).
+    with pytest.raises(
+        errors.InvalidInputError, match=r"state\[5\] \(psi\).*= -7e266: allowed finite, \|value\| <= 1e9"
+    ):
+        Batch([VehicleParams.nominal()]).set_states(np.array([[0, 0, 0, 0, 0, -7e266] + [0] * 6], float))
+    with pytest.raises(errors.InvalidConfigError, match=r"schedule.*<= 1e6"):
+        fly_mission(duration_s=0.1, schedule=[(0.0, [1e300, 0, 0, 0])])
+    # A randomisation that validates draws only valid vehicles.
+    with pytest.raises(errors.InvalidConfigError, match=r"root_dx_m.*\[0, 0.01\]"):
+        Randomization(root_dx_m=1.0)
+    with pytest.raises(errors.InvalidConfigError, match="eps_range_rad"):
+        Randomization(eps_range_rad="ab")  # type: ignore[arg-type]
+    hash(Randomization(eps_range_rad=[0.05, 0.1]))  # type: ignore[arg-type]
+
+
+def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
+    import gymnasium as gym
+
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    v = FlapMAVVecEnv(2)
+    with pytest.raises(gym.error.ResetNeeded):
+        v.step(np.zeros((2, 6), np.float32))
+    v.reset()
+    for bad in (np.zeros((2, 6), int), np.full((2, 6), 1j), np.full((2, 6), "x")):
+        with pytest.raises(errors.DTypeError, match="float32 or float64"):
+            v.step(bad)
+    with pytest.raises(errors.InvalidInputError, match="action"):
+        v.step(np.full((2, 6), np.nan))
+    with pytest.raises(RuntimeError, match="step_async"):
+        v.step_wait()  # the rejected actions are not kept for a retry
+    obs, _, _, _ = v.step(np.full((2, 6), 1e300))  # clipped to the box, as the single env does
+    assert np.isfinite(obs).all()
+    with pytest.raises(errors.InvalidConfigError, match=r"indices.*\[0, 1\]"):
+        v.get_attr("task", indices=[5])
+    with pytest.raises(errors.InvalidConfigError, match="shared by all 2 envs"):
+        v.set_attr("foo", 1, indices=[0])
+    with pytest.raises(NotImplementedError, match="rows of one native driver"):
+        v.env_method("reset", indices=[0])
+    assert v.get_attr("spec") == [None, None]
+    assert v.get_attr("np_random", np.int64(1))[0] is v.driver.rngs[1]
+
+
+def test_cli_bad_files_exit_2_with_a_message(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from flapmav_env.cli import main
+
+    (tmp_path / "bad.json").write_text("{bad")
+    (tmp_path / "list.json").write_text("[1]")
+    run = str(tmp_path / "r")
+    cases = [
+        (["figures", "--out", "/proc/x"], "cannot create the output directory"),
+        (["train", "--out", run, "--config", str(tmp_path / "bad.json")], "not a readable JSON"),
+        (["train", "--out", run, "--config", str(tmp_path / "list.json")], "JSON object"),
+        (["train", "--out", run, "--resume", "/nonexistent.zip"], "no such checkpoint"),
+    ]
+    for argv, msg in cases:
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2, argv
+        assert msg in capsys.readouterr().err, argv
+
+
+def test_env_arguments_of_the_wrong_type_are_named() -> None:
+    import gymnasium as gym
+
+    for kw, field in [
+        ({"control": None}, "`control` must be a string"),
+        ({"integrator": 3}, "`integrator` must be a string"),
+        ({"duration_s": "abc"}, "`duration_s` must be a real number"),
+        ({"duration_s": True}, "`duration_s` must be a real number"),
+        ({"reward": {"effort_weight": "x"}}, r"`reward\['effort_weight'\]` must be a real number"),
+    ]:
+        with pytest.raises(errors.DTypeError, match=field):
+            gym.make("FlapMAV-Hover-v0", **kw)

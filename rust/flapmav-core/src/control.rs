@@ -595,8 +595,12 @@ pub fn climb_z_theta_matrix(kz: &[f64; 5], b5: f64, g: f64, u0: f64) -> nalgebra
     a
 }
 
-/// Largest real part of the eigenvalues of [`climb_z_theta_matrix`].
+/// Largest real part of the eigenvalues of [`climb_z_theta_matrix`]; NaN for
+/// a non-finite `u0` (nalgebra's eigenvalue iteration would not terminate).
 pub fn climb_spectral_abscissa(kz: &[f64; 5], b5: f64, g: f64, u0: f64) -> f64 {
+    if !u0.is_finite() {
+        return f64::NAN;
+    }
     climb_z_theta_matrix(kz, b5, g, u0)
         .complex_eigenvalues()
         .iter()

@@ -8,7 +8,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum CoreError {
     /// A vehicle parameter or configuration value is outside its allowed range.
-    #[error("invalid parameter `{field}` = {value}: allowed {allowed}")]
+    #[error("invalid parameter `{field}` = {}: allowed {allowed}", show(*.value))]
     InvalidParameter {
         /// Name of the offending field (as spelled in the API).
         field: String,
@@ -18,7 +18,7 @@ pub enum CoreError {
         allowed: &'static str,
     },
     /// A control input (amplitude, phase rate, carrier) is outside its range.
-    #[error("invalid input `{field}` of vehicle {vehicle} = {value}: allowed {allowed}")]
+    #[error("invalid input `{field}` of vehicle {vehicle} = {}: allowed {allowed}", show(*.value))]
     InvalidInput {
         /// Name of the input, e.g. `aRW1`.
         field: String,
@@ -45,6 +45,16 @@ pub enum CoreError {
         /// The bytes requested.
         bytes: usize,
     },
+}
+
+/// A rejected value for a message: plain when short, in exponent form when it
+/// would print many digits (1e300 instead of 301 of them).
+fn show(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// Result alias of the core.

@@ -13,6 +13,10 @@ use crate::params::VehicleParams;
 use crate::sim::{SimConfig, Until, Vehicle};
 use crate::wingbeat::Wing;
 
+/// Largest command magnitude a [`Schedule`] accepts (m for positions, rad for
+/// the heading): far beyond any flight, small enough that errors stay finite.
+pub const COMMAND_MAX: f64 = 1.0e6;
+
 /// Piecewise-constant commands into the prefilters: `(t_s, [x_d, y_d, z_d, φ_d])`,
 /// each held from its time until the next.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,7 +39,8 @@ pub const THESIS_MISSION: [(f64, Command); 7] = [
 pub const THESIS_MISSION_DURATION_S: f64 = 120.0;
 
 impl Schedule {
-    /// A schedule from points sorted by time, the first at t = 0; all finite.
+    /// A schedule from points sorted by time, the first at t = 0; all finite,
+    /// commands within ±[`COMMAND_MAX`].
     pub fn new(points: Vec<(f64, Command)>) -> CoreResult<Self> {
         if points.is_empty() || points[0].0 != 0.0 {
             return Err(CoreError::config(
@@ -44,10 +49,12 @@ impl Schedule {
             ));
         }
         for (i, (t, c)) in points.iter().enumerate() {
-            if !t.is_finite() || c.iter().any(|v| !v.is_finite()) {
+            if !t.is_finite() || c.iter().any(|&v| !crate::sim::within(v, COMMAND_MAX)) {
                 return Err(CoreError::config(
                     "schedule",
-                    format!("point {i} is not finite"),
+                    format!(
+                        "point {i} must be finite with |x_d|, |y_d|, |z_d| (m) and |phi_d| (rad) <= {COMMAND_MAX:e}"
+                    ),
                 ));
             }
             if i > 0 && *t <= points[i - 1].0 {
@@ -238,6 +245,12 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
             // First beat of a beat-mean measurement: fly trim, collect the mean.
             vehicle.set_inputs(&crate::cdm::TRIM_INPUTS)?;
             vehicle.advance(&spec.sim, Until::RightCycles(1), None);
+            // (A diverged vehicle no longer advances: without this check the
+            // loop would wait forever for its first mean.)
+            if vehicle.divergence().is_some() {
+                lost = Some((vehicle.time_s(), "diverged"));
+                break;
+            }
             continue;
         };
         let out = ctrl.update(&mut st, &measured, &cmd, t);

@@ -270,6 +270,15 @@ impl VehicleParams {
             (0.0..=std::f64::consts::FRAC_PI_4).contains(&self.patch_width_rad),
             "[0, pi/4] rad",
         )?;
+        // Each field may be in range and the combination still absurd (1e-300 kg):
+        // the hover wingbeat rate they imply must be one a simulation can step.
+        let omega = self.omega_star_rad_s();
+        check(
+            "omega_star_rad_s (hover rate from mass, gravity, density, wing and CL)",
+            omega,
+            (1.0..=1.0e5).contains(&omega),
+            "[1, 1e5] rad/s",
+        )?;
         Ok(())
     }
 

@@ -109,6 +109,9 @@ impl SimConfig {
 pub enum Divergence {
     /// A state component became NaN or infinite.
     NonFinite,
+    /// A state component grew beyond ±[`STATE_MAX`] (a runaway that would
+    /// overflow next).
+    Runaway,
     /// |cos θ| fell below 1e-6: the Euler-angle kinematics (Eq. 5.3) are singular.
     GimbalLock,
 }
@@ -1206,8 +1209,13 @@ fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> St
 }
 
 fn diverged(x: &State) -> Option<Divergence> {
-    if x.iter().any(|v| !v.is_finite()) {
-        Some(Divergence::NonFinite)
+    // (One comparison per component, as the finiteness test was: NaN fails it too.)
+    if x.iter().any(|&v| !within(v, STATE_MAX)) {
+        Some(if x.iter().all(|v| v.is_finite()) {
+            Divergence::Runaway
+        } else {
+            Divergence::NonFinite
+        })
     } else if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
         // (|θ| < 1.5 has |cos θ| > 0.07: the library cosine only near the singularity.)
         Some(Divergence::GimbalLock)
@@ -1216,15 +1224,26 @@ fn diverged(x: &State) -> Option<Divergence> {
     }
 }
 
-/// Check that a state is finite and away from the Euler-angle singularity.
+/// |v| ≤ max, false for NaN.
+#[inline(always)]
+pub(crate) fn within(v: f64, max: f64) -> bool {
+    v.abs() <= max
+}
+
+/// Largest magnitude of any state component (m, rad, m/s, rad/s) a state may
+/// have: beyond it a vehicle counts as diverged ([`Divergence::Runaway`]).
+pub const STATE_MAX: f64 = 1.0e9;
+
+/// Check that a state is finite, within ±[`STATE_MAX`] and away from the
+/// Euler-angle singularity.
 pub fn check_state(vehicle: usize, x: &State) -> CoreResult<()> {
     for (k, &v) in x.iter().enumerate() {
-        if !v.is_finite() {
+        if !within(v, STATE_MAX) {
             return Err(CoreError::InvalidInput {
                 field: format!("state[{k}] ({})", crate::dynamics::STATE_NAMES[k]),
                 vehicle,
                 value: v,
-                allowed: "finite",
+                allowed: "finite, |value| <= 1e9",
             });
         }
     }

@@ -111,6 +111,7 @@ fn stroke_rule_name(r: StrokeRule) -> &'static str {
 fn divergence_name(d: Divergence) -> &'static str {
     match d {
         Divergence::NonFinite => "non_finite",
+        Divergence::Runaway => "runaway",
         Divergence::GimbalLock => "gimbal_lock",
     }
 }
@@ -422,7 +423,7 @@ impl PyBatch {
         .into_pyarray(py)
     }
 
-    /// Per vehicle: None, 'non_finite' or 'gimbal_lock'.
+    /// Per vehicle: None, 'non_finite', 'runaway' or 'gimbal_lock'.
     #[getter]
     fn divergence_reasons(&self) -> Vec<Option<&'static str>> {
         self.inner

@@ -329,6 +329,9 @@ pub fn lqi_gains(py: Python<'_>, params: Option<PyVehicleParams>) -> PyResult<Bo
     Ok(d)
 }
 
+/// Largest climb speed `climb_stability` accepts (m/s; the vehicle climbs at < 1).
+const CLIMB_SPEED_MAX_M_S: f64 = 100.0;
+
 /// Climb-speed effect on the z–θ loop (see `docs/model.md`): returns
 /// (critical climb speed in m/s or None, spectral abscissa at each of `speeds`).
 #[pyfunction]
@@ -337,6 +340,19 @@ pub fn climb_stability(
     speeds: Vec<f64>,
     params: Option<PyVehicleParams>,
 ) -> PyResult<(Option<f64>, Vec<f64>)> {
+    // (A non-finite entry would stall the eigenvalue iteration.)
+    if let Some((i, u)) = speeds
+        .iter()
+        .enumerate()
+        .find(|(_, u)| u.is_nan() || u.abs() > CLIMB_SPEED_MAX_M_S)
+    {
+        return Err(error(
+            Kind::InvalidInput,
+            format!(
+                "invalid input `speeds[{i}]` = {u:e}: allowed finite, |u0| <= {CLIMB_SPEED_MAX_M_S} m/s"
+            ),
+        ));
+    }
     let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
     let b5 = normal_form(&p, p.omega_star_rad_s()).b5;
     let g = p.gravity_m_s2;
