@@ -76,7 +76,7 @@ def _flight_options(args: argparse.Namespace) -> dict[str, object]:
 
 
 def _mission(args: argparse.Namespace) -> int:
-    from flapmav_env.mission import fly_missions, format_table, summary
+    from flapmav_env.mission import fly_missions, format_table, jsonable, summary
 
     cases = ["nominal", "perturbed"] if args.case == "both" else [args.case]
     opts = _flight_options(args)
@@ -86,7 +86,8 @@ def _mission(args: argparse.Namespace) -> int:
     if args.json:
         import json
 
-        print(json.dumps({c: summary(r) for c, r in zip(cases, results, strict=True)}, indent=2))
+        out = {c: summary(r) for c, r in zip(cases, results, strict=True)}
+        print(json.dumps(jsonable(out), indent=2, allow_nan=False))
         return 0
     print(
         f"thesis mission, {args.duration:g} s: fidelity={args.fidelity}, eps={args.eps:g}, "

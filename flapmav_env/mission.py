@@ -24,6 +24,7 @@ time histories; :func:`fly_missions` flies many in parallel in Rust. Options
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -64,15 +65,18 @@ def format_table(rows: Sequence[tuple[str, dict[str, Any]]]) -> str:
 
 
 def to_json(result: dict[str, Any]) -> str:
-    """JSON of a result's summary (NaN-free)."""
+    """JSON of a result's summary; NaN and infinite values become null (strict JSON)."""
+    return json.dumps(jsonable(summary(result)), indent=2, allow_nan=False)
 
-    def clean(v: Any) -> Any:
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [clean(x) for x in v]
-        if isinstance(v, np.ndarray):
-            return clean(v.tolist())
-        return v
 
-    return json.dumps(clean(summary(result)), indent=2)
+def jsonable(v: Any) -> Any:
+    """`v` with arrays as lists and NaN/infinite floats as None (for strict JSON)."""
+    if isinstance(v, dict):
+        return {k: jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return jsonable(v.tolist())
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v

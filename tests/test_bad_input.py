@@ -310,6 +310,14 @@ def test_audit_defects_stay_fixed(tmp_path) -> None:  # type: ignore[no-untyped-
     with pytest.raises(errors.InvalidConfigError, match="eps_range_rad"):
         Randomization(eps_range_rad="ab")  # type: ignore[arg-type]
     hash(Randomization(eps_range_rad=[0.05, 0.1]))  # type: ignore[arg-type]
+    # `--json` output is strict JSON: non-finite numbers become null.
+    import json
+
+    from flapmav_env.mission import jsonable
+
+    assert json.dumps(jsonable({"a": float("nan"), "b": np.array([np.inf, 1.0])}), allow_nan=False) == (
+        '{"a": null, "b": [null, 1.0]}'
+    )
 
 
 def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
