@@ -48,6 +48,9 @@ def test_unknown_and_mistyped_parameters() -> None:
         VehicleParams(mas_kg=1e-4)
     with pytest.raises(errors.DTypeError, match="mass_kg"):
         VehicleParams(mass_kg="heavy")  # type: ignore[arg-type]
+    with pytest.raises(errors.DTypeError, match=r"`mass_kg` must be a real number, got bool"):
+        VehicleParams(mass_kg=True)
+    assert VehicleParams(mass_kg=np.float32(9e-5)).mass_kg == pytest.approx(9e-5)
     with pytest.raises(TypeError):
         VehicleParams(1e-4)  # type: ignore[misc]
 

@@ -22,7 +22,13 @@ fn apply_kwargs(mut p: CoreParams, kwargs: Option<&Bound<'_, PyDict>>) -> PyResu
     if let Some(kw) = kwargs {
         for (k, v) in kw.iter() {
             let name: String = k.extract()?;
-            let value: f64 = v.extract().map_err(|_| {
+            // (A bool would extract as 0 or 1: refused like any other non-number.)
+            let number = if v.is_instance_of::<pyo3::types::PyBool>() {
+                Err(())
+            } else {
+                v.extract::<f64>().map_err(|_| ())
+            };
+            let value: f64 = number.map_err(|()| {
                 error(
                     Kind::DType,
                     format!(
