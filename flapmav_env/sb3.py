@@ -62,6 +62,14 @@ class FlapMAVVecEnv(VecEnv):
     def _infos(self, rep: dict[str, Any], start: np.ndarray) -> list[dict[str, Any]]:
         return [self.driver.info(rep, i, i, bool(start[i])) for i in range(self.num_envs)]
 
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """SB3's seeding (env i gets ``seed + i`` at the next reset), with the seed checked."""
+        if seed is not None and (
+            not isinstance(seed, int | np.integer) or isinstance(seed, bool) or not 0 <= seed < 2**32
+        ):
+            raise InvalidConfigError(f"`seed` must be an integer in [0, 2**32 - 1] or None, got {seed!r}")
+        return super().seed(None if seed is None else int(seed))
+
     def reset(self) -> np.ndarray:
         for i in range(self.num_envs):
             s = self._seeds[i] if self._seeds else None

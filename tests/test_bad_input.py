@@ -313,6 +313,10 @@ def test_audit_defects_stay_fixed(tmp_path) -> None:  # type: ignore[no-untyped-
     with pytest.raises(errors.InvalidConfigError, match="eps_range_rad"):
         Randomization(eps_range_rad="ab")  # type: ignore[arg-type]
     hash(Randomization(eps_range_rad=[0.05, 0.1]))  # type: ignore[arg-type]
+    from flapmav_env import output_selection
+
+    with pytest.raises(errors.InvalidConfigError, match="4 different states"):
+        output_selection(VehicleParams.nominal(), ["x", "y", "x", "phi"])
     # `--json` output is strict JSON: non-finite numbers become null.
     import json
 
@@ -348,6 +352,11 @@ def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
     with pytest.raises(NotImplementedError, match="rows of one native driver"):
         v.env_method("reset", indices=[0])
     assert v.get_attr("spec") == [None, None]
+    assert v.seed(np.int64(5)) == [5, 6]
+    v.reset()  # NumPy-integer seeds work (they reached Gymnasium's seeding as np.int64)
+    for bad_seed in ("1", -1, 1.5, True):
+        with pytest.raises(errors.InvalidConfigError, match="`seed` must be an integer"):
+            v.seed(bad_seed)  # type: ignore[arg-type]
     assert v.get_attr("np_random", np.int64(1))[0] is v.driver.rngs[1]
 
 

@@ -161,6 +161,15 @@ pub fn output_selection<'py>(
         .iter()
         .map(|n| state_index(n))
         .collect::<PyResult<_>>()?;
+    if let Some(k) = (1..4).find(|&k| idx[..k].contains(&idx[k])) {
+        return Err(error(
+            Kind::InvalidConfig,
+            format!(
+                "`outputs` must name 4 different states, got {:?} twice",
+                outputs[k]
+            ),
+        ));
+    }
     let w = carrier(&params, carrier_rad_s)?;
     let (a, b) = cdm::linear_cdm(&params.0, w);
     let sel = nform::output_selection(&a, &b, [idx[0], idx[1], idx[2], idx[3]]);
