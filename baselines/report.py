@@ -538,6 +538,10 @@ def write_report(
     """Evaluate and write ``report.md``, ``report.html``, ``results.json`` and figures."""
     cfg = cfg or ReportConfig()
     out = Path(out_dir)
+    # The policies are checked before anything is created (a bad path leaves no empty --out).
+    _check_control(policy_dir, "residual", "--policy")
+    if direct_policy is not None:
+        _check_control(direct_policy, "direct", "--direct-policy")
     (out / "figures").mkdir(parents=True, exist_ok=True)
     res = build(policy_dir, cfg, direct_policy)
     hist = res.pop("_histories")
