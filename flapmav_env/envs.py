@@ -534,7 +534,7 @@ def _seed_list(seed: Any, num_envs: int) -> list[int | None]:
         entries = list(seed)
     except TypeError:
         raise InvalidConfigError(
-            f"`seed` must be an integer, a list of {num_envs} integers or None, or None; got {seed!r}"
+            f"`seed` must be an integer, None, or a list of {num_envs} entries (integers or None); got {seed!r}"
         ) from None
     if len(entries) != num_envs:
         raise InvalidConfigError(f"`seed` list must have {num_envs} entries, got {len(entries)}")

@@ -31,7 +31,8 @@ def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
         raise ShapeError(f"`actions` must have shape ({num_envs}, 6); got {a.shape}")
     if a.dtype not in (np.float32, np.float64):
         raise DTypeError(f"`actions` must be float32 or float64; got dtype {a.dtype}")
-    return a
+    # (A copy: step_wait reads it later, and the caller may reuse its buffer meanwhile.)
+    return a.copy()
 
 
 # Per-env attributes of the adapter's envs; every other attribute belongs to the one
