@@ -484,7 +484,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         self._bound = _OBS_BOUND
         self._trail: list[np.ndarray] = []
         self._info: dict[str, Any] = {}
-        self._needs_reset = True
+        # Why step() must wait for reset(): None once reset.
+        self._needs_reset: str | None = "call reset() before step()"
+        self._closed = False
 
     def _obs(self, rep: dict[str, Any]) -> np.ndarray:
         return np.clip(rep["obs"][0], -self._bound, self._bound).astype(np.float32)
@@ -492,9 +494,11 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        if self._closed:
+            raise gym.error.ClosedEnvironmentError("the env is closed; make a new one")
         _check_options(options)
         super().reset(seed=seed)
-        self._needs_reset = False
+        self._needs_reset = None
         # The env's own seeded generator drives every draw of the episode.
         self.driver.rngs[0] = self.np_random
         rep = self.driver.reset([0])
@@ -503,8 +507,10 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._obs(rep), self._info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if self._needs_reset:
-            raise gym.error.ResetNeeded("call reset() before step()")
+        if self._closed:
+            raise gym.error.ClosedEnvironmentError("the env is closed; make a new one")
+        if self._needs_reset is not None:
+            raise gym.error.ResetNeeded(self._needs_reset)
         a = np.asarray(action)
         if a.shape != (6,):
             from flapmav_env.errors import ShapeError
@@ -515,10 +521,20 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         rep = self.driver.step(a.reshape(1, 6))
         terminated = bool(rep["terminated"][0])
         truncated = bool(rep["time_up"][0]) and not terminated
+        if terminated or truncated:
+            # Stepping on would fly a lost vehicle or run past the task's clock.
+            self._needs_reset = (
+                f"the episode has ended ({'terminated' if terminated else 'truncated'}); call reset()"
+            )
         self._trail.append(rep["state"][0, :3].copy())
         self._trail = self._trail[-600:]
         self._info = self.driver.info(rep, 0, 0, False)
         return self._obs(rep), float(rep["reward"][0]), terminated, truncated, self._info
+
+    def close(self) -> None:
+        """Mark the env closed: later `reset()`/`step()` raise `ClosedEnvironmentError`."""
+        self._closed = True
+        super().close()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -600,6 +616,8 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        if self.closed:
+            raise gym.error.ClosedEnvironmentError("the vector env is closed; make a new one")
         _check_options(options)
         first = not hasattr(self, "_seeded")
         if seed is None:
@@ -625,6 +643,8 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self.closed:
+            raise gym.error.ClosedEnvironmentError("the vector env is closed; make a new one")
         if not hasattr(self, "_seeded"):
             raise gym.error.ResetNeeded("call reset() before step()")
         a = np.asarray(actions)

@@ -55,6 +55,7 @@ class FlapMAVVecEnv(VecEnv):
         self.render_mode = None
         super().__init__(num_envs, observation_space, action_space)
         self._actions: np.ndarray | None = None
+        self._closed = False
         self._episode_returns = np.zeros(num_envs)
         self._episode_lengths = np.zeros(num_envs, dtype=np.int64)
         if seed is not None:
@@ -72,6 +73,7 @@ class FlapMAVVecEnv(VecEnv):
         return super().seed(None if seed is None else int(seed))
 
     def reset(self) -> np.ndarray:
+        self._check_open()
         for i in range(self.num_envs):
             s = self._seeds[i] if self._seeds else None
             if s is not None or not hasattr(self, "_seeded"):
@@ -85,7 +87,12 @@ class FlapMAVVecEnv(VecEnv):
         self.reset_infos = self._infos(rep, np.ones(self.num_envs, dtype=bool))
         return np.clip(rep["obs"], -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise gym.error.ClosedEnvironmentError("the VecEnv is closed; make a new one")
+
     def step_async(self, actions: np.ndarray) -> None:
+        self._check_open()
         if not hasattr(self, "_seeded"):
             raise gym.error.ResetNeeded("call reset() before step()")
         self._actions = _actions(actions, self.num_envs)
@@ -119,7 +126,8 @@ class FlapMAVVecEnv(VecEnv):
         return obs, reward, dones, infos
 
     def close(self) -> None:
-        return None
+        """Mark the VecEnv closed: later `reset()`/`step()` raise `ClosedEnvironmentError`."""
+        self._closed = True
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
@@ -206,7 +214,8 @@ class ConcatVecEnv(VecEnv):
         return obs, reward, dones, infos
 
     def close(self) -> None:
-        return None
+        for p in self.parts:
+            p.close()
 
     def _where(self, indices: VecEnvIndices) -> list[tuple[FlapMAVVecEnv, int]]:
         if indices is None:

@@ -343,6 +343,45 @@ def test_reset_options_and_order_are_enforced() -> None:
         gym.make("FlapMAV-Hover-v0").unwrapped.step(np.zeros(6, np.float32))
 
 
+def test_an_ended_episode_or_a_closed_env_refuses_to_step() -> None:
+    """After a terminal step the single env wants reset(); after close() every env refuses."""
+    env = gym.make("FlapMAV-Hover-v0", control="direct", duration_s=0.02)
+    env.reset(seed=0)
+    steps = 0
+    terminated = truncated = False
+    while not (terminated or truncated) and steps < 20:
+        _, _, terminated, truncated, _ = env.step(np.zeros(6, np.float32))
+        steps += 1
+    assert truncated and not terminated and steps == 4  # 0.02 s at ~241 Hz: the 4th wingbeat
+    with pytest.raises(gym.error.ResetNeeded, match="ended \\(truncated\\)"):
+        env.step(np.zeros(6, np.float32))
+    env.reset(seed=0)
+    flip = np.array([1, -1, 1, 0, 1, 0], np.float32)  # full opposite rates: a rate runaway
+    for _ in range(20):
+        _, _, terminated, _, info = env.step(flip)
+        if terminated:
+            break
+    assert terminated and info["termination_reason"] == "rate"
+    with pytest.raises(gym.error.ResetNeeded, match="ended \\(terminated\\)"):
+        env.step(flip)
+    env.reset(seed=1)
+    env.step(np.zeros(6, np.float32))  # a reset clears it
+    env.close()
+    for call in (lambda: env.step(np.zeros(6, np.float32)), lambda: env.reset(seed=0)):
+        with pytest.raises(gym.error.ClosedEnvironmentError):
+            call()
+    from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
+
+    concat = ConcatVecEnv([FlapMAVVecEnv(1), FlapMAVVecEnv(1)])
+    for v in (flapmav_env.FlapMAVVectorEnv(2), FlapMAVVecEnv(2), concat):
+        v.reset()
+        v.close()
+        with pytest.raises(gym.error.ClosedEnvironmentError):
+            v.step(np.zeros((2, 6), np.float32))
+        with pytest.raises(gym.error.ClosedEnvironmentError):
+            v.reset()
+
+
 def test_sb3_adapter_rejects_bad_actions_and_arguments() -> None:
     from flapmav_env.sb3 import FlapMAVVecEnv
 
