@@ -126,7 +126,9 @@ def env_rates(num_envs: int) -> tuple[float, float]:
 
     def single() -> None:
         for _ in range(200):
-            env.step(z)
+            _, _, terminated, truncated, _ = env.step(z)
+            if terminated or truncated:  # (once per 28 920 steps of the mission)
+                env.reset()
 
     return vec, _rate(single, 200, 1.0)
 
