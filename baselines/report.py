@@ -18,7 +18,15 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluate import AXES, EnsemblePolicy, EpisodeMetrics, bootstrap_ci, load_policy, run_scenarios
+from baselines.evaluate import (
+    AXES,
+    ENSEMBLE_FILE,
+    EnsemblePolicy,
+    EpisodeMetrics,
+    bootstrap_ci,
+    load_policy,
+    run_scenarios,
+)
 from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import PRESETS, Randomization
 
@@ -45,16 +53,17 @@ class ReportConfig:
     """Short episodes and few draws (smoke tests)."""
 
     def __post_init__(self) -> None:
-        for name, option, low in (
-            ("held_out_draws", "--draws", 1),
-            ("grid_points", "--grid", 2),
-            ("grid_draws", None, 1),
-            ("mission_draws", "--mission-draws", 1),
+        # (The upper bounds keep a typo from a days-long run or an allocation failure.)
+        for name, option, low, high in (
+            ("held_out_draws", "--draws", 1, 100_000),
+            ("grid_points", "--grid", 2, 50),
+            ("grid_draws", None, 1, 10_000),
+            ("mission_draws", "--mission-draws", 1, 100_000),
         ):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
                 flag = f" ({option})" if option else ""
-                raise InvalidConfigError(f"`{name}`{flag} must be an integer ≥ {low}; got {v!r}")
+                raise InvalidConfigError(f"`{name}`{flag} must be an integer in [{low}, {high}]; got {v!r}")
 
     def effective(self) -> ReportConfig:
         if not self.quick:
@@ -235,7 +244,17 @@ def _check_control(path: str | Path, control: str, option: str) -> None:
             f"{option} {str(path)!r} is not a policy directory (no config.json); the shipped policies "
             "are in the repository's models/ (run from a clone, or pass the path)"
         )
-    got = json.loads(cfg.read_text()).get("control")
+    try:
+        saved = json.loads(cfg.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InvalidConfigError(f"{option} {str(path)!r}: config.json is not readable JSON ({e})") from None
+    if not isinstance(saved, dict):
+        raise InvalidConfigError(f"{option} {str(path)!r}: config.json must hold a JSON object")
+    if not any((Path(path) / f).is_file() for f in ("model.zip", ENSEMBLE_FILE)):
+        raise InvalidConfigError(
+            f"{option} {str(path)!r} holds no policy (model.zip, or {ENSEMBLE_FILE} for an ensemble)"
+        )
+    got = saved.get("control")
     if got != control:
         other = "--direct-policy" if control == "residual" else "--policy"
         raise InvalidConfigError(
@@ -389,7 +408,7 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         lines += [
             f"**A `--quick` smoke run, not a result**: held-out episodes {c['held_out_duration_s']} s, "
             f"mission {c['mission_duration_s']} s, {c['grid_points']}×{c['grid_points']} grid of "
-            f"{c['grid_draws']} draw(s), {c['mission_draws']} mission draw(s).",
+            f"{c['grid_draws']} draw(s), {c['mission_draws']} draw(s) per ε value.",
             "",
         ]
     lines += ["## Headline", "", *_headline(res), ""]
@@ -477,6 +496,9 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     lines += [
         "## (e) Patch width ε",
         "",
+        f"Task `{res['held_out']['task']}` (the policy's training task), default randomisation with ε fixed, "
+        f"{res['config']['mission_draws']} draws per ε value (seeds from 800000).",
+        "",
         "| ε (rad) | policy | crash rate (%) | RMS pos (mm) |",
         "|---|---|---|---|",
     ]
@@ -542,7 +564,14 @@ def write_report(
     _check_control(policy_dir, "residual", "--policy")
     if direct_policy is not None:
         _check_control(direct_policy, "direct", "--direct-policy")
-    (out / "figures").mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InvalidConfigError(f"--out {str(out)!r} exists and is not a directory")
+    try:
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InvalidConfigError(
+            f"--out {str(out)!r}: cannot create the output directory ({e.strerror})"
+        ) from None
     res = build(policy_dir, cfg, direct_policy)
     hist = res.pop("_histories")
     figs: dict[str, str] = {}

@@ -151,33 +151,53 @@ def _config_path(name: str) -> Path:
     if p.is_file():
         return p
     shipped = Path(train.__file__).parent / p.name
-    if shipped.is_file():
+    # Only a bare name, or the repository's own `train/NAME`, falls back to the shipped
+    # file: any other path that does not exist is a mistake, not a request for it.
+    if (p.name == name or p.parent == Path("train")) and shipped.is_file():
         return shipped
     names = sorted(f.name for f in shipped.parent.glob("configs_*.json"))
-    raise InvalidConfigError(f"--config {name!r} not found (shipped configs: {', '.join(names)})")
+    raise InvalidConfigError(
+        f"--config {name!r} not found (a bare name also finds the shipped configs: {', '.join(names)})"
+    )
+
+
+def _json_object(path: Path, what: str) -> dict[str, object]:
+    import json as _json
+
+    try:
+        loaded = _json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, _json.JSONDecodeError) as e:
+        raise InvalidConfigError(f"{what} {str(path)!r} is not a readable JSON file: {e}") from None
+    if not isinstance(loaded, dict):
+        raise InvalidConfigError(
+            f"{what} {str(path)!r} must hold a JSON object of options, got {type(loaded).__name__}"
+        )
+    return loaded
 
 
 def _train(args: argparse.Namespace) -> int:
-    import json as _json
-
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _need_training_extra("train")
     from train.run import TrainConfig, train
 
     overrides: dict[str, object] = {}
-    if args.config:
-        path = _config_path(args.config)
-        try:
-            loaded = _json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, _json.JSONDecodeError) as e:
-            raise InvalidConfigError(f"--config {str(path)!r} is not a readable JSON file: {e}") from None
-        if not isinstance(loaded, dict):
-            raise InvalidConfigError(
-                f"--config {str(path)!r} must hold a JSON object of options, got {type(loaded).__name__}"
-            )
-        overrides.update(loaded)
     if args.resume is not None and not any(Path(c).is_file() for c in (args.resume, args.resume + ".zip")):
         raise InvalidConfigError(f"--resume {args.resume!r}: no such checkpoint file")
+    if args.config:
+        overrides.update(_json_object(_config_path(args.config), "--config"))
+    elif args.resume is not None:
+        # A resumed run continues with its own options: the run directory's config.
+        runs = (Path(args.out) / "config.json", Path(args.resume).parent.parent / "config.json")
+        found = next((c for c in runs if c.is_file()), None)
+        if found is None:
+            raise InvalidConfigError(
+                f"--resume without --config: neither {str(runs[0])!r} nor {str(runs[1])!r} exists; "
+                "pass the run's config with --config"
+            )
+        overrides.update(_json_object(found, "the run's config"))
+        # Its ensemble was built from the first run's checkpoints; a resumed run saves
+        # only its own, so it builds one only if a --config asks for those steps.
+        overrides["ensemble_steps"] = []
     for key in ("algo", "task", "control", "randomize", "num_envs", "total_timesteps", "seed"):
         v = getattr(args, key)
         if v is not None:
@@ -280,7 +300,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--draws", type=int, default=200, help="held-out uncertainty draws")
     rep.add_argument("--grid", type=int, default=7, help="robustness grid points per axis")
     rep.add_argument(
-        "--mission-draws", dest="mission_draws", type=int, default=16, help="draws per mission sweep"
+        "--mission-draws",
+        dest="mission_draws",
+        type=int,
+        default=16,
+        help="draws per ε value of the patch-width sweep, section (e) (flown on the policy's training task)",
     )
     rep.add_argument("--quick", action="store_true", help="short episodes (for smoke tests)")
     rep.set_defaults(func=_report)

@@ -142,6 +142,13 @@ def magnified_pitch(
     return _save(fig, path)
 
 
+def magnify_centre(time_s: np.ndarray, half_s: float = 0.05) -> float:
+    """Centre (s) of the magnified windows of Figs 7.7, 7.8 and 7.13: t = 20 s as in the
+    thesis (the climb's start), or the middle of a flight that ends before that window."""
+    end = float(time_s[-1])
+    return 20.0 if end >= 20.0 + half_s else 0.5 * end
+
+
 def thesis_figures(out_dir: str | Path, **options: Any) -> list[Path]:
     """Fly the nominal and perturbed missions with `options` and write Figs 7.1–7.13."""
     out = Path(out_dir)
@@ -150,8 +157,11 @@ def thesis_figures(out_dir: str | Path, **options: Any) -> list[Path]:
     keys = ("fidelity", "eps", "prefilter", "measurement")
     tag = ", ".join(f"{k}={options[k]}" for k in keys if k in options)
     ln, lp = nominal["log"], perturbed["log"]
-    nt = f"nominal blade-element simulation ({tag})" if tag else "nominal blade-element simulation"
-    pt = f"perturbed blade-element simulation ({tag})" if tag else "perturbed blade-element simulation"
+    model = "averaged-model" if options.get("fidelity") == "averaged" else "blade-element"
+    nt = f"nominal {model} simulation" + (f" ({tag})" if tag else "")
+    pt = f"perturbed {model} simulation" + (f" ({tag})" if tag else "")
+
+    cn, cp = magnify_centre(ln["time_s"]), magnify_centre(lp["time_s"])
     return [
         trajectory_3d(ln, out / "fig7_01_trajectory.png", "Fig. 7.1 desired and actual trajectory, " + nt),
         positions(ln, out / "fig7_02_position.png", "Fig. 7.2 position, " + nt),
@@ -159,11 +169,17 @@ def thesis_figures(out_dir: str | Path, **options: Any) -> list[Path]:
         errors(ln, out / "fig7_04_errors.png", "Fig. 7.4 tracking errors, " + nt),
         velocities(ln, out / "fig7_05_velocities.png", "Fig. 7.5 velocities, " + nt),
         inputs(ln, out / "fig7_06_inputs.png", "Fig. 7.6 control inputs, " + nt),
-        magnified(ln, out / "fig7_07_inputs_magnified.png", "Fig. 7.7 uRW, aRW1 around t = 20 s, " + nt),
-        magnified_pitch(ln, out / "fig7_08_pitch_magnified.png", "Fig. 7.8 pitch around t = 20 s, " + nt),
+        magnified(
+            ln, out / "fig7_07_inputs_magnified.png", f"Fig. 7.7 uRW, aRW1 around t = {cn:.4g} s, " + nt, cn
+        ),
+        magnified_pitch(
+            ln, out / "fig7_08_pitch_magnified.png", f"Fig. 7.8 pitch around t = {cn:.4g} s, " + nt, cn
+        ),
         positions(lp, out / "fig7_09_position.png", "Fig. 7.9 position, " + pt),
         attitude(lp, out / "fig7_10_attitude.png", "Fig. 7.10 attitude, " + pt),
         errors(lp, out / "fig7_11_errors.png", "Fig. 7.11 tracking errors, " + pt),
         inputs(lp, out / "fig7_12_inputs.png", "Fig. 7.12 control inputs, " + pt),
-        magnified(lp, out / "fig7_13_inputs_magnified.png", "Fig. 7.13 uRW, aRW1 around t = 20 s, " + pt),
+        magnified(
+            lp, out / "fig7_13_inputs_magnified.png", f"Fig. 7.13 uRW, aRW1 around t = {cp:.4g} s, " + pt, cp
+        ),
     ]

@@ -139,3 +139,8 @@ def test_cli_mission_json_and_figures(tmp_path: Path) -> None:
     ]
     paths = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
     assert len(paths) == 13 and all(Path(p).stat().st_size > 10_000 for p in paths)
+    from flapmav_env.figures import magnify_centre
+
+    # The magnified windows: t = 20 s, or the middle of a flight too short for it.
+    assert magnify_centre(np.array([0.0, 120.0])) == 20.0
+    assert magnify_centre(np.array([0.0, 5.0])) == 2.5

@@ -146,8 +146,49 @@ def test_resume_refuses_a_different_validation(smoke_run: Path, tmp_path: Path) 
             "ensemble_steps": [],
         }
     )
+    with pytest.raises(InvalidConfigError, match=r"fixes selection: 'score' -> 'no_new_crashes'"):
+        train(cfg, run, resume=ckpt, progress=False)
+    # Without the run's config.json the validation curve's own columns still refuse it.
+    (run / "config.json").unlink()
     with pytest.raises(InvalidConfigError, match="cannot resume into"):
         train(cfg, run, resume=ckpt, progress=False)
+
+
+def test_runs_are_never_mixed(smoke_run: Path, tmp_path: Path) -> None:
+    """A fresh run refuses a directory holding a run; a resume keeps the run's options,
+    needs the checkpoint's normalisation statistics and logs into its own directory."""
+    import shutil
+
+    from flapmav_env import cli
+
+    saved = json.loads((smoke_run / "config.json").read_text())
+    cfg = TrainConfig.from_dict({**saved, "total_timesteps": 256, "ensemble_steps": []})
+    with pytest.raises(InvalidConfigError, match=r"already holds a training run \(config\.json, eval\.csv"):
+        train(cfg, smoke_run, progress=False)
+    assert json.loads((smoke_run / "config.json").read_text()) == saved  # untouched
+    ckpt = sorted((smoke_run / "checkpoints").glob("step_*.zip"))[0]
+    with pytest.raises(InvalidConfigError, match=r"fixes n_steps: 128 -> 64"):
+        train(replace(cfg, n_steps=64), tmp_path / "r1", resume=ckpt, progress=False)
+    with pytest.raises(InvalidConfigError, match="no VecNormalize statistics beside it"):
+        train(cfg, tmp_path / "r2", resume=smoke_run / "best" / "model.zip", progress=False)
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+    # The CLI resumes with the run's own config when no --config is given.
+    run = tmp_path / "copy"
+    shutil.copytree(smoke_run, run)
+    shutil.rmtree(run / "tb", ignore_errors=True)
+    argv = ["train", "--resume", str(run / "checkpoints" / "step_2048.zip"), "--out", str(run)]
+    assert cli.main([*argv, "--total-timesteps", "128", "--no-progress"]) == 0
+    after = json.loads((run / "config.json").read_text())
+    assert after == {**saved, "total_timesteps": 128, "ensemble_steps": []}
+    assert (run / "tb").is_dir()  # not the checkpoint's old log directory
+    # From another directory's checkpoint: that run's config; with none to find: exit 2.
+    lone = tmp_path / "lone" / "ckpts"
+    lone.mkdir(parents=True)
+    for f in (ckpt, ckpt.with_name(ckpt.stem + "_vecnormalize.pkl")):
+        shutil.copy(f, lone / f.name)
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["train", "--resume", str(lone / ckpt.name), "--out", str(tmp_path / "r3")])
+    assert stop.value.code == 2 and not (tmp_path / "r3").exists()
 
 
 def test_config_validation() -> None:
@@ -178,6 +219,26 @@ def test_config_validation() -> None:
             TrainConfig.from_dict({"seed": bad_seed})
     with pytest.raises(InvalidConfigError, match="eval_seed"):
         TrainConfig(eval_seed=None)  # type: ignore[arg-type]
+    bad_values = {
+        "obs_mask": [(99,), (3, 3), (-1,)],
+        "learning_rate": [float("nan"), -1.0, 0.0],
+        "torch_threads": [0],
+        "eval_every_steps": [0],
+        "checkpoint_every_steps": [-1],
+        "gamma": [1.5, 0.0],
+        "gae_lambda": [1.1],
+        "clip_range": [0.0],
+        "ent_coef": [float("inf")],
+        "net_arch": [(), (64, 0)],
+        "residual_scale": [(1.0,) * 5, (1.0, 1.0, 1.0, 1.0, 1.0, float("nan"))],
+        "extra": [[1]],
+    }
+    for name, values in bad_values.items():
+        for v in values:
+            with pytest.raises(InvalidConfigError, match=f"`{name}` must"):
+                TrainConfig(**{name: v})  # type: ignore[arg-type]
+    with pytest.raises(InvalidConfigError, match="`net_arch` must be a list"):
+        TrainConfig.from_dict({"net_arch": 5})
 
 
 def test_selection_rules_on_synthetic_validations() -> None:
@@ -297,12 +358,30 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
 
 
 def test_report_refuses_bad_policies_and_counts(smoke_run: Path, tmp_path: Path) -> None:
-    with pytest.raises(InvalidConfigError, match=r"`held_out_draws` \(--draws\) must be an integer ≥ 1"):
-        ReportConfig(held_out_draws=0)
+    for bad in (0, 100_001):
+        with pytest.raises(
+            InvalidConfigError, match=r"`held_out_draws` \(--draws\) must be an integer in \[1, 100000\]"
+        ):
+            ReportConfig(held_out_draws=bad)
     with pytest.raises(InvalidConfigError, match="`mission_draws`"):
         ReportConfig(mission_draws=True)
     with pytest.raises(InvalidConfigError, match=r"no config\.json"):
         write_report(tmp_path, tmp_path / "r", ReportConfig(quick=True))
+    import shutil
+
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "config.json").write_text("{not json")
+    with pytest.raises(InvalidConfigError, match="not readable JSON"):
+        write_report(broken, tmp_path / "r", ReportConfig(quick=True))
+    shutil.copy(smoke_run / "config.json", broken / "config.json")
+    with pytest.raises(InvalidConfigError, match=r"holds no policy \(model\.zip"):
+        write_report(broken, tmp_path / "r", ReportConfig(quick=True))
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    with pytest.raises(InvalidConfigError, match="exists and is not a directory"):
+        write_report(smoke_run / "best", afile, ReportConfig(quick=True))
+    assert not (tmp_path / "r").exists()
     # The columns are named by control mode: a residual run is not a direct policy.
     with pytest.raises(InvalidConfigError, match="must be a control='direct' policy"):
         write_report(
@@ -447,6 +526,8 @@ def test_cli_finds_shipped_configs_and_names_the_training_extra(
     assert cli._config_path("train/configs_residual_ppo_hover.json").name == "configs_residual_ppo_hover.json"
     with pytest.raises(InvalidConfigError, match=r"shipped configs: configs_direct_ppo_hover\.json"):
         cli._config_path("nope.json")
+    with pytest.raises(InvalidConfigError, match="not found"):  # a real path that is wrong
+        cli._config_path("/nonexistent/dir/configs_residual_ppo_hover.json")
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda m: None if m == "torch" else real(m))
     with pytest.raises(InvalidConfigError, match=r"needs torch: pip install 'flapmav-env\[train\]'"):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shutil
 import time
@@ -23,6 +24,22 @@ from typing import Any
 import numpy as np
 
 from flapmav_env.errors import InvalidConfigError
+
+OBS_SIZE = 35
+"""Length of the envs' observation vector (``obs_mask`` indexes it)."""
+
+# Options a resumed run cannot change: the checkpoint keeps its own algorithm,
+# network and hyperparameters, and the run's validation curve its own draws.
+_FIXED_ON_RESUME = tuple(
+    f
+    for f in (
+        "algo task control randomize num_envs seed learning_rate lr_schedule n_steps batch_size "
+        "n_epochs gamma gae_lambda clip_range ent_coef log_std_init net_arch normalize_obs "
+        "normalize_reward eval_episodes eval_seed eval_duration_s mission_eval_episodes "
+        "mission_eval_duration_s extra_eval_sets selection mission_envs residual_scale obs_mask "
+        "reward extra"
+    ).split()
+)
 
 
 @dataclass(frozen=True)
@@ -146,6 +163,50 @@ class TrainConfig:
                 )
         if len(set(steps)) != len(steps):
             raise InvalidConfigError(f"`ensemble_steps` must not repeat a step, got {steps!r}")
+        for name in ("eval_every_steps", "checkpoint_every_steps", "torch_threads"):
+            v = getattr(self, name)
+            if not positive_int(v):
+                raise InvalidConfigError(f"`{name}` must be a positive integer, got {v!r}")
+
+        def real(v: Any) -> bool:
+            return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+        ranges = {
+            "learning_rate": (lambda v: v > 0, "a finite number > 0"),
+            "gamma": (lambda v: 0 < v <= 1, "in (0, 1]"),
+            "gae_lambda": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+            "clip_range": (lambda v: v > 0, "a finite number > 0"),
+            "ent_coef": (lambda v: v >= 0, "a finite number >= 0"),
+            "log_std_init": (lambda v: -20 <= v <= 5, "in [-20, 5]"),
+            "eval_duration_s": (lambda v: v > 0, "a finite number of seconds > 0"),
+        }
+        for name, (ok, allowed) in ranges.items():
+            v = getattr(self, name)
+            if not (real(v) and ok(v)):
+                raise InvalidConfigError(f"`{name}` must be {allowed}, got {v!r}")
+        arch = self.net_arch
+        if not (isinstance(arch, tuple) and arch and all(positive_int(v) for v in arch)):
+            raise InvalidConfigError(
+                f"`net_arch` must be a non-empty list of positive layer widths, got {arch!r}"
+            )
+        scale = self.residual_scale
+        if not (isinstance(scale, tuple) and len(scale) == 6 and all(real(v) and v > 0 for v in scale)):
+            raise InvalidConfigError(
+                f"`residual_scale` must be 6 finite numbers > 0 (one per input), got {scale!r}"
+            )
+        mask = self.obs_mask
+        if not (
+            isinstance(mask, tuple)
+            and all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < OBS_SIZE for i in mask)
+            and len(set(mask)) == len(mask)
+        ):
+            raise InvalidConfigError(
+                f"`obs_mask` must be distinct observation indices in [0, {OBS_SIZE - 1}], got {mask!r}"
+            )
+        for name in ("reward", "extra"):
+            v = getattr(self, name)
+            if not (isinstance(v, dict) and all(isinstance(k, str) for k in v)):
+                raise InvalidConfigError(f"`{name}` must be an object of named options, got {v!r}")
         m = self.mission_envs
         if not (isinstance(m, int) and not isinstance(m, bool) and 0 <= m < self.num_envs):
             raise InvalidConfigError(
@@ -161,6 +222,8 @@ class TrainConfig:
         d = dict(d)
         for key in ("net_arch", "residual_scale", "obs_mask", "ensemble_steps"):
             if key in d:
+                if not isinstance(d[key], list | tuple):
+                    raise InvalidConfigError(f"`{key}` must be a list, got {d[key]!r}")
                 d[key] = tuple(d[key])
         sets = d.get("extra_eval_sets")
         if isinstance(sets, list | tuple):
@@ -326,6 +389,54 @@ def build_ensemble(run_dir: str | Path, cfg: TrainConfig) -> Path:
     return out
 
 
+def _norm_beside(resume: Path) -> Path:
+    """The VecNormalize statistics saved with checkpoint `resume`: a checkpoint's beside
+    it, a run's final ones as ``vecnormalize.pkl``."""
+    for norm in (resume.with_name(resume.stem + "_vecnormalize.pkl"), resume.with_name("vecnormalize.pkl")):
+        if norm.exists():
+            return norm
+    raise InvalidConfigError(
+        f"--resume {str(resume)!r}: no VecNormalize statistics beside it ({resume.stem}_vecnormalize.pkl "
+        "or vecnormalize.pkl), so training would restart them; resume from a run's checkpoints/ "
+        "or its final model.zip (best/ and ensemble/ hold only the frozen statistics for evaluation)"
+    )
+
+
+def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
+    """Refuse to mix runs: a fresh run needs an `out` without a run in it; a resumed run
+    must keep the options its checkpoint and validation curve were made with."""
+    if resume is None:
+        held = [n for n in ("config.json", "eval.csv", "model.zip") if (out / n).exists()]
+        if held:
+            raise InvalidConfigError(
+                f"--out {str(out)!r} already holds a training run ({', '.join(held)}): choose a new "
+                "directory, or continue that run with --resume <checkpoint>"
+            )
+        return
+    if not resume.is_file() and resume.with_suffix(".zip").is_file():
+        resume = resume.with_suffix(".zip")
+    if cfg.normalize_obs or cfg.normalize_reward:
+        _norm_beside(resume)
+    for run_cfg in (out / "config.json", resume.parent.parent / "config.json", resume.parent / "config.json"):
+        if run_cfg.is_file():
+            break
+    else:
+        return
+    try:
+        before = json.loads(run_cfg.read_text())
+    except (OSError, json.JSONDecodeError):
+        return
+    now = cfg.to_dict()
+    changed = [k for k in _FIXED_ON_RESUME if k in before and before[k] != now[k]]
+    if changed:
+        diffs = ", ".join(f"{k}: {before[k]!r} -> {now[k]!r}" for k in changed)
+        raise InvalidConfigError(
+            f"--resume: the run's {run_cfg} fixes {diffs}; a resumed run keeps its checkpoint's "
+            "options and validation (only total_timesteps, the steps to add, and the checkpoint/"
+            "evaluation cadence may change); pass the run's config with --config"
+        )
+
+
 def train(
     cfg: TrainConfig, out_dir: str | Path, resume: str | Path | None = None, progress: bool = True
 ) -> Path:
@@ -339,8 +450,9 @@ def train(
     from baselines.evaluate import LearnedPolicy, Policy, load_policy, run_scenarios
     from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
 
-    torch.set_num_threads(cfg.torch_threads)
     out = Path(out_dir)
+    _check_run_dir(cfg, out, None if resume is None else Path(resume))
+    torch.set_num_threads(cfg.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     env_kwargs = {
@@ -363,13 +475,15 @@ def train(
     policy_kwargs = {"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init}
     if resume is not None:
         algo_cls = PPO if cfg.algo == "ppo" else SAC
-        model = algo_cls.load(resume, env=venv, device="cpu")
-        # A checkpoint's statistics are saved beside it; a run's final ones as vecnormalize.pkl.
-        norm = Path(resume).with_name(Path(resume).stem + "_vecnormalize.pkl")
-        if not norm.exists():
-            norm = Path(resume).with_name("vecnormalize.pkl")
-        if norm.exists() and isinstance(venv, VecNormalize):
-            venv = VecNormalize.load(str(norm), venv.venv)
+        try:
+            model = algo_cls.load(resume, env=venv, device="cpu")
+        except (KeyError, AttributeError, ValueError) as e:
+            raise InvalidConfigError(
+                f"--resume {str(resume)!r} is not a {cfg.algo.upper()} checkpoint of this config ({e})"
+            ) from None
+        model.tensorboard_log = str(out / "tb")  # (the checkpoint keeps its old run's path)
+        if isinstance(venv, VecNormalize):
+            venv = VecNormalize.load(str(_norm_beside(Path(resume))), venv.venv)
             model.set_env(venv)
     elif cfg.algo == "ppo":
         model = PPO(
