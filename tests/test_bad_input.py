@@ -31,7 +31,7 @@ TRIM = np.array([[0.0, 0.0, 0.5, 0.5, 0.5, 0.5]])
         ("mass_kg", float("nan"), "(0, 1] kg"),
         ("alpha_deg", 90.0, "(0, 90) deg"),
         ("patch_width_rad", 1.0, "[0, pi/4] rad"),
-        ("inertia_yy_kg_m2", 0.0, "(0, 1] kg m^2"),
+        ("inertia_yy_kg_m2", 0.0, "[1e-20, 1] kg m^2"),
         ("chord_station_m", 0.02, "(0, wing_length_m) m"),
         ("air_density_kg_m3", float("inf"), "(0, 10] kg/m^3"),
     ],
@@ -90,7 +90,7 @@ def test_wrong_shapes_and_dtypes() -> None:
     with pytest.raises(errors.ShapeError):
         b.set_states(np.zeros((2, 11)))
     with pytest.raises(errors.InvalidInputError, match="theta"):
-        b.set_states(np.array([[0, 0, 0, 0, 1.6, 0, 0, 0, 0, 0, 0, 0]] * 2, dtype=float))
+        b.set_states(np.array([[0, 0, 0, 0, np.pi / 2, 0, 0, 0, 0, 0, 0, 0]] * 2, dtype=float))
     with pytest.raises(errors.InvalidInputError, match="finite"):
         b.set_states(np.full((2, 12), np.nan))
     with pytest.raises(errors.InvalidInputError, match="carrier_rad_s"):
@@ -391,3 +391,44 @@ def test_env_arguments_of_the_wrong_type_are_named() -> None:
     ]:
         with pytest.raises(errors.DTypeError, match=field):
             gym.make("FlapMAV-Hover-v0", **kw)
+
+
+def test_fuzz_findings_stay_fixed() -> None:
+    """Session 16's fuzzing: two hangs, silent NaN/-inf, wrong geometry, a state the
+    simulator produced but would not take back."""
+    import gymnasium as gym
+
+    bank = ControllerBank(1)
+    bank.reset(0, [0.0, 0.0, 0.0, 0.0])
+    z12, z4 = np.zeros((1, 12)), np.zeros((1, 4))
+    bank.act(z12, z4, np.array([0.0]))
+    # A 1e9-s jump used to integrate the prefilters for hours with the GIL held.
+    for t in (1e9, -1.0):
+        with pytest.raises(errors.InvalidInputError, match=r"times .*\[0, 1e4\] s"):
+            bank.act(z12, z4, np.array([t]))
+    bank.act(z12, z4, np.array([5.0]))  # a plain gap still works
+    # A denormal inertia stalled the normal form's eigenvalue iteration forever.
+    for field in ("inertia_xx_kg_m2", "inertia_yy_kg_m2", "inertia_zz_kg_m2"):
+        with pytest.raises(errors.InvalidParameterError, match=rf"`{field}` = 1e-310: allowed \[1e-20, 1\]"):
+            VehicleParams(**{field: 1e-310})
+    # Tiny scales squared underflowed: a -inf or NaN reward.
+    with pytest.raises(
+        errors.InvalidConfigError, match=r"reward\.attitude_scale_rad.*\[1e-6, 1e6\], got 1e-200"
+    ):
+        gym.make("FlapMAV-Hover-v0", reward={"attitude_scale_rad": 1e-200})
+    # A tiny carrier gave NaN offsets.
+    with pytest.raises(errors.InvalidInputError, match=r"carrier_rad_s.*\[1, 1e5\]"):
+        hover_limit_cycle(VehicleParams(), 1e-200)
+    # A chord station just inside the tip: the planform moments lost every digit.
+    p = VehicleParams(chord_station_m=float(np.nextafter(0.015, 0)))
+    c, r = p.chord_m, p.wing_length_m
+    assert p.area_moment_m4() == pytest.approx(c * r**3 / 4, rel=1e-12)  # the all-inboard triangle
+    assert p.y_cp_m() == pytest.approx(0.8 * r, rel=1e-12)
+    # θ = 1.50096 flies on (no gimbal lock until |cos θ| < 1e-6), so it can be set again.
+    b = Batch(VehicleParams())
+    b.reset(np.array([[0, 0, 0, 0, 1.4999999] + [0] * 7], float))
+    b.step(1)
+    assert b.states[0, 4] > 1.5 and not b.diverged[0]
+    b.set_states(b.states)
+    with pytest.raises(errors.InvalidInputError, match="theta"):
+        b.set_states(np.array([[0, 0, 0, 0, np.pi / 2] + [0] * 7], float))

@@ -235,10 +235,16 @@ impl LqiGains {
             let (a, b) = &systems[i];
             let k = DMatrix::from_row_slice(1, ks[i].len(), ks[i]);
             let acl = a - b * k;
-            acl.complex_eigenvalues()
-                .iter()
-                .map(|c| (c.re, c.im))
-                .collect()
+            let n = acl.nrows();
+            // (`complex_eigenvalues` iterates without limit: capped, a failure is NaN.)
+            match acl.try_schur(f64::EPSILON, EIGEN_MAX_ITERATIONS) {
+                Some(schur) => schur
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|c| (c.re, c.im))
+                    .collect(),
+                None => vec![(f64::NAN, f64::NAN); n],
+            }
         })
     }
 }
@@ -601,12 +607,20 @@ pub fn climb_spectral_abscissa(kz: &[f64; 5], b5: f64, g: f64, u0: f64) -> f64 {
     if !u0.is_finite() {
         return f64::NAN;
     }
-    climb_z_theta_matrix(kz, b5, g, u0)
-        .complex_eigenvalues()
-        .iter()
-        .map(|c| c.re)
-        .fold(f64::NEG_INFINITY, f64::max)
+    match climb_z_theta_matrix(kz, b5, g, u0).try_schur(f64::EPSILON, EIGEN_MAX_ITERATIONS) {
+        Some(schur) => schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| c.re)
+            .fold(f64::NEG_INFINITY, f64::max),
+        None => f64::NAN,
+    }
 }
+
+/// Iteration cap of the eigenvalue (Schur) solves: nalgebra's own default is no
+/// limit, which a matrix of huge or denormal entries turned into a hang; converging
+/// problems here take tens.
+const EIGEN_MAX_ITERATIONS: usize = 10_000;
 
 /// The smallest climb speed (m/s) in (0, 5] at which the z–θ loop loses
 /// stability, by a scan and bisection; `None` if it stays stable (the

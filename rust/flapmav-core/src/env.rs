@@ -25,6 +25,9 @@ use crate::wingbeat::Wing;
 /// attitude (3), body velocity (3), body rates (3), last inputs minus trim (6).
 pub const OBS_DIM: usize = 35;
 
+/// Longest gap between two updates of one controller a `ControllerBank` accepts (s).
+pub const MAX_UPDATE_GAP_S: f64 = 1.0e4;
+
 /// Default residual scales (see [`EnvConfig::residual_scale`]).
 pub const DEFAULT_RESIDUAL_SCALE: [f64; 6] = [0.5, 2.0, 0.5, 2.0, 0.005, 0.005];
 
@@ -88,11 +91,18 @@ impl RewardWeights {
         "crash_penalty",
     ];
 
-    /// Set the weight `name` to `value` (scales must be positive, weights ≥ 0, all ≤ 1e6).
+    /// Set the weight `name` to `value` (scales in [1e-6, 1e6], weights in [0, 1e6]).
     pub fn set(&mut self, name: &str, value: f64) -> CoreResult<()> {
         let is_scale = name.ends_with("_m") || name.ends_with("_rad");
-        let ok =
-            value.is_finite() && value <= 1e6 && if is_scale { value > 0.0 } else { value >= 0.0 };
+        // (A scale's square divides: below 1e-6 it could underflow to 0 and the reward
+        // become −inf or NaN.)
+        let ok = value.is_finite()
+            && value <= 1e6
+            && if is_scale {
+                value >= 1e-6
+            } else {
+                value >= 0.0
+            };
         let slot = match name {
             "position_scale_m" => &mut self.position_scale_m,
             "heading_weight" => &mut self.heading_weight,
@@ -113,10 +123,10 @@ impl RewardWeights {
             }
         };
         if !ok {
-            let range = if is_scale { "(0, 1e6]" } else { "[0, 1e6]" };
+            let range = if is_scale { "[1e-6, 1e6]" } else { "[0, 1e6]" };
             return Err(CoreError::config(
                 &format!("reward.{name}"),
-                format!("must be in {range}, got {value}"),
+                format!("must be in {range}, got {}", crate::error::show(value)),
             ));
         }
         *slot = value;
@@ -727,6 +737,17 @@ impl ControllerBank {
                         allowed: "finite values",
                     });
                 }
+            }
+            // The prefilters integrate across the gap in <= 10 ms steps: a gap that
+            // runs backwards, or one of years, is a caller's mistake, not a wait.
+            let gap = self.states[i].last_time_s.map_or(0.0, |t0| t - t0);
+            if !(0.0..=MAX_UPDATE_GAP_S).contains(&gap) {
+                return Err(CoreError::InvalidInput {
+                    field: "times (gap since the controller's last update, s)".to_string(),
+                    vehicle: i,
+                    value: gap,
+                    allowed: "[0, 1e4] s: times must not decrease, nor jump by more than 1e4 s",
+                });
             }
         }
         let design = self.design;

@@ -139,9 +139,15 @@ pub fn normal_form(p: &VehicleParams, carrier_rad_s: f64) -> NormalForm {
     let b5_value = products[(4, 2)];
     let b5_b3_pinv = (b5 * b3.transpose())[0] / b3.norm_squared();
     let a_zero = Matrix2::new(0.0, 1.0, b5_value * p.gravity_m_s2, 0.0);
-    let ev = a_zero.complex_eigenvalues();
-    let mut zero_eigenvalues = [(ev[0].re, ev[0].im), (ev[1].re, ev[1].im)];
-    zero_eigenvalues.sort_by(|x, y| y.0.total_cmp(&x.0));
+    // [[0, 1], [b5 g, 0]] has eigenvalues ±√(b5 g) (±i√(−b5 g) if negative): in
+    // closed form, not by an iteration that non-finite entries would stall.
+    let k = b5_value * p.gravity_m_s2;
+    let root = k.abs().sqrt();
+    let zero_eigenvalues = if k >= 0.0 {
+        [(root, 0.0), (-root, 0.0)]
+    } else {
+        [(0.0, root), (0.0, -root)]
+    };
     NormalForm {
         g1,
         g1_pinv,

@@ -62,6 +62,9 @@ impl Default for VehicleParams {
 /// Integral ∫ r^n c(r) dr over the triangular planform, c(r) rising linearly from
 /// 0 at the root to `c` at `b` and falling linearly to 0 at the tip `big_r`.
 fn planform_moment(n: i32, c: f64, b: f64, big_r: f64) -> f64 {
+    if big_r - b < 0.25 * big_r {
+        return planform_moment_near_tip(n, c, b, big_r);
+    }
     let np1 = f64::from(n + 1);
     let np2 = f64::from(n + 2);
     // Inboard: c r / b; outboard: c (R - r) / (R - b).
@@ -72,8 +75,32 @@ fn planform_moment(n: i32, c: f64, b: f64, big_r: f64) -> f64 {
     inboard + outboard
 }
 
+/// [`planform_moment`] for a chord station near the tip, where its closed form
+/// cancels catastrophically: with s = r − b and d = R − b the outboard part is
+/// c Σ_k C(n, k) b^(n−k) d^(k+1) / ((k+1)(k+2)), all terms positive. (Separate and
+/// out of line so that the usual path compiles, and rounds, exactly as before.)
+#[cold]
+#[inline(never)]
+fn planform_moment_near_tip(n: i32, c: f64, b: f64, big_r: f64) -> f64 {
+    let d = big_r - b;
+    let mut sum = 0.0;
+    let mut binom = 1.0;
+    for k in 0..=n {
+        let kf = f64::from(k);
+        sum += binom * b.powi(n - k) * d.powi(k + 1) / ((kf + 1.0) * (kf + 2.0));
+        binom *= f64::from(n - k) / (kf + 1.0);
+    }
+    c * b.powi(n + 1) / f64::from(n + 2) + c * sum
+}
+
 /// Integral ∫ r² c(r)² dr over the same planform (mid-chord centre of pressure).
 fn planform_chord2_moment(c: f64, b: f64, big_r: f64) -> f64 {
+    let d = big_r - b;
+    if d < 0.25 * big_r {
+        // Near the tip (see `planform_moment_near_tip`), with s = r − b:
+        // ∫₀^d (b + s)² (d − s)² ds / d² = b² d/3 + b d²/6 + d³/30.
+        return c * c * (b.powi(3) / 5.0 + b * b * d / 3.0 + b * d * d / 6.0 + d.powi(3) / 30.0);
+    }
     let inboard = c * c * b.powi(3) / 5.0;
     let antiderivative =
         |r: f64| big_r * big_r * r.powi(3) / 3.0 - big_r * r.powi(4) / 2.0 + r.powi(5) / 5.0;
@@ -262,7 +289,9 @@ impl VehicleParams {
             ("inertia_yy_kg_m2", self.inertia_yy_kg_m2),
             ("inertia_zz_kg_m2", self.inertia_zz_kg_m2),
         ] {
-            check(field, v, v > 0.0 && v <= 1.0, "(0, 1] kg m^2")?;
+            // (Far below any vehicle's 1e-10: denormal inertias stalled the
+            // normal form's eigenvalue iteration.)
+            check(field, v, (1e-20..=1.0).contains(&v), "[1e-20, 1] kg m^2")?;
         }
         check(
             "patch_width_rad",
@@ -377,6 +406,35 @@ impl VehicleParams {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    /// Near the tip the planform moments take the cancellation-free sums: they agree
+    /// with the closed forms where those are accurate (across the switch at d = R/4) and
+    /// reach the all-inboard limit c b^(n+1)/(n+2) as the chord station nears the tip.
+    #[test]
+    fn planform_moments_near_the_tip_are_exact() {
+        let (c, big_r) = (0.004, 0.015);
+        for n in [2, 3] {
+            let b = 0.75 * big_r;
+            let above = planform_moment(n, c, b * (1.0 - 1e-12), big_r);
+            let below = planform_moment(n, c, b * (1.0 + 1e-12), big_r);
+            assert_relative_eq!(above, below, max_relative = 1e-11);
+            let tip = np_limit(n, c, big_r);
+            let near = planform_moment(n, c, f64::from_bits(big_r.to_bits() - 1), big_r);
+            assert_relative_eq!(near, tip, max_relative = 1e-14);
+        }
+        let b = 0.75 * big_r;
+        assert_relative_eq!(
+            planform_chord2_moment(c, b * (1.0 - 1e-12), big_r),
+            planform_chord2_moment(c, b * (1.0 + 1e-12), big_r),
+            max_relative = 1e-11
+        );
+        let near = planform_chord2_moment(c, f64::from_bits(big_r.to_bits() - 1), big_r);
+        assert_relative_eq!(near, c * c * big_r.powi(3) / 5.0, max_relative = 1e-14);
+    }
+
+    fn np_limit(n: i32, c: f64, big_r: f64) -> f64 {
+        c * big_r.powi(n + 1) / f64::from(n + 2)
+    }
 
     #[test]
     fn planform_integrals_match_table_7_1() {

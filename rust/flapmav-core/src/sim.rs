@@ -1247,12 +1247,14 @@ pub fn check_state(vehicle: usize, x: &State) -> CoreResult<()> {
             });
         }
     }
-    if x[4].abs() >= 1.5 {
+    // The divergence test's own limit, so that any state the simulator flies on can
+    // be set again (it flags gimbal lock only where |cos θ| < 1e-6).
+    if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
         return Err(CoreError::InvalidInput {
             field: "state[4] (theta)".to_string(),
             vehicle,
             value: x[4],
-            allowed: "|theta| < 1.5 rad (Euler kinematics are singular at pi/2)",
+            allowed: "|cos theta| >= 1e-6 (Euler kinematics are singular at theta = pi/2 + k pi)",
         });
     }
     Ok(())
@@ -1260,14 +1262,16 @@ pub fn check_state(vehicle: usize, x: &State) -> CoreResult<()> {
 
 /// Check a carrier frequency ω0 (rad/s).
 pub fn check_carrier(vehicle: usize, omega: f64) -> CoreResult<()> {
-    if omega.is_finite() && omega > 0.0 && omega <= 1.0e5 {
+    // (The same range as the hover rate ω* a vehicle may have: far below it the
+    // wingbeat no longer carries the vehicle and the limit-cycle offsets overflow.)
+    if (1.0..=1.0e5).contains(&omega) {
         Ok(())
     } else {
         Err(CoreError::InvalidInput {
             field: "carrier_rad_s".to_string(),
             vehicle,
             value: omega,
-            allowed: "(0, 1e5] rad/s",
+            allowed: "[1, 1e5] rad/s",
         })
     }
 }
