@@ -31,14 +31,11 @@ OBS_SIZE = 35
 # Options a resumed run cannot change: the checkpoint keeps its own algorithm,
 # network and hyperparameters, and the run's validation curve its own draws.
 _FIXED_ON_RESUME = tuple(
-    f
-    for f in (
-        "algo task control randomize num_envs seed learning_rate lr_schedule n_steps batch_size "
-        "n_epochs gamma gae_lambda clip_range ent_coef log_std_init net_arch normalize_obs "
-        "normalize_reward eval_episodes eval_seed eval_duration_s mission_eval_episodes "
-        "mission_eval_duration_s extra_eval_sets selection mission_envs residual_scale obs_mask "
-        "reward extra"
-    ).split()
+    "algo task control randomize num_envs seed learning_rate lr_schedule n_steps batch_size "
+    "n_epochs gamma gae_lambda clip_range ent_coef log_std_init net_arch normalize_obs "
+    "normalize_reward eval_episodes eval_seed eval_duration_s mission_eval_episodes "
+    "mission_eval_duration_s extra_eval_sets selection mission_envs residual_scale obs_mask "
+    "reward extra".split()
 )
 
 
