@@ -432,3 +432,26 @@ def test_fuzz_findings_stay_fixed() -> None:
     b.set_states(b.states)
     with pytest.raises(errors.InvalidInputError, match="theta"):
         b.set_states(np.array([[0, 0, 0, 0, np.pi / 2] + [0] * 7], float))
+
+
+def test_vehicle_params_arguments_and_flight_lists_are_named() -> None:
+    """A wrong `params`/`design` names the argument in the message (PyO3's own
+    TypeError named it only in a note); `fly_missions` names the failing flight."""
+    from flapmav_env import _core
+
+    for call, field in [
+        (lambda: hover_limit_cycle("nominal"), "params"),  # type: ignore[arg-type]
+        (lambda: _core.linear_cdm(None), "params"),  # type: ignore[arg-type]
+        (lambda: _core.lqi_gains(3), "params"),  # type: ignore[arg-type]
+        (lambda: ControllerBank(2, design={"mass_kg": 1e-4}), "design"),  # type: ignore[arg-type]
+        (lambda: Batch(VehicleParams()).set_vehicle_params(0, 1.0), "params"),  # type: ignore[arg-type]
+    ]:
+        with pytest.raises(errors.DTypeError, match=rf"`{field}` must be a VehicleParams .*got \w+"):
+            call()
+    assert _core.lqi_gains(None)["Kx"] == _core.lqi_gains(VehicleParams())["Kx"]
+    with pytest.raises(errors.DTypeError, match=r"`flights\[1\]` must be a dict of options, got str"):
+        _core.fly_missions([{}, "nominal"])  # type: ignore[list-item]
+    with pytest.raises(errors.DTypeError, match="`flights` must be a sequence"):
+        _core.fly_missions(3)  # type: ignore[arg-type]
+    with pytest.raises(errors.InvalidConfigError, match=r"^flights\[2\]: `case`"):
+        _core.fly_missions([{}, {}, {"case": "windy"}])

@@ -296,10 +296,15 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
 
 /// Fly many flights in parallel (`threads` as for [`crate::workers::Workers`]).
 pub fn fly_all(specs: &[FlightSpec], threads: Option<usize>) -> CoreResult<Vec<FlightResult>> {
-    crate::workers::Workers::new(threads)?
-        .map(specs, fly)
-        .into_iter()
-        .collect()
+    fly_each(specs, threads)?.into_iter().collect()
+}
+
+/// [`fly_all`], with each flight's own outcome (so a caller can say which failed).
+pub fn fly_each(
+    specs: &[FlightSpec],
+    threads: Option<usize>,
+) -> CoreResult<Vec<CoreResult<FlightResult>>> {
+    Ok(crate::workers::Workers::new(threads)?.map(specs, fly))
 }
 
 #[derive(Default)]

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyBool;
 
 use crate::errors::{Kind, error};
+use crate::params::PyVehicleParams;
 
 /// `obj` as an integer in `[lo, hi]`; `field` names it in the error.
 pub fn int_in(obj: &Bound<'_, PyAny>, field: &str, lo: i64, hi: i64) -> PyResult<i64> {
@@ -180,4 +181,35 @@ pub fn recorded_beats(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
 /// `samples_per_beat` in [1, 4096].
 pub fn samples_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<u32> {
     unsigned_in(obj, "samples_per_beat", 1, 4096)
+}
+
+/// A `VehicleParams` argument named `field` (PyO3's own conversion raises a
+/// bare `TypeError` that names the argument only in a note).
+fn vehicle_params(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<PyVehicleParams> {
+    obj.extract::<PyVehicleParams>().map_err(|_| {
+        let ty = obj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into());
+        error(
+            Kind::DType,
+            format!("`{field}` must be a VehicleParams (e.g. VehicleParams.nominal()), got {ty}"),
+        )
+    })
+}
+
+/// `params`: a `VehicleParams`.
+pub fn params(obj: &Bound<'_, PyAny>) -> PyResult<PyVehicleParams> {
+    vehicle_params(obj, "params")
+}
+
+/// `params`: a `VehicleParams`, or None.
+pub fn params_or_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<PyVehicleParams>> {
+    optional(obj, |o| vehicle_params(o, "params"))
+}
+
+/// `design`: a `VehicleParams`, or None.
+pub fn design_or_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<PyVehicleParams>> {
+    optional(obj, |o| vehicle_params(o, "design"))
 }

@@ -326,7 +326,7 @@ impl PyBatch {
     fn set_vehicle_params(
         &mut self,
         index: &Bound<'_, PyAny>,
-        params: PyVehicleParams,
+        #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     ) -> PyResult<()> {
         let index = args::usize_in(index, "index", 0, self.inner.len().saturating_sub(1))?;
         self.inner
@@ -467,7 +467,7 @@ impl PyBatch {
 #[pyo3(signature = (params, carrier_rad_s=None, stroke_rule="physical"))]
 pub fn py_hover_limit_cycle<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     carrier_rad_s: Option<f64>,
     stroke_rule: &str,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {

@@ -11,6 +11,7 @@ use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args;
 use crate::arrays;
 use crate::errors::{Kind, core_err, error};
 use crate::params::PyVehicleParams;
@@ -71,7 +72,7 @@ pub fn bessel_integrals(py: Python<'_>, a: f64) -> PyResult<Bound<'_, PyDict>> {
 #[pyo3(signature = (params, carrier_rad_s=None))]
 pub fn control_effectiveness<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let w = carrier(&params, carrier_rad_s)?;
@@ -84,7 +85,7 @@ pub fn control_effectiveness<'py>(
 #[pyo3(signature = (params, inputs, carrier_rad_s=None))]
 pub fn control_jacobian<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     inputs: &Bound<'py, PyAny>,
     carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -102,7 +103,7 @@ type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 #[pyo3(signature = (params, carrier_rad_s=None))]
 pub fn linear_cdm<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     carrier_rad_s: Option<f64>,
 ) -> PyResult<MatrixPair<'py>> {
     let w = carrier(&params, carrier_rad_s)?;
@@ -115,7 +116,7 @@ pub fn linear_cdm<'py>(
 #[pyo3(signature = (params, state, inputs, carrier_rad_s=None))]
 pub fn nonlinear_cdm<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     state: &Bound<'py, PyAny>,
     inputs: &Bound<'py, PyAny>,
     carrier_rad_s: Option<f64>,
@@ -147,7 +148,7 @@ fn state_index(name: &str) -> PyResult<usize> {
 #[pyo3(signature = (params, outputs, carrier_rad_s=None))]
 pub fn output_selection<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     outputs: Vec<String>,
     carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -198,7 +199,7 @@ pub fn thesis_output_cases() -> Vec<Vec<&'static str>> {
 #[pyo3(signature = (params, carrier_rad_s=None))]
 pub fn normal_form<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let w = carrier(&params, carrier_rad_s)?;

@@ -158,7 +158,7 @@ impl PyEnvCore {
         prefilter: &str,
         measurement: &str,
         y_law: &str,
-        design: Option<PyVehicleParams>,
+        #[pyo3(from_py_with = args::design_or_none)] design: Option<PyVehicleParams>,
         fidelity: &str,
         #[pyo3(from_py_with = args::steps_per_beat)] steps_per_beat: Option<i64>,
         integrator: &str,
@@ -324,7 +324,7 @@ impl PyControllerBank {
         prefilter: &str,
         measurement: &str,
         y_law: &str,
-        design: Option<PyVehicleParams>,
+        #[pyo3(from_py_with = args::design_or_none)] design: Option<PyVehicleParams>,
     ) -> PyResult<Self> {
         let d = design_from(design, prefilter, measurement, y_law)?;
         Ok(Self {

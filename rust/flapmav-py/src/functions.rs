@@ -9,6 +9,7 @@ use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 
+use crate::args;
 use crate::batch::stroke_rule;
 use crate::errors::{Kind, core_err, error};
 use crate::params::PyVehicleParams;
@@ -38,7 +39,7 @@ fn checked_inputs(a1: f64, a2: f64, u: f64) -> PyResult<WingInputs> {
 #[allow(clippy::too_many_arguments)]
 pub fn wing_loads<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     wing: &str,
     lambda_rad: f64,
     a1: f64,
@@ -79,7 +80,7 @@ pub fn wing_loads<'py>(
 #[allow(clippy::too_many_arguments)]
 pub fn cycle_average<'py>(
     py: Python<'py>,
-    params: PyVehicleParams,
+    #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     wing: &str,
     a1: f64,
     a2: f64,

@@ -7,14 +7,15 @@ use flapmav_core::control::{
     Timing, YLaw, climb_spectral_abscissa, critical_climb_speed,
 };
 use flapmav_core::mission::{
-    FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_all,
+    FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_each,
 };
 use flapmav_core::normal_form::normal_form;
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PySequence};
 
+use crate::args;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::params::PyVehicleParams;
 
@@ -292,25 +293,54 @@ fn result_dict<'py>(
 #[pyo3(signature = (flights, num_threads=None))]
 pub fn fly_missions<'py>(
     py: Python<'py>,
-    flights: Vec<Bound<'py, PyDict>>,
+    flights: &Bound<'py, PyAny>,
     #[pyo3(from_py_with = crate::args::num_threads)] num_threads: Option<usize>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let specs: Vec<FlightSpec> = flights.iter().map(flight_spec).collect::<PyResult<_>>()?;
+    let seq = flights
+        .cast::<PySequence>()
+        .map_err(|_| error(Kind::DType, "`flights` must be a sequence of option dicts"))?;
+    let mut specs = Vec::new();
+    for (i, item) in seq.try_iter()?.enumerate() {
+        let item = item?;
+        let d = item.cast::<PyDict>().map_err(|_| {
+            error(
+                Kind::DType,
+                format!(
+                    "`flights[{i}]` must be a dict of options, got {}",
+                    item.get_type()
+                        .name()
+                        .map(|n| n.to_string())
+                        .unwrap_or_default()
+                ),
+            )
+        })?;
+        specs.push(flight_spec(d).map_err(|e| in_flight(py, i, e))?);
+    }
     let results = py
-        .detach(|| guarded(|| fly_all(&specs, num_threads)))?
+        .detach(|| guarded(|| fly_each(&specs, num_threads)))?
         .map_err(core_err)?;
     specs
         .iter()
-        .zip(&results)
-        .map(|(s, r)| result_dict(py, s, r))
+        .zip(results)
+        .enumerate()
+        .map(|(i, (s, r))| result_dict(py, s, &r.map_err(|e| in_flight(py, i, core_err(e)))?))
         .collect()
+}
+
+/// `e` (the same exception class) with its message prefixed by `flights[i]`.
+fn in_flight(py: Python<'_>, i: usize, e: PyErr) -> PyErr {
+    let message = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
+    PyErr::from_type(e.get_type(py), format!("flights[{i}]: {message}"))
 }
 
 /// The LQI gains (Eq. 6.36, 6.49, 6.60, 6.71) for a model (default nominal):
 /// dict with Kx, Ky, Kz, Kphi, b5, g and the closed-loop eigenvalues of each loop.
 #[pyfunction]
 #[pyo3(signature = (params=None))]
-pub fn lqi_gains(py: Python<'_>, params: Option<PyVehicleParams>) -> PyResult<Bound<'_, PyDict>> {
+pub fn lqi_gains(
+    py: Python<'_>,
+    #[pyo3(from_py_with = args::params_or_none)] params: Option<PyVehicleParams>,
+) -> PyResult<Bound<'_, PyDict>> {
     let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
     let b5 = normal_form(&p, p.omega_star_rad_s()).b5;
     let g = p.gravity_m_s2;
@@ -338,7 +368,7 @@ const CLIMB_SPEED_MAX_M_S: f64 = 100.0;
 #[pyo3(signature = (speeds, params=None))]
 pub fn climb_stability(
     speeds: Vec<f64>,
-    params: Option<PyVehicleParams>,
+    #[pyo3(from_py_with = args::params_or_none)] params: Option<PyVehicleParams>,
 ) -> PyResult<(Option<f64>, Vec<f64>)> {
     // (A non-finite entry would stall the eigenvalue iteration.)
     if let Some((i, u)) = speeds
