@@ -310,7 +310,8 @@ class Driver:
             time_s=rep["time_s"],
             crashed=np.array([r is not None and r != "diverged" for r in reasons]),
             diverged=np.array([r == "diverged" for r in reasons]),
-            termination_reason=np.array([r or "" for r in reasons], dtype=object),
+            # (None where no episode ended, as the single env and SyncVectorEnv report it.)
+            termination_reason=np.array(list(reasons), dtype=object),
             episode_start=episode_start.copy(),
         )
         for key in list(info):
@@ -354,10 +355,11 @@ def _check_options(options: dict[str, Any] | None) -> None:
         )
 
 
-def _check_kwargs(kwargs: dict[str, Any]) -> None:
+def _check_kwargs(kwargs: dict[str, Any], extra: tuple[str, ...] = ()) -> None:
     for k in kwargs:
         if k not in _ENV_KWARGS:
-            raise InvalidConfigError(f"unknown env argument `{k}`; allowed: {', '.join(_ENV_KWARGS)}")
+            allowed = ", ".join((*_ENV_KWARGS, *extra))
+            raise InvalidConfigError(f"unknown env argument `{k}`; allowed: {allowed}")
 
 
 class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -587,7 +589,7 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         max_episode_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
-        _check_kwargs({"task": task, **kwargs})
+        _check_kwargs({"task": task, **kwargs}, extra=("max_episode_steps",))
         if max_episode_steps is not None and not (
             isinstance(max_episode_steps, int | np.integer)
             and not isinstance(max_episode_steps, bool)
@@ -652,6 +654,13 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             from flapmav_env.errors import ShapeError
 
             raise ShapeError(f"`actions` must have shape ({self.num_envs}, 6); got {a.shape}")
+        start = self._autoreset.copy()
+        if start.any() and a.dtype in (np.float32, np.float64):
+            # NEXT_STEP: these rows reset instead of acting, so their actions are
+            # unused (SyncVectorEnv ignores them too) and must not be validated. The
+            # rows still step (one native call) with zeros, and the reset replaces them.
+            a = a.copy()
+            a[start] = 0.0
         rep = self.driver.step(a)
         obs = rep["obs"].copy()
         reward = rep["reward"].copy()
@@ -659,8 +668,8 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self._steps += 1
         truncated = rep["time_up"] & ~terminated
         if self.max_episode_steps is not None:
-            truncated |= (self._steps >= self.max_episode_steps) & ~terminated
-        start = self._autoreset.copy()
+            # As gymnasium's TimeLimit: truncated at the limit even if also terminated.
+            truncated |= self._steps >= self.max_episode_steps
         if start.any():
             idx = [int(i) for i in np.flatnonzero(start)]
             r2 = self.driver.reset(idx)

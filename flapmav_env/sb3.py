@@ -35,6 +35,33 @@ def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
     return a.copy()
 
 
+def _index_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
+    """SB3 `indices` (None, an index or a sequence of them; negative ones count from
+    the end, as DummyVecEnv's list indexing) as a list in [0, num_envs)."""
+    if indices is None:
+        return list(range(num_envs))
+    raw = [indices] if isinstance(indices, int | np.integer) else list(indices)
+    out = []
+    for i in raw:
+        if not (isinstance(i, int | np.integer) and not isinstance(i, bool) and -num_envs <= i < num_envs):
+            raise InvalidConfigError(
+                f"`indices` entries must be integers in [{-num_envs}, {num_envs - 1}], got {i!r}"
+            )
+        out.append(int(i) % num_envs)
+    return out
+
+
+def _check_no_options(options: list[dict[str, Any]]) -> None:
+    # SB3's set_options() for the next reset: FlapMAV episodes take none (see
+    # FlapMAVEnv.reset), and an option silently dropped would mislead.
+    for i, o in enumerate(options):
+        if o:
+            raise InvalidConfigError(
+                f"reset options are not used by FlapMAV envs (env {i} got keys {sorted(o)}); "
+                "pass task settings as env arguments"
+            )
+
+
 # Per-env attributes of the adapter's envs; every other attribute belongs to the one
 # native driver that all envs share.
 _ENV_ATTRS = {"render_mode": None, "spec": None, "metadata": FlapMAVEnv.metadata}
@@ -74,6 +101,7 @@ class FlapMAVVecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         self._check_open()
+        _check_no_options(self._options)
         for i in range(self.num_envs):
             s = self._seeds[i] if self._seeds else None
             if s is not None or not hasattr(self, "_seeded"):
@@ -121,6 +149,8 @@ class FlapMAVVecEnv(VecEnv):
             obs[done_idx] = np.clip(r2["obs"], -_OBS_BOUND, _OBS_BOUND)
             for k, i in enumerate(done_idx):
                 infos[i]["reset_info"] = self.driver.info(r2, k, i, True)
+                # (As DummyVecEnv: `reset_infos` holds each env's current episode.)
+                self.reset_infos[i] = infos[i]["reset_info"]
             self._episode_returns[done_idx] = 0.0
             self._episode_lengths[done_idx] = 0
         return obs, reward, dones, infos
@@ -132,15 +162,7 @@ class FlapMAVVecEnv(VecEnv):
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
             return list(range(self.num_envs))
-        raw = [indices] if isinstance(indices, int | np.integer) else list(indices)
-        out = []
-        for i in raw:
-            if not (isinstance(i, int | np.integer) and not isinstance(i, bool) and 0 <= i < self.num_envs):
-                raise InvalidConfigError(
-                    f"`indices` entries must be integers in [0, {self.num_envs - 1}], got {i!r}"
-                )
-            out.append(int(i))
-        return out
+        return _index_list(indices, self.num_envs)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         idx = self._indices(indices)
@@ -152,6 +174,12 @@ class FlapMAVVecEnv(VecEnv):
         return [value for _ in idx]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        if attr_name in _ENV_ATTRS or attr_name == "np_random":
+            # (Setting the driver's would not change what get_attr reports.)
+            raise InvalidConfigError(
+                f"`{attr_name}` of the envs of FlapMAVVecEnv is fixed and cannot be set "
+                "(seed the envs with seed() instead of replacing `np_random`)"
+            )
         # All envs share one native driver, so an attribute can only be set for all.
         if sorted(set(self._indices(indices))) != list(range(self.num_envs)):
             raise InvalidConfigError(
@@ -196,6 +224,8 @@ class ConcatVecEnv(VecEnv):
         return out
 
     def reset(self) -> VecEnvObs:
+        _check_no_options(self._options)
+        self._reset_options()
         obs = [p.reset() for p in self.parts]
         self.reset_infos = [info for p in self.parts for info in p.reset_infos]
         return np.concatenate(obs)
@@ -211,6 +241,7 @@ class ConcatVecEnv(VecEnv):
         reward = np.concatenate([o[1] for o in out])
         dones = np.concatenate([o[2] for o in out])
         infos = [info for o in out for info in o[3]]
+        self.reset_infos = [info for p in self.parts for info in p.reset_infos]
         return obs, reward, dones, infos
 
     def close(self) -> None:
@@ -218,14 +249,8 @@ class ConcatVecEnv(VecEnv):
             p.close()
 
     def _where(self, indices: VecEnvIndices) -> list[tuple[FlapMAVVecEnv, int]]:
-        if indices is None:
-            idx: Sequence[int] = range(self.num_envs)
-        elif isinstance(indices, int | np.integer):
-            idx = [int(indices)]
-        else:
-            idx = [int(i) for i in indices]
         out = []
-        for i in idx:
+        for i in _index_list(indices, self.num_envs):
             k = int(np.searchsorted(self._bounds, i, side="right")) - 1
             out.append((self.parts[k], int(i - self._bounds[k])))
         return out
@@ -234,9 +259,14 @@ class ConcatVecEnv(VecEnv):
         return [p.get_attr(attr_name, j)[0] for p, j in self._where(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        # (Attributes live on each part's shared driver: setting one env's sets its part's.)
+        # Attributes live on each part's shared driver, so each part gets all of its
+        # envs' indices at once (a part refuses to set one for only some of its envs).
+        per_part: dict[int, list[int]] = {}
         for p, j in self._where(indices):
-            p.set_attr(attr_name, value, j)
+            per_part.setdefault(id(p), []).append(j)
+        for p in self.parts:
+            if id(p) in per_part:
+                p.set_attr(attr_name, value, per_part[id(p)])
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any

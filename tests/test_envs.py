@@ -438,3 +438,70 @@ def test_vector_seed_list_none_entries_continue_their_streams() -> None:
     for bad in ([1, -2], [1, 2.5], [1, True], [1], 1.5):
         with pytest.raises(InvalidConfigError, match="seed"):
             venv.reset(seed=bad)  # type: ignore[arg-type]
+
+
+def test_api_audit_findings_stay_fixed() -> None:
+    """Session 17's Gymnasium/SB3 conformance audit, against DummyVecEnv,
+    SyncVectorEnv and TimeLimit behaviour."""
+    from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
+
+    # ConcatVecEnv.set_attr over multi-env parts (each part gets all its indices).
+    c = ConcatVecEnv([FlapMAVVecEnv(2), FlapMAVVecEnv(2, task="mission")])
+    c.set_attr("note", 1)
+    assert c.get_attr("note") == [1, 1, 1, 1] and c.get_attr("note", -1) == [1]
+    with pytest.raises(InvalidConfigError, match="shared by all 2 envs"):
+        c.set_attr("note", 2, indices=[0])
+    with pytest.raises(InvalidConfigError, match=r"\[-4, 3\], got 4"):
+        c.get_attr("note", 4)
+    # Negative indices count from the end, as DummyVecEnv's list indexing.
+    v = FlapMAVVecEnv(2)
+    assert v.env_is_wrapped(gym.Wrapper, indices=[-1, -2]) == [False, False]
+    # Per-env attributes cannot be set (get_attr would not see it).
+    for name in ("render_mode", "spec", "metadata", "np_random"):
+        with pytest.raises(InvalidConfigError, match=f"`{name}`.*cannot be set"):
+            v.set_attr(name, None)
+    # SB3's set_options is refused at reset, not dropped.
+    v.set_options({"reset_mask": [True, False]})
+    with pytest.raises(InvalidConfigError, match="reset options are not used"):
+        v.reset()
+    c.set_options({"x": 1})
+    with pytest.raises(InvalidConfigError, match="reset options are not used"):
+        c.reset()
+    # reset_infos follows autoresets, as DummyVecEnv's.
+    for venv in (FlapMAVVecEnv(1, control="direct", seed=0), ConcatVecEnv([FlapMAVVecEnv(1, control="direct")])):
+        venv.seed(0)
+        venv.reset()
+        first = venv.reset_infos[0]
+        for _ in range(200):
+            _, _, done, infos = venv.step(np.ones((1, 6), np.float32))
+            if done[0]:
+                break
+        assert done[0] and venv.reset_infos[0] is infos[0]["reset_info"] is not first
+    # Native max_episode_steps truncates like TimeLimit even on a coincident termination,
+    # found by flying to the crash step first.
+    probe = gym.make("FlapMAV-Hover-v0", control="direct")
+    probe.reset(seed=0)
+    k = next(n for n in range(1, 500) if probe.step(np.ones(6, np.float32))[2])
+    native = gym.make_vec(
+        "FlapMAV-Hover-v0", num_envs=1, vectorization_mode="vector_entry_point", control="direct", max_episode_steps=k
+    )
+    single = gym.make("FlapMAV-Hover-v0", control="direct", max_episode_steps=k)
+    native.reset(seed=0)
+    single.reset(seed=0)
+    for _ in range(k):
+        _, _, term, trunc, _ = native.step(np.ones((1, 6), np.float32))
+        _, _, s_term, s_trunc, _ = single.step(np.ones(6, np.float32))
+    assert (term[0], trunc[0]) == (s_term, s_trunc) == (True, True)
+    # NEXT_STEP: the step that resets a row ignores (does not validate) its action,
+    # as SyncVectorEnv; the result equals stepping with a valid action.
+    sync = gym.make_vec("FlapMAV-Hover-v0", num_envs=1, vectorization_mode="sync", control="direct")
+    sync.reset(seed=0)
+    for _ in range(k):
+        sync.step(np.ones((1, 6), np.float32))
+    nan = np.full((1, 6), np.nan, np.float32)
+    got, want = native.step(nan), sync.step(nan)
+    assert np.array_equal(got[0], want[0]) and got[4]["episode_start"][0]
+    # termination_reason is None where no episode ended, as SyncVectorEnv reports it.
+    assert list(got[4]["termination_reason"]) == list(want[4]["termination_reason"]) == [None]
+    with pytest.raises(InvalidConfigError, match="allowed: .*max_episode_steps"):
+        FlapMAVVectorEnv(1, speed=1)
