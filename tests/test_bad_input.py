@@ -345,7 +345,7 @@ def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
         v.step_wait()  # the rejected actions are not kept for a retry
     obs, _, _, _ = v.step(np.full((2, 6), 1e300))  # clipped to the box, as the single env does
     assert np.isfinite(obs).all()
-    with pytest.raises(errors.InvalidConfigError, match=r"indices.*\[0, 1\]"):
+    with pytest.raises(errors.InvalidConfigError, match=r"indices.*\[-2, 1\], got 5"):
         v.get_attr("task", indices=[5])
     with pytest.raises(errors.InvalidConfigError, match="shared by all 2 envs"):
         v.set_attr("foo", 1, indices=[0])

@@ -468,7 +468,10 @@ def test_api_audit_findings_stay_fixed() -> None:
     with pytest.raises(InvalidConfigError, match="reset options are not used"):
         c.reset()
     # reset_infos follows autoresets, as DummyVecEnv's.
-    for venv in (FlapMAVVecEnv(1, control="direct", seed=0), ConcatVecEnv([FlapMAVVecEnv(1, control="direct")])):
+    for venv in (
+        FlapMAVVecEnv(1, control="direct", seed=0),
+        ConcatVecEnv([FlapMAVVecEnv(1, control="direct")]),
+    ):
         venv.seed(0)
         venv.reset()
         first = venv.reset_infos[0]
@@ -483,7 +486,11 @@ def test_api_audit_findings_stay_fixed() -> None:
     probe.reset(seed=0)
     k = next(n for n in range(1, 500) if probe.step(np.ones(6, np.float32))[2])
     native = gym.make_vec(
-        "FlapMAV-Hover-v0", num_envs=1, vectorization_mode="vector_entry_point", control="direct", max_episode_steps=k
+        "FlapMAV-Hover-v0",
+        num_envs=1,
+        vectorization_mode="vector_entry_point",
+        control="direct",
+        max_episode_steps=k,
     )
     single = gym.make("FlapMAV-Hover-v0", control="direct", max_episode_steps=k)
     native.reset(seed=0)
@@ -503,5 +510,5 @@ def test_api_audit_findings_stay_fixed() -> None:
     assert np.array_equal(got[0], want[0]) and got[4]["episode_start"][0]
     # termination_reason is None where no episode ended, as SyncVectorEnv reports it.
     assert list(got[4]["termination_reason"]) == list(want[4]["termination_reason"]) == [None]
-    with pytest.raises(InvalidConfigError, match="allowed: .*max_episode_steps"):
+    with pytest.raises(InvalidConfigError, match=r"allowed: .*max_episode_steps"):
         FlapMAVVectorEnv(1, speed=1)
