@@ -267,7 +267,9 @@ class EnvCore:
         initial_states: _F64,
         schedules: Sequence[Sequence[tuple[float, Sequence[float]]]],
     ) -> dict[str, Any]: ...
-    def step(self, action: npt.NDArray[np.float32] | _F64) -> dict[str, Any]: ...
+    def step(self, action: npt.NDArray[np.float32] | _F64) -> dict[str, Any]:
+        """Step every env; every slot must have been reset once (else
+        ``InvalidConfigError``)."""
     def reports(self) -> dict[str, Any]: ...
 
 @final

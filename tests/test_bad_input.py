@@ -455,3 +455,17 @@ def test_vehicle_params_arguments_and_flight_lists_are_named() -> None:
         _core.fly_missions(3)  # type: ignore[arg-type]
     with pytest.raises(errors.InvalidConfigError, match=r"^flights\[2\]: `case`"):
         _core.fly_missions([{}, {}, {"case": "windy"}])
+
+
+def test_env_core_steps_only_started_episodes() -> None:
+    """`EnvCore.step` used to fly a never-reset slot as the default vehicle."""
+    core = EnvCore(2)
+    a = np.zeros((2, 6))
+    with pytest.raises(errors.InvalidConfigError, match=r"env 0 has no episode yet"):
+        core.step(a)
+    x0 = hover_limit_cycle(VehicleParams())
+    core.reset([0], [VehicleParams()], x0[None, :], [[(0.0, [0.0, 0.0, 0.0, 0.0])]])
+    with pytest.raises(errors.InvalidConfigError, match=r"env 1 has no episode yet"):
+        core.step(a)
+    core.reset([1], [VehicleParams()], x0[None, :], [[(0.0, [0.0, 0.0, 0.0, 0.0])]])
+    assert np.isfinite(core.step(a)["obs"]).all()

@@ -142,6 +142,9 @@ fn actions(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 6]>> {
 #[pyclass(name = "EnvCore", module = "flapmav_env._core")]
 pub struct PyEnvCore {
     inner: EnvCore,
+    /// Whether each slot has had an episode started (`step` needs all of them:
+    /// before, a slot would fly the default vehicle without a schedule).
+    started: Vec<bool>,
 }
 
 #[pymethods]
@@ -218,7 +221,10 @@ impl PyEnvCore {
             cfg.reward.set(&name, value).map_err(core_err)?;
         }
         let inner = EnvCore::new(num_envs, design, sim, cfg, num_threads).map_err(core_err)?;
-        Ok(Self { inner })
+        Ok(Self {
+            inner,
+            started: vec![false; num_envs],
+        })
     }
 
     /// Number of episodes (envs).
@@ -285,6 +291,7 @@ impl PyEnvCore {
             let inner = &mut self.inner;
             let x: State = x0[k];
             reps.push(guarded(|| inner.reset_slot(i, p.0, x, s))?.map_err(core_err)?);
+            self.started[i] = true;
         }
         reports_dict(py, &reps)
     }
@@ -296,6 +303,12 @@ impl PyEnvCore {
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        if let Some(i) = self.started.iter().position(|&s| !s) {
+            return Err(error(
+                Kind::InvalidConfig,
+                format!("env {i} has no episode yet: reset() every slot before step()"),
+            ));
+        }
         let a = actions(action, self.inner.len())?;
         let inner = &mut self.inner;
         py.detach(|| guarded(|| inner.step(&a)))?
