@@ -25,26 +25,42 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from flapmav_env._core import fly_missions as _fly_missions
+from flapmav_env.errors import DTypeError, FlapMAVError
 
 AXES = ("x", "y", "z", "phi")
 THESIS_ENVELOPE = {"x": 0.1, "y": 0.05, "z": 0.15, "phi": 0.01, "theta": 0.04}
 """Tracking envelopes of Figs. 7.4 / 7.11 (m, m, m, rad; |θ| in rad)."""
 
 
-def fly_missions(flights: Sequence[dict[str, Any]], num_threads: int | None = None) -> list[dict[str, Any]]:
-    """Fly several flights in parallel; one option dict per flight (see module doc)."""
+def fly_missions(
+    flights: Sequence[Mapping[str, Any]], num_threads: int | None = None
+) -> list[dict[str, Any]]:
+    """Fly several flights in parallel; one option mapping per flight (see module doc).
+    An error names the flight (``flights[i]``)."""
+    if isinstance(flights, str | bytes | Mapping) or not isinstance(flights, Sequence):
+        raise DTypeError(f"`flights` must be a sequence of option dicts, got {type(flights).__name__}")
+    for i, f in enumerate(flights):
+        if not isinstance(f, Mapping):
+            raise DTypeError(f"`flights[{i}]` must be a dict of options, got {type(f).__name__}")
     return _fly_missions([dict(f) for f in flights], num_threads)
 
 
 def fly_mission(**options: Any) -> dict[str, Any]:
     """Fly one flight (options in the module doc); returns metrics and ``log``."""
-    return fly_missions([options])[0]
+    try:
+        return fly_missions([options])[0]
+    except FlapMAVError as e:
+        # One flight: the list index the batch call adds would only confuse.
+        message = str(e)
+        if message.startswith("flights[0]: "):
+            raise type(e)(message.removeprefix("flights[0]: ")) from None
+        raise
 
 
 def summary(result: dict[str, Any]) -> dict[str, Any]:

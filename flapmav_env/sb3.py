@@ -11,6 +11,7 @@ seed ``s`` uses seed ``s + i`` (as the Gymnasium vector env).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -40,7 +41,14 @@ def _index_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
     the end, as DummyVecEnv's list indexing) as a list in [0, num_envs)."""
     if indices is None:
         return list(range(num_envs))
-    raw = [indices] if isinstance(indices, int | np.integer) else list(indices)
+    if isinstance(indices, int | np.integer):
+        raw = [indices]
+    elif isinstance(indices, Sequence | np.ndarray | range):
+        raw = list(indices)
+    else:
+        raise InvalidConfigError(
+            f"`indices` must be None, an integer or a sequence of integers, got {type(indices).__name__}"
+        )
     out = []
     for i in raw:
         if not (isinstance(i, int | np.integer) and not isinstance(i, bool) and -num_envs <= i < num_envs):
@@ -51,10 +59,10 @@ def _index_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
     return out
 
 
-def _check_no_options(options: list[dict[str, Any]]) -> None:
+def _check_no_options(options: list[dict[str, Any]], offset: int = 0) -> None:
     # SB3's set_options() for the next reset: FlapMAV episodes take none (see
     # FlapMAVEnv.reset), and an option silently dropped would mislead.
-    for i, o in enumerate(options):
+    for i, o in enumerate(options, start=offset):
         if o:
             raise InvalidConfigError(
                 f"reset options are not used by FlapMAV envs (env {i} got keys {sorted(o)}); "
@@ -149,8 +157,8 @@ class FlapMAVVecEnv(VecEnv):
             obs[done_idx] = np.clip(r2["obs"], -_OBS_BOUND, _OBS_BOUND)
             for k, i in enumerate(done_idx):
                 infos[i]["reset_info"] = self.driver.info(r2, k, i, True)
-                # (As DummyVecEnv: `reset_infos` holds each env's current episode.)
-                self.reset_infos[i] = infos[i]["reset_info"]
+                # (As DummyVecEnv: `reset_infos` holds each env's current episode, its own copy.)
+                self.reset_infos[i] = copy.deepcopy(infos[i]["reset_info"])
             self._episode_returns[done_idx] = 0.0
             self._episode_lengths[done_idx] = 0
         return obs, reward, dones, infos
@@ -174,19 +182,30 @@ class FlapMAVVecEnv(VecEnv):
         return [value for _ in idx]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        if attr_name in _ENV_ATTRS or attr_name == "np_random":
-            # (Setting the driver's would not change what get_attr reports.)
-            raise InvalidConfigError(
-                f"`{attr_name}` of the envs of FlapMAVVecEnv is fixed and cannot be set "
-                "(seed the envs with seed() instead of replacing `np_random`)"
-            )
+        self._check_settable(attr_name, value, indices)
+        idx = self._indices(indices)
+        if attr_name == "np_random":
+            for i in idx:
+                self.driver.rngs[i] = value  # each env's own stream, as get_attr reads it
+        elif idx:
+            setattr(self.driver, attr_name, value)
+
+    def _check_settable(self, attr_name: str, value: Any, indices: VecEnvIndices) -> None:
+        """Raise if `set_attr(attr_name, value, indices)` would be refused."""
+        idx = self._indices(indices)
+        if attr_name == "np_random":
+            if not isinstance(value, np.random.Generator):
+                raise DTypeError(f"`np_random` must be a numpy.random.Generator, got {type(value).__name__}")
+            return
+        if attr_name in _ENV_ATTRS:
+            # (Fixed for these envs; setting the driver's would not change get_attr.)
+            raise InvalidConfigError(f"`{attr_name}` of the envs of FlapMAVVecEnv is fixed and cannot be set")
         # All envs share one native driver, so an attribute can only be set for all.
-        if sorted(set(self._indices(indices))) != list(range(self.num_envs)):
+        if idx and sorted(set(idx)) != list(range(self.num_envs)):
             raise InvalidConfigError(
                 f"`{attr_name}` is shared by all {self.num_envs} envs of this VecEnv (one native "
                 "driver); set it with indices=None"
             )
-        setattr(self.driver, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
@@ -224,7 +243,10 @@ class ConcatVecEnv(VecEnv):
         return out
 
     def reset(self) -> VecEnvObs:
+        # Every part's options checked before any part resets (indices of the whole).
         _check_no_options(self._options)
+        for k, p in enumerate(self.parts):
+            _check_no_options(p._options, offset=int(self._bounds[k]))
         self._reset_options()
         obs = [p.reset() for p in self.parts]
         self.reset_infos = [info for p in self.parts for info in p.reset_infos]
@@ -264,9 +286,11 @@ class ConcatVecEnv(VecEnv):
         per_part: dict[int, list[int]] = {}
         for p, j in self._where(indices):
             per_part.setdefault(id(p), []).append(j)
-        for p in self.parts:
-            if id(p) in per_part:
-                p.set_attr(attr_name, value, per_part[id(p)])
+        touched = [(p, per_part[id(p)]) for p in self.parts if id(p) in per_part]
+        for p, idx in touched:  # all or nothing: no part changes if one would refuse
+            p._check_settable(attr_name, value, idx)
+        for p, idx in touched:
+            p.set_attr(attr_name, value, idx)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any

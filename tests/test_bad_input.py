@@ -469,3 +469,27 @@ def test_env_core_steps_only_started_episodes() -> None:
         core.step(a)
     core.reset([1], [VehicleParams()], x0[None, :], [[(0.0, [0.0, 0.0, 0.0, 0.0])]])
     assert np.isfinite(core.step(a)["obs"]).all()
+
+
+def test_public_fly_missions_names_the_flight() -> None:
+    from flapmav_env.mission import fly_mission, fly_missions
+
+    for flights, msg in [
+        ([{}, "nominal"], r"`flights\[1\]` must be a dict of options, got str"),
+        ([{}, None], r"`flights\[1\]` must be a dict of options, got NoneType"),
+        (3, "`flights` must be a sequence of option dicts, got int"),
+        ("abc", "`flights` must be a sequence of option dicts, got str"),
+    ]:
+        with pytest.raises(errors.DTypeError, match=msg):
+            fly_missions(flights)  # type: ignore[arg-type]
+    with pytest.raises(errors.InvalidConfigError, match=r"^flights\[1\]: `case`"):
+        fly_missions([{"fidelity": "averaged"}, {"case": "windy"}])
+    with pytest.raises(errors.InvalidConfigError, match=r"^`case`: must be 'nominal' or 'perturbed'"):
+        fly_mission(case="windy")  # one flight: no list index
+    from flapmav_env import _core
+
+    with pytest.raises(errors.DTypeError, match="`flights` must be a sequence"):
+        _core.fly_missions("abc")  # type: ignore[arg-type]
+    x0 = hover_limit_cycle(VehicleParams())[None, :]
+    with pytest.raises(errors.DTypeError, match=r"`params\[0\]` must be a VehicleParams"):
+        EnvCore(1).reset([0], ["nominal"], x0, [[(0.0, [0.0] * 4)]])  # type: ignore[list-item]

@@ -445,29 +445,43 @@ def test_api_audit_findings_stay_fixed() -> None:
     SyncVectorEnv and TimeLimit behaviour."""
     from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
 
-    # ConcatVecEnv.set_attr over multi-env parts (each part gets all its indices).
+    # ConcatVecEnv.set_attr over multi-env parts (each part gets all its indices),
+    # all or nothing.
     c = ConcatVecEnv([FlapMAVVecEnv(2), FlapMAVVecEnv(2, task="mission")])
     c.set_attr("note", 1)
     assert c.get_attr("note") == [1, 1, 1, 1] and c.get_attr("note", -1) == [1]
     with pytest.raises(InvalidConfigError, match="shared by all 2 envs"):
-        c.set_attr("note", 2, indices=[0])
+        c.set_attr("note", 5, indices=[0, 1, 2])
+    assert c.get_attr("note") == [1, 1, 1, 1]  # part 0 was not changed either
     with pytest.raises(InvalidConfigError, match=r"\[-4, 3\], got 4"):
         c.get_attr("note", 4)
-    # Negative indices count from the end, as DummyVecEnv's list indexing.
+    # Indices: negative ones count from the end (DummyVecEnv's list indexing); an
+    # empty list sets nothing; a float is a clear error.
     v = FlapMAVVecEnv(2)
     assert v.env_is_wrapped(gym.Wrapper, indices=[-1, -2]) == [False, False]
-    # Per-env attributes cannot be set (get_attr would not see it).
-    for name in ("render_mode", "spec", "metadata", "np_random"):
+    v.set_attr("note", 3, indices=[])
+    assert not hasattr(v.driver, "note")
+    with pytest.raises(InvalidConfigError, match="`indices` must be None, an integer or a sequence"):
+        v.get_attr("task", indices=1.0)  # type: ignore[arg-type]
+    # Per-env attributes: np_random is replaced per env, the fixed ones refuse.
+    g = np.random.default_rng(7)
+    v.set_attr("np_random", g, indices=[1])
+    assert v.get_attr("np_random")[1] is g and v.get_attr("np_random")[0] is not g
+    with pytest.raises(errors.DTypeError, match=r"numpy\.random\.Generator"):
+        v.set_attr("np_random", 7)
+    for name in ("render_mode", "spec", "metadata"):
         with pytest.raises(InvalidConfigError, match=f"`{name}`.*cannot be set"):
             v.set_attr(name, None)
-    # SB3's set_options is refused at reset, not dropped.
+    # SB3's set_options is refused at reset, not dropped; clearing them recovers.
     v.set_options({"reset_mask": [True, False]})
     with pytest.raises(InvalidConfigError, match="reset options are not used"):
         v.reset()
-    c.set_options({"x": 1})
-    with pytest.raises(InvalidConfigError, match="reset options are not used"):
-        c.reset()
-    # reset_infos follows autoresets, as DummyVecEnv's.
+    v.set_options(None)
+    v.reset()
+    c.parts[1].set_options([{}, {"x": 1}])
+    with pytest.raises(InvalidConfigError, match=r"env 3 got keys \['x'\]"):
+        c.reset()  # the index in the whole ConcatVecEnv
+    # reset_infos follows autoresets with its own copy, as DummyVecEnv's.
     for venv in (
         FlapMAVVecEnv(1, control="direct", seed=0),
         ConcatVecEnv([FlapMAVVecEnv(1, control="direct")]),
@@ -479,36 +493,54 @@ def test_api_audit_findings_stay_fixed() -> None:
             _, _, done, infos = venv.step(np.ones((1, 6), np.float32))
             if done[0]:
                 break
-        assert done[0] and venv.reset_infos[0] is infos[0]["reset_info"] is not first
-    # Native max_episode_steps truncates like TimeLimit even on a coincident termination,
-    # found by flying to the crash step first.
+        new, reported = venv.reset_infos[0], infos[0]["reset_info"]
+        assert done[0] and new is not first and new is not reported
+        assert new["time_s"] == reported["time_s"] and np.array_equal(new["state"], reported["state"])
+    # The native vector env against SyncVectorEnv over the single env (both NEXT_STEP):
+    # env 0 crashes at step k, env 1 flies on.
     probe = gym.make("FlapMAV-Hover-v0", control="direct")
     probe.reset(seed=0)
     k = next(n for n in range(1, 500) if probe.step(np.ones(6, np.float32))[2])
-    native = gym.make_vec(
-        "FlapMAV-Hover-v0",
-        num_envs=1,
-        vectorization_mode="vector_entry_point",
-        control="direct",
-        max_episode_steps=k,
-    )
-    single = gym.make("FlapMAV-Hover-v0", control="direct", max_episode_steps=k)
-    native.reset(seed=0)
-    single.reset(seed=0)
+
+    def pair(**kw: object) -> tuple[gym.vector.VectorEnv, gym.vector.VectorEnv]:
+        envs = tuple(
+            gym.make_vec("FlapMAV-Hover-v0", num_envs=2, vectorization_mode=m, control="direct", **kw)
+            for m in ("vector_entry_point", "sync")
+        )
+        for e in envs:
+            e.reset(seed=0)
+        return envs
+
+    def same(got: tuple, want: tuple) -> None:  # type: ignore[type-arg]
+        for g_, w_ in zip(got[:4], want[:4], strict=True):
+            assert np.array_equal(g_, w_)
+        assert list(got[4]["termination_reason"]) == list(want[4]["termination_reason"])
+
+    a = np.zeros((2, 6), np.float32)
+    a[0] = 1.0
+    a[1] = [0.0, 0.0, 0.02, 0.02, 0.02, 0.02]  # a mild action (rows are not all zeroed)
+    # max_episode_steps truncates like TimeLimit, also when it coincides with a
+    # termination (env 0) and on a plain time-out (env 1); the reset step clears it.
+    native, sync = pair(max_episode_steps=k)
     for _ in range(k):
-        _, _, term, trunc, _ = native.step(np.ones((1, 6), np.float32))
-        _, _, s_term, s_trunc, _ = single.step(np.ones(6, np.float32))
-    assert (term[0], trunc[0]) == (s_term, s_trunc) == (True, True)
-    # NEXT_STEP: the step that resets a row ignores (does not validate) its action,
-    # as SyncVectorEnv; the result equals stepping with a valid action.
-    sync = gym.make_vec("FlapMAV-Hover-v0", num_envs=1, vectorization_mode="sync", control="direct")
-    sync.reset(seed=0)
+        got, want = native.step(a), sync.step(a)
+        same(got, want)
+    assert got[2].tolist() == [True, False] and got[3].tolist() == [True, True]
+    # The step that resets a row ignores that row's action values (a NaN here), as
+    # SyncVectorEnv; a NaN in a running row still raises.
+    native, sync = pair()
     for _ in range(k):
-        sync.step(np.ones((1, 6), np.float32))
-    nan = np.full((1, 6), np.nan, np.float32)
-    got, want = native.step(nan), sync.step(nan)
-    assert np.array_equal(got[0], want[0]) and got[4]["episode_start"][0]
-    # termination_reason is None where no episode ended, as SyncVectorEnv reports it.
-    assert list(got[4]["termination_reason"]) == list(want[4]["termination_reason"]) == [None]
+        same(native.step(a), sync.step(a))
+    b = a.copy()
+    b[0] = np.nan
+    with pytest.raises(errors.InvalidInputError):
+        native.step(b[::-1].copy())  # the NaN in running env 1
+    got, want = native.step(b), sync.step(b)
+    same(got, want)
+    assert got[4]["episode_start"].tolist() == [True, False] and got[3].tolist() == [False, False]
+    # termination_reason is None while an episode runs, as SyncVectorEnv reports it.
+    assert list(got[4]["termination_reason"]) == [None, None]
+    for _ in range(3):
+        same(native.step(a), sync.step(a))
     with pytest.raises(InvalidConfigError, match=r"allowed: .*max_episode_steps"):
         FlapMAVVectorEnv(1, speed=1)

@@ -213,3 +213,14 @@ pub fn params_or_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<PyVehicleParams
 pub fn design_or_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<PyVehicleParams>> {
     optional(obj, |o| vehicle_params(o, "design"))
 }
+
+/// `params`: a sequence of `VehicleParams` (one per slot).
+pub fn params_seq(obj: &Bound<'_, PyAny>) -> PyResult<Vec<PyVehicleParams>> {
+    let seq = obj
+        .cast::<pyo3::types::PySequence>()
+        .map_err(|_| error(Kind::DType, "`params` must be a sequence of VehicleParams"))?;
+    seq.try_iter()?
+        .enumerate()
+        .map(|(i, item)| vehicle_params(&item?, &format!("params[{i}]")))
+        .collect()
+}

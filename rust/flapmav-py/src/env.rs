@@ -267,7 +267,7 @@ impl PyEnvCore {
         &mut self,
         py: Python<'py>,
         indices: &Bound<'py, PyAny>,
-        params: Vec<PyVehicleParams>,
+        #[pyo3(from_py_with = args::params_seq)] params: Vec<PyVehicleParams>,
         initial_states: &Bound<'py, PyAny>,
         schedules: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {

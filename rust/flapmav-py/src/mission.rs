@@ -13,7 +13,7 @@ use flapmav_core::normal_form::normal_form;
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PySequence};
+use pyo3::types::{PyDict, PySequence, PyString};
 
 use crate::args;
 use crate::errors::{Kind, core_err, error, guarded};
@@ -296,9 +296,16 @@ pub fn fly_missions<'py>(
     flights: &Bound<'py, PyAny>,
     #[pyo3(from_py_with = crate::args::num_threads)] num_threads: Option<usize>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let seq = flights
-        .cast::<PySequence>()
-        .map_err(|_| error(Kind::DType, "`flights` must be a sequence of option dicts"))?;
+    // (A str is a sequence too, of one-letter strs.)
+    let seq = match flights.cast::<PySequence>() {
+        Ok(seq) if !flights.is_instance_of::<PyString>() => seq,
+        _ => {
+            return Err(error(
+                Kind::DType,
+                "`flights` must be a sequence of option dicts",
+            ));
+        }
+    };
     let mut specs = Vec::new();
     for (i, item) in seq.try_iter()?.enumerate() {
         let item = item?;
