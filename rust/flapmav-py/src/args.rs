@@ -7,20 +7,18 @@ use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
 use pyo3::types::PyBool;
 
-use crate::errors::{Kind, error};
+use crate::errors::{Kind, error, type_name};
 use crate::params::PyVehicleParams;
 
 /// `obj` as an integer in `[lo, hi]`; `field` names it in the error.
 pub fn int_in(obj: &Bound<'_, PyAny>, field: &str, lo: i64, hi: i64) -> PyResult<i64> {
     let wrong_type = || {
-        let ty = obj
-            .get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "?".into());
         error(
             Kind::DType,
-            format!("`{field}` must be an integer in [{lo}, {hi}], got {ty}"),
+            format!(
+                "`{field}` must be an integer in [{lo}, {hi}], got {}",
+                type_name(obj)
+            ),
         )
     };
     // `True` would convert to 1: almost certainly a mistake for a count.
@@ -187,14 +185,12 @@ pub fn samples_per_beat(obj: &Bound<'_, PyAny>) -> PyResult<u32> {
 /// bare `TypeError` that names the argument only in a note).
 fn vehicle_params(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<PyVehicleParams> {
     obj.extract::<PyVehicleParams>().map_err(|_| {
-        let ty = obj
-            .get_type()
-            .name()
-            .map(|n| n.to_string())
-            .unwrap_or_else(|_| "?".into());
         error(
             Kind::DType,
-            format!("`{field}` must be a VehicleParams (e.g. VehicleParams.nominal()), got {ty}"),
+            format!(
+                "`{field}` must be a VehicleParams (e.g. VehicleParams.nominal()), got {}",
+                type_name(obj)
+            ),
         )
     })
 }

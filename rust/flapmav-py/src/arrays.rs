@@ -12,13 +12,7 @@ use crate::errors::{Kind, error};
 fn describe(obj: &Bound<'_, PyAny>) -> String {
     match obj.cast::<PyUntypedArray>() {
         Ok(a) => format!("array of dtype {} and shape {:?}", a.dtype(), a.shape()),
-        Err(_) => format!(
-            "object of type {}",
-            obj.get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_else(|_| "?".into())
-        ),
+        Err(_) => format!("object of type {}", crate::errors::type_name(obj)),
     }
 }
 

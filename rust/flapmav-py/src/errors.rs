@@ -59,6 +59,14 @@ pub fn error(kind: Kind, message: impl Into<String>) -> PyErr {
     })
 }
 
+/// The Python type name of `obj`, for messages ("?" if it has none).
+pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".into())
+}
+
 /// Convert a core error into the matching Python exception.
 pub fn core_err(e: CoreError) -> PyErr {
     let kind = match &e {

@@ -117,10 +117,7 @@ fn get<'py, T: pyo3::conversion::FromPyObjectOwned<'py>>(
                 Kind::DType,
                 format!(
                     "`{key}` has the wrong type ({})",
-                    v.get_type()
-                        .name()
-                        .map(|n| n.to_string())
-                        .unwrap_or_default()
+                    crate::errors::type_name(&v)
                 ),
             )
         }),
@@ -314,10 +311,7 @@ pub fn fly_missions<'py>(
                 Kind::DType,
                 format!(
                     "`flights[{i}]` must be a dict of options, got {}",
-                    item.get_type()
-                        .name()
-                        .map(|n| n.to_string())
-                        .unwrap_or_default()
+                    crate::errors::type_name(&item)
                 ),
             )
         })?;

@@ -33,10 +33,7 @@ fn apply_kwargs(mut p: CoreParams, kwargs: Option<&Bound<'_, PyDict>>) -> PyResu
                     Kind::DType,
                     format!(
                         "parameter `{name}` must be a real number, got {}",
-                        v.get_type()
-                            .name()
-                            .map(|n| n.to_string())
-                            .unwrap_or_default()
+                        crate::errors::type_name(&v)
                     ),
                 )
             })?;
