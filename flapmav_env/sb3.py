@@ -168,8 +168,6 @@ class FlapMAVVecEnv(VecEnv):
         self._closed = True
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
         return _index_list(indices, self.num_envs)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
