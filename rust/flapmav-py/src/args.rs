@@ -215,6 +215,11 @@ pub fn params_seq(obj: &Bound<'_, PyAny>) -> PyResult<Vec<PyVehicleParams>> {
     let seq = obj
         .cast::<pyo3::types::PySequence>()
         .map_err(|_| error(Kind::DType, "`params` must be a sequence of VehicleParams"))?;
+    params_items(seq)
+}
+
+/// The items of the sequence `params`, each a `VehicleParams` (named `params[i]`).
+pub fn params_items(seq: &Bound<'_, pyo3::types::PySequence>) -> PyResult<Vec<PyVehicleParams>> {
     seq.try_iter()?
         .enumerate()
         .map(|(i, item)| vehicle_params(&item?, &format!("params[{i}]")))

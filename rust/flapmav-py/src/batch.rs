@@ -139,17 +139,8 @@ fn param_list(
             "`params` must be a VehicleParams or a sequence of VehicleParams",
         )
     })?;
-    let mut out = Vec::new();
-    for (i, item) in seq.try_iter()?.enumerate() {
-        let item = item?;
-        let p = item.extract::<PyVehicleParams>().map_err(|_| {
-            error(
-                Kind::DType,
-                format!("`params[{i}]` must be a VehicleParams"),
-            )
-        })?;
-        out.push(p.0);
-    }
+    let out: Vec<flapmav_core::VehicleParams> =
+        args::params_items(seq)?.into_iter().map(|p| p.0).collect();
     if let Some(n) = num_vehicles {
         if n != out.len() {
             return Err(error(
