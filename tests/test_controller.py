@@ -86,6 +86,32 @@ def test_truth_model_missions_meet_envelopes() -> None:
     assert perturbed["input_mean"][2] == pytest.approx(0.552, abs=0.002)
 
 
+def test_input_swing_at_the_climb_matches_figs_7_7_and_7_13_but_not_their_levels() -> None:
+    """Sec. 7.1/7.2 text: u swings over 0.41-0.43 (nominal) and 0.49-0.515 (perturbed) near
+    t = 20 s. The widths are reproduced; the levels violate hover, (1 + u) a / 0.5 = w*/w0
+    (docs/model.md, "The input levels of Figs. 7.7 and 7.13")."""
+    flights = [
+        {
+            "case": c,
+            "fidelity": "averaged",
+            "prefilter": "thesis",
+            "measurement": "instantaneous",
+            "duration_s": 20.5,
+        }
+        for c in ("nominal", "perturbed")
+    ]
+    ratio = {"nominal": 1.0, "perturbed": 240.9937 / 207.446}
+    for f, r, width in zip(flights, fly_missions(flights), (0.43 - 0.41, 0.515 - 0.49), strict=True):
+        t, u = r["log"]["time_s"], r["log"]["inputs"]
+        near = (t > 19.99) & (t < 20.01)
+        assert np.ptp(u[near, 0]) == pytest.approx(width, rel=0.25)
+        before = (t > 15) & (t < 19.9)  # steady hover before the climb
+        hover = (1 + u[before, 0]) * u[before, 2] / 0.5
+        np.testing.assert_allclose(hover, ratio[f["case"]], rtol=1e-3)
+        text_level = {"nominal": 1.42 * 0.42 / 0.5, "perturbed": 1.5 * 0.5 / 0.5}[f["case"]]
+        assert abs(text_level / ratio[f["case"]] - 1) > 0.15
+
+
 def test_log_and_time_histories() -> None:
     r = fly_mission(case="nominal", fidelity="averaged", duration_s=6.0)
     log = r["log"]
