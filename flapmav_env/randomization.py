@@ -17,7 +17,7 @@ Presets: ``None`` / ``"none"`` (nominal vehicle), ``"thesis_perturbed"`` (nomina
 plant, controller designed on m − 30 %, α − 20 %), ``"default"`` (training
 distribution: m ± 30 %, α ± 20 %, CL/CD ± 10 %, ε ∈ [0.05, 0.15]; initial offsets
 ± 1 cm, ± 0.002 rad, ± 1 mm/s, ± 0.01 rad/s: the thesis z–θ loop tolerates little
-more, since η = q − b5·w amplifies a lateral velocity offset 77-fold). Inertia and
+more, since η = q − b5·w amplifies a body-z (ventral) velocity offset by b5 = 77 /m). Inertia and
 wing-root offsets are available but not in the preset: a root Δz of 0.5 mm alone
 needs a steady amplitude split beyond the patch's reversal limit.
 """

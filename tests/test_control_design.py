@@ -79,6 +79,16 @@ def test_b_a_rank_finite_differences_and_reference(vectors: dict[str, Any]) -> N
     assert np.all(np.abs(fd - jac) <= 1e-6 * scale)
 
 
+def test_phase_rate_makes_fz_mx_my_only_with_an_amplitude_split() -> None:
+    """Sec. 3.1.4-3.1.5's "either u or the amplitudes" needs a1 != a2: the Fz, Mx, My terms are
+    W^2 x (a1^2 - a2^2 terms), zero for any u at a1 = a2 (docs/model.md, Ch. 4)."""
+    p = VehicleParams.nominal()
+    even = control_jacobian(p, np.array([0.1, 0.0, 0.5, 0.5, 0.5, 0.5]))
+    assert np.all(np.abs(even[2:5, 0]) <= 1e-12 * np.abs(even[:, 0]).max())
+    split = control_jacobian(p, np.array([0.0, 0.0, 0.55, 0.5, 0.45, 0.5]))
+    np.testing.assert_allclose(split[3:5, 0], [2.1377e-6, 1.0061e-6], rtol=1e-3)  # N m per unit uRW
+
+
 def test_linear_cdm_is_jacobian_of_nonlinear_cdm() -> None:
     p = VehicleParams.perturbed()
     a, b = linear_cdm(p)
@@ -126,6 +136,17 @@ def test_normal_form_numbers() -> None:
     np.testing.assert_allclose(nf["G1"] @ nf["G1_pinv"], np.eye(4), atol=1e-10)
     eig = sorted(e[0] for e in nf["zero_eigenvalues"])
     assert [round(e, 4) for e in eig] == [-27.5521, 27.5521]
+
+
+def test_default_pitch_inertia_reproduces_the_printed_b5_and_model_notes_value_does_not() -> None:
+    """b5 = 77.3034 (Eq. 6.14) is the datum that fixes J_yy. The default J_yy = 7.483611e-9 gives it
+    to its printed 4 decimals; model-notes' rounded J_yy = 7.48355e-9 gives 77.3040 (b5 ∝ 1/J_yy)."""
+    s_z, s_y = 9e-5 * 0.003**2 / 12, 9e-5 * 0.008**2 / 12  # the box's second moments (docs/model.md)
+    p = VehicleParams.nominal()
+    assert p.inertia_zz_kg_m2 == pytest.approx(p.inertia_yy_kg_m2 - s_z + s_y, rel=1e-12)
+    assert round(normal_form(p)["b5"], 4) == 77.3034
+    notes = VehicleParams(inertia_yy_kg_m2=7.48355e-9, inertia_zz_kg_m2=7.89605e-9)
+    assert normal_form(notes)["b5"] == pytest.approx(77.3040, abs=5e-5)
 
 
 def test_averaged_fidelity_runs_side_by_side_with_truth() -> None:

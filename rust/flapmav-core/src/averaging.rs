@@ -88,7 +88,8 @@ pub fn i1(a: f64) -> f64 {
 }
 
 /// Numerical one-cycle average (1/2π)∫ loads dλ of one wing with constant
-/// inputs, by Gauss–Legendre quadrature per segment (exact to round-off).
+/// inputs (Eq. 3.4, split by segment as Eq. 3.5), by Gauss–Legendre
+/// quadrature per segment (exact to round-off).
 pub fn cycle_average_numeric(
     c: &AeroCoeffs,
     wing: Wing,

@@ -367,8 +367,9 @@ impl PrefilterState {
         }
     }
 
-    /// Integrate the prefilters over `dt` with the command held (RK4, steps ≤ 10 ms;
-    /// the filter poles are ≤ 5 rad/s, so this is exact to ~1e-10).
+    /// Integrate the prefilters (Eq. 6.28, 6.41, 6.52, 6.63) over `dt` with the
+    /// command held (RK4, steps ≤ 10 ms; the filter poles are ≤ 5 rad/s, so this
+    /// is exact to ~1e-10).
     pub fn advance(&mut self, p: &PrefilterParams, cmd: &Command, dt: f64) {
         if dt <= 0.0 {
             return;
@@ -470,7 +471,8 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 impl ControllerDesign {
     /// Advance prefilters and integrators to `t_s` and return the error
-    /// coordinates for measured state `x` and command `cmd`.
+    /// coordinates (Eq. 6.29, 6.42, 6.53, 6.64; integrator states of Eq. 6.30,
+    /// 6.43, 6.54, 6.65) for measured state `x` and command `cmd`.
     pub fn track(
         &self,
         st: &mut ControllerState,

@@ -99,7 +99,7 @@ pub struct NormalForm {
     pub g2: SMatrix<f64, 6, 2>,
     /// Rows B1 G1⁺, B6 G1⁺, B3 G1⁺, B4 G1⁺, B5 G1⁺ (Eq. 6.14).
     pub products: SMatrix<f64, 5, 4>,
-    /// b5 = (B5 G1⁺)_3 (Eq. 6.14); 77.3034 for the nominal vehicle.
+    /// b5 = (B5 G1⁺)_3 (Eq. 6.14), in 1/m (q̇ = b5·ẇ); 77.3034 /m for the nominal vehicle.
     pub b5: f64,
     /// B5 B3⁺ of the internal-dynamics coordinate η = q − B5 B3⁺ w (Eq. 6.16).
     pub b5_b3_pinv: f64,
@@ -109,7 +109,7 @@ pub struct NormalForm {
     pub zero_eigenvalues: [(f64, f64); 2],
 }
 
-/// Normal form of the linear CDM of `p` at carrier ω0 (Sec. 6.2).
+/// Normal form of the linear CDM of `p` at carrier ω0 (Sec. 6.2, Eq. 6.7–6.20).
 pub fn normal_form(p: &VehicleParams, carrier_rad_s: f64) -> NormalForm {
     let (_, b) = linear_cdm(p, carrier_rad_s);
     let row = |k: usize| b.row(k).into_owned();
@@ -160,8 +160,9 @@ pub fn normal_form(p: &VehicleParams, carrier_rad_s: f64) -> NormalForm {
     }
 }
 
-/// b5 in closed form: −(m/J_yy)(Δx_R + (CL/CD cos α + sin α) x_cp) (model-notes;
-/// Eq. 6.14 with Eq. 4.38).
+/// b5 in closed form (1/m): −(m/J_yy)(Δx_R + (CL/CD cos α + sin α) x_cp)
+/// (model-notes; Eq. 6.14 with Eq. 4.38). Valid for symmetric roots
+/// (Δx_R = Δx_L, Δz = 0), which the formula assumes.
 pub fn b5_closed_form(p: &VehicleParams) -> f64 {
     let (sa, ca) = p.alpha_rad().sin_cos();
     let ratio = p.lift_coefficient() / p.drag_coefficient();

@@ -206,7 +206,8 @@ impl VehicleParams {
         }
     }
 
-    /// The thesis's perturbed plant of Sec. 7.2: m − 30 %, α − 20 %, same inertia.
+    /// The controller's design model of the thesis's perturbed case (Sec. 7.2,
+    /// Eq. 7.1): m0 = 0.7 m, α0 = 0.8 α, same inertia. (The plant stays nominal.)
     pub const fn perturbed() -> Self {
         let mut p = Self::nominal();
         p.mass_kg = 6.3e-5;

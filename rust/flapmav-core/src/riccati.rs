@@ -106,7 +106,8 @@ pub fn solve_lyapunov(a: &DMatrix<f64>, c: &DMatrix<f64>) -> CoreResult<DMatrix<
     Ok((&p + p.transpose()) * 0.5)
 }
 
-/// LQR gain K = R⁻¹ Bᵀ P for the single-input systems of Sec. 6.3.
+/// LQR gain K = R⁻¹ Bᵀ P minimising the cost of Eq. (6.33) (and its y, z, φ
+/// analogues) for the single-input systems of Sec. 6.3.
 pub fn lqr_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,

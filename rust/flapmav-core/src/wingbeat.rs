@@ -220,7 +220,8 @@ impl CycleShape {
         self.amp[seg] * (lambda - self.shift[seg]).cos()
     }
 
-    /// μ and dμ/dλ of segment `seg` at λ, sharing one sin/cos evaluation.
+    /// μ and dμ/dλ of segment `seg` at λ (Eq. 2.34–2.37), sharing one sin/cos
+    /// evaluation.
     #[inline]
     pub fn mu_and_slope_in(&self, seg: usize, lambda: f64) -> (f64, f64) {
         let (s, c) = (lambda - self.shift[seg]).sin_cos();
@@ -239,8 +240,10 @@ impl CycleShape {
         self.mu_in(self.segment_of(lambda), lambda)
     }
 
-    /// The force form used in segment `seg` under `rule`; `None` where μ̇ ≡ 0
-    /// (a patch with Δa = 0, or a zero amplitude), where the loads vanish.
+    /// The force form used in segment `seg` under `rule` (thesis: the up/down
+    /// labels of Eq. 2.34–2.37; physical: the sign of μ̇, docs/model.md
+    /// Deviation 1); `None` where μ̇ ≡ 0 (a patch with Δa = 0, or a zero
+    /// amplitude), where the loads vanish.
     pub fn stroke_in(&self, seg: usize, rule: StrokeRule) -> Option<Stroke> {
         let amp = self.amp[seg];
         if amp == 0.0 {

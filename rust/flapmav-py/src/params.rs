@@ -90,7 +90,8 @@ flapmav_core::with_vehicle_param_fields!(pymethods_with_getters, {
         Self(CoreParams::nominal())
     }
 
-    /// The thesis's perturbed plant (Sec. 7.2): m − 30 %, α − 20 %.
+    /// The controller's design model of the thesis's perturbed case (Sec. 7.2):
+    /// m0 = 0.7 m, α0 = 0.8 α (the thesis flies it on the nominal plant).
     #[staticmethod]
     fn perturbed() -> Self {
         Self(CoreParams::perturbed())
