@@ -147,6 +147,12 @@ def test_default_pitch_inertia_reproduces_the_printed_b5_and_model_notes_value_d
     assert round(normal_form(p)["b5"], 4) == 77.3034
     notes = VehicleParams(inertia_yy_kg_m2=7.48355e-9, inertia_zz_kg_m2=7.89605e-9)
     assert normal_form(notes)["b5"] == pytest.approx(77.3040, abs=5e-5)
+    # model-notes also says a uniform 14 x 8 x 3 mm box (J_yy = 1.54e-9) would make b5 negative:
+    # b5's sign does not depend on J_yy (box: +376); Table 7.1's root dx = +2 mm read literally does.
+    box = VehicleParams(inertia_yy_kg_m2=9e-5 * (0.014**2 + 0.003**2) / 12)
+    assert normal_form(box)["b5"] == pytest.approx(376.27, abs=0.01)
+    literal = VehicleParams(root_dx_right_m=0.002, root_dx_left_m=0.002)
+    assert normal_form(literal)["b5"] == pytest.approx(-6.88, abs=0.01)
 
 
 def test_averaged_fidelity_runs_side_by_side_with_truth() -> None:
