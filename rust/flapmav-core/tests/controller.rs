@@ -445,3 +445,50 @@ fn mission_figures_match_the_documented_table() {
         );
     }
 }
+
+/// Sec. 6.3's y-law inconsistency (docs/model.md): the printed Λ2 = (y⁽⁴⁾_ref − Ky·e_y)/g
+/// divides the LQR feedback by g; the LQR-consistent law Λ2 = y⁽⁴⁾_ref/g − Ky·e_y does not.
+/// Both share the feedforward, and only Λ2 differs.
+#[test]
+fn y_laws_differ_by_g_in_the_feedback_only() {
+    use flapmav_core::control::{ErrorCoords, YLaw};
+    let p = VehicleParams::nominal();
+    let design = |y_law| {
+        let cfg = ControllerConfig {
+            y_law,
+            ..ControllerConfig::default()
+        };
+        ControllerDesign::thesis(&p, cfg).expect("design")
+    };
+    let (printed, lqr) = (design(YLaw::Printed), design(YLaw::LqrConsistent));
+    let g = 9.82;
+    let ky0 = printed.gains.ky[0];
+    let mut c = ErrorCoords {
+        ex: [0.0; 3],
+        ey: [0.01, 0.0, 0.0, 0.0, 0.0],
+        ez: [0.0; 5],
+        ephi: [0.0; 3],
+        highest: [0.0; 4],
+        reference: [0.0; 4],
+    };
+    let (lp, ll) = (printed.allocate(&c), lqr.allocate(&c));
+    assert!(
+        rel(ll.virtual_inputs[1], -ky0 * 0.01) <= 1e-12,
+        "{:?}",
+        ll.virtual_inputs
+    );
+    assert!(
+        rel(lp.virtual_inputs[1], -ky0 * 0.01 / g) <= 1e-12,
+        "{:?}",
+        lp.virtual_inputs
+    );
+    for k in [0, 2, 3] {
+        assert_eq!(lp.virtual_inputs[k], ll.virtual_inputs[k]);
+    }
+    // The feedforward y⁽⁴⁾_ref enters both divided by g.
+    c.ey = [0.0; 5];
+    c.highest[1] = 0.3;
+    let (lp, ll) = (printed.allocate(&c), lqr.allocate(&c));
+    assert!(rel(lp.virtual_inputs[1], 0.3 / g) <= 1e-15);
+    assert!(rel(ll.virtual_inputs[1], 0.3 / g) <= 1e-15);
+}
