@@ -7,9 +7,11 @@ import pickle
 import subprocess
 import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import flapmav_env  # noqa: F401  (registers the ids)
 from flapmav_env import (
     Batch,
     ControllerBank,
@@ -493,3 +495,20 @@ def test_public_fly_missions_names_the_flight() -> None:
     x0 = hover_limit_cycle(VehicleParams())[None, :]
     with pytest.raises(errors.DTypeError, match=r"`params\[0\]` must be a VehicleParams"):
         EnvCore(1).reset([0], ["nominal"], x0, [[(0.0, [0.0] * 4)]])  # type: ignore[list-item]
+
+
+def test_mutation_audit_bounds() -> None:
+    """Bounds a mutation audit found unpinned: the last valid index, the runaway limit,
+    the residual scale's lower end."""
+    p = VehicleParams()
+    b = Batch(p)
+    with pytest.raises(errors.InvalidConfigError, match=r"`indices\[0\]` must be in \[0, 0\], got 1"):
+        b.reset(np.zeros((1, 12)), indices=[1])
+    x = hover_limit_cycle(p).copy()
+    x[0], x[6] = 1e9 - 1, 1e3  # crosses the 1e9 runaway bound within a beat, still finite
+    b = Batch(p, initial_state=x)
+    b.set_inputs(np.array([[0, 0, 0.5, 0.5, 0.5, 0.5]]))
+    b.step(1)
+    assert list(b.diverged) == [True] and b.divergence_reasons == ["runaway"]
+    with pytest.raises(errors.InvalidConfigError, match=r"`residual_scale` entries must be in \[0, 100\]"):
+        gym.make("FlapMAV-Hover-v0", residual_scale=-0.5)

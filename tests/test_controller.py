@@ -170,3 +170,12 @@ def test_cli_mission_json_and_figures(tmp_path: Path) -> None:
     # The magnified windows: t = 20 s, or the middle of a flight too short for it.
     assert magnify_centre(np.array([0.0, 120.0])) == 20.0
     assert magnify_centre(np.array([0.0, 5.0])) == 2.5
+
+
+def test_mission_json_and_input_ranges() -> None:
+    from flapmav_env.mission import jsonable
+
+    r = fly_mission(duration_s=2.0, record=False)  # hover at trim: every input near its trim
+    np.testing.assert_allclose(r["input_min"], [0, 0, 0.5, 0.5, 0.5, 0.5], atol=1e-3)
+    np.testing.assert_allclose(r["input_max"], [0, 0, 0.5, 0.5, 0.5, 0.5], atol=1e-3)
+    assert jsonable((float("nan"), 1.0, [np.inf])) == [None, 1.0, [None]]

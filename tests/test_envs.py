@@ -544,3 +544,23 @@ def test_api_audit_findings_stay_fixed() -> None:
         same(native.step(a), sync.step(a))
     with pytest.raises(InvalidConfigError, match=r"allowed: .*max_episode_steps"):
         FlapMAVVectorEnv(1, speed=1)
+
+
+def test_sb3_adapter_episode_returns_and_terminal_observation() -> None:
+    """Each finished episode reports its own return and its own last observation (not the
+    replacing episode's), as SB3's Monitor and DummyVecEnv do."""
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    venv = FlapMAVVecEnv(1, duration_s=0.02, seed=0)
+    venv.reset()
+    total, ends = 0.0, []
+    for _ in range(12):
+        obs, rew, done, infos = venv.step(np.zeros((1, 6), np.float32))
+        total += float(rew[0])
+        if done[0]:
+            ends.append((total, infos[0]["episode"]["r"]))
+            assert not np.array_equal(infos[0]["terminal_observation"], obs[0])
+            total = 0.0
+    assert len(ends) >= 2
+    for want, got in ends:
+        assert got == pytest.approx(want, rel=1e-6)

@@ -532,3 +532,60 @@ def test_cli_finds_shipped_configs_and_names_the_training_extra(
     monkeypatch.setattr(importlib.util, "find_spec", lambda m: None if m == "torch" else real(m))
     with pytest.raises(InvalidConfigError, match=r"needs torch: pip install 'flapmav-env\[train\]'"):
         cli._need_training_extra("train")
+
+
+def test_bootstrap_ci_is_the_95_percent_percentile_interval_of_the_mean() -> None:
+    x = np.arange(10.0)
+    means = x[np.random.default_rng(3).integers(0, 10, (2000, 10))].mean(axis=1)
+    assert bootstrap_ci(x, 3) == tuple(np.quantile(means, [0.025, 0.975]))
+    lo, hi = bootstrap_ci(x, 3)  # normal approximation: 4.5 +- 1.96 * 2.87 / sqrt(10)
+    assert lo == pytest.approx(4.5 - 1.78, abs=0.15) and hi == pytest.approx(4.5 + 1.78, abs=0.15)
+
+
+def test_report_statistics_on_synthetic_episodes() -> None:
+    from baselines.evaluate import EpisodeMetrics
+    from baselines.report import _change, _paired, _summary
+
+    def metrics(rms_mm: list[float], crashed: list[bool]) -> EpisodeMetrics:
+        n = len(rms_mm)
+        return EpisodeMetrics(
+            rms_error=np.zeros((n, 4)),
+            max_error=np.zeros((n, 4)),
+            rms_position=np.array(rms_mm) * 1e-3,
+            crashed=np.array(crashed),
+            crash_time_s=np.full(n, np.nan),
+            effort=np.zeros(n),
+            saturation_fraction=np.zeros(n),
+            duration_s=np.ones(n),
+        )
+
+    learned = metrics([1, 2, 3, 10], [True, False, False, False])
+    lqi = metrics([2, 2, 4, 4], [False, True, False, False])
+    s = _summary(learned, 0)
+    assert s["mean_rms_position_m"] == pytest.approx(0.004, rel=1e-12) and s["crash_rate"] == 0.25
+    p = _paired(learned, lqi, 0)
+    assert p["rms_position_reduction"] == pytest.approx(1 - 4 / 3, rel=1e-12)
+    assert p["both_survive"] == 2  # draws 2 and 3
+    assert p["rms_position_reduction_both_survive"] == pytest.approx(1 - 6.5 / 4, rel=1e-12)
+    assert p["learned_crashes_where_lqi_survives"] == 1 and p["lqi_crashes_where_learned_survives"] == 1
+    assert p["mean_rms_position_difference_m"] == pytest.approx(0.001, rel=1e-12)
+    assert _change(-0.045) == "4.5 % higher" and _change(0.123) == "12.3 % lower"
+
+
+@pytest.mark.skipif(not SHIPPED_REPORT.exists(), reason="no shipped report")
+def test_headline_numbers_are_the_per_draw_means_of_the_shipped_report() -> None:
+    from baselines.report import headline_numbers
+
+    res = json.loads(SHIPPED_REPORT.read_text())
+    h = headline_numbers(res)
+    per_draw = res["held_out"]["per_draw"]
+    for name, key in (("LQI", "lqi"), ("LQI + residual", "learned")):
+        assert h[f"{key}_crash_rate"] == pytest.approx(np.mean(per_draw[name]["crashed"]), abs=1e-12)
+        assert h[f"{key}_rms_position_m"] == pytest.approx(np.mean(per_draw[name]["rms_position"]), rel=1e-12)
+    assert (h["lqi_crash_rate"], h["learned_crash_rate"]) == (0.155, 0.065)
+
+
+def test_ensemble_members_window_is_half_open() -> None:
+    with pytest.raises(InvalidConfigError, match=r"no checkpoint in \[1000, 1100\)"):
+        ensemble_members((1000,), [1100], 100)
+    assert ensemble_members((1000,), [1099], 100) == [1099]
