@@ -109,7 +109,7 @@ def test_input_swing_at_the_climb_matches_figs_7_7_and_7_13_but_not_their_levels
         hover = (1 + u[before, 0]) * u[before, 2] / 0.5
         np.testing.assert_allclose(hover, ratio[f["case"]], rtol=1e-3)
         text_level = {"nominal": 1.42 * 0.42 / 0.5, "perturbed": 1.5 * 0.5 / 0.5}[f["case"]]
-        assert abs(text_level / ratio[f["case"]] - 1) > 0.15
+        assert abs(text_level / hover.mean() - 1) > 0.15  # the simulated balance, not the text's
 
 
 def test_log_and_time_histories() -> None:
