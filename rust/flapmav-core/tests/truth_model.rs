@@ -511,3 +511,92 @@ fn documented_accuracy_table_cells() {
         );
     }
 }
+
+/// A roll-up from rest through |θ| ≈ 87.5° (right wing alone split): the
+/// split's frozen kinematic maps (E₀ holds 1/cos θ) are poor near the Euler
+/// singularity, classic RK4 less so, the frame split not at all (it leaves on
+/// the other branch of the same attitude). Pins the figures of docs/model.md
+/// ("Near the Euler-angle singularity") to ±10 %.
+#[test]
+fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
+    let run = |integrator, steps_per_beat, stops: u32| {
+        let cfg = SimConfig {
+            steps_per_beat,
+            integrator,
+            ..SimConfig::default()
+        };
+        let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
+        v.set_inputs(&[0.0, 0.0, 0.55, 0.5, 0.45, 0.5])
+            .expect("inputs");
+        let mut max_theta: f64 = 0.0;
+        for k in 1..=stops {
+            v.advance(
+                &cfg,
+                Until::Time(0.25 * f64::from(k) / f64::from(stops)),
+                None,
+            );
+            max_theta = max_theta.max(v.state()[4].abs());
+        }
+        (*v.state(), max_theta)
+    };
+    // (Stops every millisecond for the reference's max |θ| only: stops change
+    // the step grid of the coarse runs.)
+    let (reference, max_theta) = run(Integrator::Rk4, 2048, 250);
+    assert!(
+        (1.5..std::f64::consts::FRAC_PI_2).contains(&max_theta),
+        "max |θ| {max_theta}"
+    );
+    assert!(reference[9].abs() > 100.0, "roll rate {}", reference[9]);
+    let pos = |x: &State| [x[0], x[1], x[2]];
+    let cells = [
+        ("impulse 20", Integrator::ImpulseRk4, 20, 1.1e-3),
+        ("impulse 32", Integrator::ImpulseRk4, 32, 4.1e-4),
+        ("impulse 64", Integrator::ImpulseRk4, 64, 5.7e-6),
+        ("rk4 80", Integrator::Rk4, RK4_STEPS_PER_BEAT, 4.7e-6),
+        ("rk4 160", Integrator::Rk4, 160, 1.1e-7),
+        (
+            "frame 6",
+            Integrator::FrameSplit,
+            FRAME_STEPS_PER_BEAT,
+            1.5e-8,
+        ),
+    ];
+    for (name, integrator, n, doc) in cells {
+        let got = rel_err(pos(&run(integrator, n, 1).0), pos(&reference));
+        eprintln!("{name}: {got:.3e} (docs {doc:.1e})");
+        assert!(
+            (got / doc - 1.0).abs() <= 0.1,
+            "{name}: {got:e} vs documented {doc:e}"
+        );
+    }
+    // The same split on both wings (no roll): the patches alone are harmless.
+    let symmetric = |integrator, steps_per_beat| {
+        let cfg = SimConfig {
+            steps_per_beat,
+            integrator,
+            ..SimConfig::default()
+        };
+        let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
+        v.set_inputs(&[0.0, 0.0, 0.55, 0.55, 0.45, 0.45])
+            .expect("inputs");
+        v.advance(&cfg, Until::Time(0.25), None);
+        pos(v.state())
+    };
+    let e = rel_err(
+        symmetric(Integrator::ImpulseRk4, 20),
+        symmetric(Integrator::Rk4, 2048),
+    );
+    eprintln!("symmetric split, impulse 20: {e:.3e} (docs 2.6e-8)");
+    assert!((e / 2.6e-8 - 1.0).abs() <= 0.1, "symmetric split {e:e}");
+    let pi = std::f64::consts::PI;
+    let frame = run(Integrator::FrameSplit, 12, 1).0;
+    let other_branch = [reference[3] - pi, -pi - reference[4], reference[5] - pi];
+    for k in 0..3 {
+        assert!(
+            (frame[3 + k] - other_branch[k]).abs() < 1e-9,
+            "angle {k}: {} vs {}",
+            frame[3 + k],
+            other_branch[k]
+        );
+    }
+}
