@@ -179,3 +179,105 @@ def test_mission_json_and_input_ranges() -> None:
     np.testing.assert_allclose(r["input_min"], [0, 0, 0.5, 0.5, 0.5, 0.5], atol=1e-3)
     np.testing.assert_allclose(r["input_max"], [0, 0, 0.5, 0.5, 0.5, 0.5], atol=1e-3)
     assert jsonable((float("nan"), 1.0, [np.inf])) == [None, 1.0, [None]]
+
+
+def test_format_table_columns_and_rows() -> None:
+    """`flapmav mission`'s table: label, then max |e| and RMS per axis in AXES order, max |θ|,
+    outcome; every value in its own column (distinct numbers show a swap)."""
+    from flapmav_env.mission import format_table
+
+    real = fly_mission(duration_s=0.02, record=False)  # the keys a result really has
+    done = {
+        **real,
+        "max_abs_error": {"x": 0.0111, "y": 0.0222, "z": 0.0333, "phi": 0.0044},
+        "rms_error": {"x": 0.0011, "y": 0.0022, "z": 0.0033, "phi": 0.00044},
+        "max_abs_pitch_rad": 0.0321,
+    }
+    lost = {**done, "lost": True, "lost_at_s": 41.9066, "lost_reason": "tilt"}
+    lines = format_table([("nominal", done), ("perturbed", lost)]).splitlines()
+    head = (
+        f"{'flight':34s} "
+        "  max|e_x|       rms   max|e_y|       rms   max|e_z|       rms max|e_phi|       rms"
+        "   max|θ|  outcome"
+    )
+    assert lines[0] == head and lines[1] == "-" * len(head) and len(lines) == 4
+    cells = "    0.0111    0.0011     0.0222    0.0022     0.0333    0.0033     0.0044    0.0004"
+    assert lines[2] == f"{'nominal':34s} {cells}   0.0321  completed"
+    assert lines[3] == f"{'perturbed':34s} {cells}   0.0321  lost at 41.91 s (tilt)"
+
+
+class _Clock:
+    """A fake `time.perf_counter` that advances only when the timed function runs."""
+
+    def __init__(self, durations: list[float]) -> None:
+        self.t, self.durations, self.calls = 0.0, list(durations), 0
+
+    def perf_counter(self) -> float:
+        return self.t
+
+    def work(self) -> None:
+        self.t += self.durations[self.calls]
+        self.calls += 1
+
+
+def test_bench_rates_are_work_over_elapsed_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`flapmav bench`'s rates: a window runs until at least `min_time_s` has passed and is
+    worth work × calls / elapsed; `_rate` warms up once and keeps the fastest window, and
+    `batch_scaling` the fastest of each thread count; `mission_time` the shortest round."""
+    from types import SimpleNamespace
+
+    from flapmav_env import bench
+
+    clock = _Clock([0.5, 0.25, 0.25, 0.5])
+    monkeypatch.setattr(bench, "time", SimpleNamespace(perf_counter=clock.perf_counter))
+    assert bench._window(clock.work, 10.0, 1.0) == 30.0  # 3 calls in exactly 1 s
+    assert clock.calls == 3
+    # Warm-up 1 s (not timed), then windows of 2, 4 and 2 s for one unit each.
+    clock = _Clock([1.0, 2.0, 4.0, 2.0])
+    monkeypatch.setattr(bench, "time", SimpleNamespace(perf_counter=clock.perf_counter))
+    assert bench._rate(clock.work, 1.0, min_time_s=1.0, rounds=3) == 0.5 and clock.calls == 4
+    # Thread scaling: the best window of each thread count, over interleaved windows.
+    steppers = {1: lambda: None, 2: lambda: None}
+    windows = {steppers[1]: iter([10.0, 30.0, 20.0, 5.0]), steppers[2]: iter([15.0, 12.0, 40.0, 1.0])}
+    monkeypatch.setattr(bench, "_batch_stepper", lambda n, threads, integrator: (steppers[threads], 7))
+    monkeypatch.setattr(bench, "_window", lambda fn, work, t: next(windows[fn]))
+    assert bench.batch_scaling(64, rounds=4) == (30.0, 40.0)
+    # The mission's wall time: the best (shortest) of the rounds.
+    clock = _Clock([3.0, 1.0, 2.0])
+    monkeypatch.setattr(bench, "time", SimpleNamespace(perf_counter=clock.perf_counter))
+    monkeypatch.setattr("flapmav_env.mission.fly_missions", lambda flights, num_threads: clock.work())
+    assert bench.mission_time(rounds=3) == 1.0 and clock.calls == 3
+
+
+def test_bench_table_ratios(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """The bench table's derived numbers from synthetic rates: thread scaling r2 / r1,
+    impulse split over RK4, frame split over the default, Rust over NumPy, memory in MiB."""
+    from flapmav_env import bench
+
+    scaling = {1: (100.0, 150.0), 64: (1000.0, 1900.0), 1024: (4000.0, 7000.0)}
+    by_integrator = {"rk4": 500.0, "frame_split": 3800.0}
+
+    def batch_rate(
+        n: int, threads: int, t: float, integrator: str = "impulse_rk4", unequal_rates: bool = False
+    ) -> float:
+        return 1200.0 if unequal_rates else by_integrator[integrator]
+
+    monkeypatch.setattr(bench, "batch_scaling", lambda n, t: scaling[n])
+    monkeypatch.setattr(bench, "batch_rate", batch_rate)
+    monkeypatch.setattr(bench, "numpy_rate", lambda n: 50.0)
+    monkeypatch.setattr(bench, "env_rates", lambda n: (12345.0, 678.0))
+    monkeypatch.setattr(bench, "mission_time", lambda integrator="impulse_rk4": 1.5)
+    monkeypatch.setattr(bench, "vehicle_size_bytes", lambda: 1024)
+    assert bench.main(quick=True) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[1] == "memory: 1024 bytes per vehicle (16.0 MiB for 16384 vehicles)"
+    assert out[3:6] == [
+        f"{1:10d} {'100':>20s} {'150':>20s} {'1.50':>8s}",
+        f"{64:10d} {'1,000':>20s} {'1,900':>20s} {'1.90':>8s}",
+        f"{1024:10d} {'4,000':>20s} {'7,000':>20s} {'1.75':>8s}",
+    ]
+    text = "\n".join(out)
+    assert "N=64, 2 threads: 500 beats/s (impulse split is 3.8x faster)" in text
+    assert "N=64, 2 threads: 3,800 beats/s (2.00x the default)" in text
+    assert "50 beats/s -> Rust is 10x faster with the same scheme, 38x at the default" in text
+    assert "64 envs): 12,345 env-steps/s" in text and "single env step(): 678 steps/s" in text

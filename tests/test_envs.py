@@ -163,6 +163,20 @@ def test_lqi_policy_on_the_sb3_adapter_is_the_residual_base() -> None:
         LQIPolicy(gym.make_vec("FlapMAV-Hover-v0", num_envs=2, vectorization_mode="sync", control="direct"))
 
 
+def test_lqi_policy_refuses_infos_of_another_number_of_envs() -> None:
+    """A list of SB3 infos of the wrong length (e.g. another VecEnv's) is named as such
+    rather than failing in a reshape (the rows would not line up with the envs)."""
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    venv = FlapMAVVecEnv(2, control="direct", seed=0)
+    obs, infos = venv.reset(), venv.reset_infos
+    policy = LQIPolicy(venv)
+    for bad in (infos[:1], [*infos, infos[0]]):
+        with pytest.raises(ValueError, match=rf"^expected 2 infos, got {len(bad)}$"):
+            policy(obs, bad)
+    assert policy(obs, infos).shape == (2, 6)
+
+
 def test_mission_losses_in_the_first_20_s_are_the_documented_share() -> None:
     """docs/envs.md: 6 of 48 default draws (seed 0) lost by the zero-residual LQI in 20 s."""
     from flapmav_env.envs import FlapMAVVectorEnv
@@ -564,3 +578,74 @@ def test_sb3_adapter_episode_returns_and_terminal_observation() -> None:
     assert len(ends) >= 2
     for want, got in ends:
         assert got == pytest.approx(want, rel=1e-6)
+
+
+def test_sb3_adapter_marks_time_limit_ends_only() -> None:
+    """SB3 bootstraps the value of a truncated episode from `terminal_observation` and
+    of no terminated one: `TimeLimit.truncated` must be True exactly for an end at the
+    time limit without termination (also when both happen on the same step)."""
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    # A real time-limit end: 0.02 s is 4 steps of hover at zero residual.
+    venv = FlapMAVVecEnv(1, duration_s=0.02, seed=0)
+    venv.reset()
+    for k in range(4):
+        obs, _, done, infos = venv.step(np.zeros((1, 6), np.float32))
+        assert bool(done[0]) == (k == 3) and ("TimeLimit.truncated" in infos[0]) == (k == 3)
+    assert infos[0]["TimeLimit.truncated"] is True and infos[0]["termination_reason"] is None
+    assert infos[0]["terminal_observation"].shape == obs[0].shape
+
+    # Flags forced on one step of a real driver: time limit only, termination only,
+    # both at once, neither.
+    venv = FlapMAVVecEnv(4, seed=0)
+    venv.reset()
+    real_step = venv.driver.step
+
+    def forced(actions: np.ndarray) -> dict:
+        rep = real_step(actions)
+        rep["time_up"] = np.array([True, False, True, False])
+        rep["terminated"] = np.array([False, True, True, False])
+        return rep
+
+    venv.driver.step = forced  # type: ignore[method-assign]
+    _, _, done, infos = venv.step(np.zeros((4, 6), np.float32))
+    assert done.tolist() == [True, True, True, False]
+    assert [infos[i]["TimeLimit.truncated"] for i in range(3)] == [True, False, False]
+    assert all("terminal_observation" in infos[i] and "reset_info" in infos[i] for i in range(3))
+    assert "TimeLimit.truncated" not in infos[3] and "terminal_observation" not in infos[3]
+
+
+def test_render_body_axes_follow_the_documented_frames() -> None:
+    """The rendered body axes are the columns of R_I^Bᵀ (docs/model.md: body x up, y to
+    the right wing, z = x × y): identity at zero attitude, one axis held by a 90° turn
+    about it, and R_I^B = R_z(ψ) R_y(θ) R_x(φ) at a general attitude."""
+    from flapmav_env.render import _body_axes
+
+    def axes(phi: float, theta: float, psi: float) -> np.ndarray:
+        s = np.zeros(12)
+        s[3:6] = phi, theta, psi
+        return _body_axes(s)
+
+    q = np.pi / 2
+    np.testing.assert_array_equal(axes(0.0, 0.0, 0.0), np.eye(3))
+    # Columns are body x, y, z in inertial (x up, y, z) coordinates.
+    np.testing.assert_allclose(axes(q, 0, 0), [[1, 0, 0], [0, 0, -1], [0, 1, 0]], atol=1e-15)  # heading
+    np.testing.assert_allclose(axes(0, q, 0), [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], atol=1e-15)  # x tips to -z
+    np.testing.assert_allclose(axes(0, 0, q), [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)  # x tips to +y
+
+    def rx(a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
+
+    def ry(a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+
+    def rz(a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+
+    phi, theta, psi = 0.3, -0.4, 0.7
+    b = axes(phi, theta, psi)
+    np.testing.assert_allclose(b, (rz(psi) @ ry(theta) @ rx(phi)).T, atol=1e-15)
+    np.testing.assert_allclose(np.cross(b[:, 0], b[:, 1]), b[:, 2], atol=1e-15)  # right-handed

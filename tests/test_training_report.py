@@ -9,9 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.evaluate import EnsemblePolicy, LearnedPolicy, bootstrap_ci, load_policy, run_scenarios
+from baselines.evaluate import (
+    EnsemblePolicy,
+    EpisodeMetrics,
+    LearnedPolicy,
+    bootstrap_ci,
+    load_policy,
+    run_scenarios,
+)
 from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, _headline, write_report
 from flapmav_env.errors import InvalidConfigError
+from flapmav_env.randomization import Randomization
 from train.run import TrainConfig, ensemble_members, eval_columns, new_crashes, selection_score, train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -589,3 +597,153 @@ def test_ensemble_members_window_is_half_open() -> None:
     with pytest.raises(InvalidConfigError, match=r"no checkpoint in \[1000, 1100\)"):
         ensemble_members((1000,), [1100], 100)
     assert ensemble_members((1000,), [1099], 100) == [1099]
+
+
+class _ScriptedVectorEnv:
+    """Stands in for FlapMAVVectorEnv in `run_scenarios`: 2 envs, scripted errors,
+    inputs and ends (env 0 reaches its time limit at step 3, env 1 crashes at step 2)."""
+
+    TRIM = np.array([0.0, 0.0, 0.5, 0.5, 0.5, 0.5])
+    ERRORS = (  # (env 0, env 1) per step: env 0's errors are all negative
+        (-np.array([1.0, 2.0, 3.0, 4.0]) * 1e-2, np.array([1.0, -5.0, 0.0, 3.0]) * 1e-2),
+        (-np.array([3.0, 1.0, 2.0, 1.0]) * 1e-2, np.array([-2.0, 1.0, 0.0, -1.0]) * 1e-2),
+        (-np.array([2.0, 2.0, 2.0, 2.0]) * 1e-2, np.full(4, 9.0)),  # env 1 is done by then
+    )
+    INPUTS = (  # env 0's |input - trim| per step: means 0.1, 0.02, 0.03
+        np.array([0.6, 0, 0, 0, 0, 0]),
+        np.array([0, 0, -0.12, 0, 0, 0]),
+        np.full(6, 0.03),
+    )
+
+    def __init__(self, num_envs: int, **kwargs: object) -> None:
+        assert num_envs == 2
+        self.k = 0
+
+    def reset(self, seed: int) -> tuple[np.ndarray, dict]:
+        return np.zeros((2, 35), np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple:
+        e0, e1 = self.ERRORS[self.k]
+        state = np.zeros((2, 12))
+        state[:, :4] = np.array([e0, e1]) + 0.5  # errors against a reference of 0.5
+        info = {
+            "state": state,
+            "reference": np.full((2, 4), 0.5),
+            "inputs": self.TRIM + np.array([self.INPUTS[self.k], np.full(6, 0.4)]),
+            "saturated": np.array([self.k == 0, True]),
+            "time_s": np.full(2, 0.01 * (self.k + 1)),
+        }
+        term = np.array([False, self.k == 1])
+        trunc = np.array([self.k == 2, False])
+        self.k += 1
+        return np.zeros((2, 35), np.float32), np.zeros(2), term, trunc, info
+
+
+def test_run_scenarios_metrics_on_a_scripted_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Per-episode metrics, number by number: max |e| of absolute errors (an episode with
+    only negative errors has a positive max), effort and saturation as means over the
+    episode's steps, RMS, crash time, and nothing counted after an episode's end."""
+    import baselines.evaluate as ev
+
+    monkeypatch.setattr(ev, "FlapMAVVectorEnv", _ScriptedVectorEnv)
+    m = ev.run_scenarios("lqi", "hover", 0, 2, "default")
+    np.testing.assert_allclose(m.max_error[0], [0.03, 0.02, 0.03, 0.04], rtol=1e-12)
+    np.testing.assert_allclose(m.max_error[1], [0.02, 0.05, 0.0, 0.03], rtol=1e-12)
+    np.testing.assert_allclose(m.effort, [0.05, 0.4], rtol=1e-12)
+    np.testing.assert_allclose(m.saturation_fraction, [1 / 3, 1.0], rtol=1e-12)
+    rms0 = np.sqrt(np.array([1 + 9 + 4, 4 + 1 + 4, 9 + 4 + 4, 16 + 1 + 4]) / 3) * 1e-2
+    np.testing.assert_allclose(m.rms_error[0], rms0, rtol=1e-12)
+    # RMS position: of x, y, z only (the heading error is not a position).
+    np.testing.assert_allclose(m.rms_position[0], np.sqrt((14 + 9 + 17) / 3) * 1e-2, rtol=1e-12)
+    np.testing.assert_allclose(m.rms_position[1], np.sqrt((1 + 25 + 4 + 1) / 2) * 1e-2, rtol=1e-12)
+    assert m.crashed.tolist() == [False, True]
+    np.testing.assert_allclose(m.duration_s, [0.03, 0.02], rtol=1e-12)
+    assert np.isnan(m.crash_time_s[0]) and m.crash_time_s[1] == pytest.approx(0.02, rel=1e-12)
+
+
+def _episodes(crashed: list[bool], rms_m: float) -> EpisodeMetrics:
+    n = len(crashed)
+    return EpisodeMetrics(
+        rms_error=np.zeros((n, 4)),
+        max_error=np.zeros((n, 4)),
+        rms_position=np.full(n, rms_m),
+        crashed=np.array(crashed),
+        crash_time_s=np.where(crashed, 1.0, np.nan),
+        effort=np.zeros(n),
+        saturation_fraction=np.zeros(n),
+        duration_s=np.ones(n),
+        histories={
+            0: {
+                "time_s": np.zeros(1),
+                "state": np.zeros((1, 12)),
+                "reference": np.zeros((1, 4)),
+                "inputs": np.zeros((1, 6)),
+            }
+        },
+    )
+
+
+def test_robustness_grid_success_is_one_minus_crash_rate(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """Each grid cell (row: mass offset, column: α offset) holds 1 − the crash rate of its
+    draws and their mean RMS, per policy (synthetic episodes in place of flights)."""
+    import baselines.report as rp
+
+    def fake_run(
+        pol: object, task: str, seed: int, n: int, randomize: Randomization, **kw: object
+    ) -> EpisodeMetrics:
+        if seed != 700_000:  # not the grid
+            return _episodes([False] * n, 1e-3)
+        i, j = int(randomize.mass_scale > 1), int(randomize.alpha_scale > 1)
+        crashes = 2 * i + j if pol == "lqi" else 3 - (2 * i + j)
+        return _episodes([k < crashes for k in range(n)], 1e-3 * (1 + 2 * i + j))
+
+    monkeypatch.setattr(rp, "_check_control", lambda *a: None)
+    monkeypatch.setattr(rp, "load_policy", lambda p: "learned")
+    monkeypatch.setattr(rp, "run_scenarios", fake_run)
+    (tmp_path / "config.json").write_text(json.dumps({"task": "hover"}))
+    cfg = ReportConfig(grid_points=2, grid_draws=4, held_out_draws=2, mission_draws=1, eps_values=(0.1,))
+    grid = rp.build(tmp_path, cfg, progress=False)["robustness_grid"]
+    assert grid["mass_offsets"] == [-0.45, 0.45] and grid["alpha_offsets"] == [-0.3, 0.3]
+    assert grid["policies"]["LQI"]["success"] == [[1.0, 0.75], [0.5, 0.25]]
+    assert grid["policies"]["LQI + residual"]["success"] == [[0.25, 0.5], [0.75, 1.0]]
+    np.testing.assert_allclose(grid["policies"]["LQI"]["rms_position_m"], [[1e-3, 2e-3], [3e-3, 4e-3]])
+
+
+def test_headline_states_rates_in_percent_and_errors_in_mm() -> None:
+    """The headline's crash rates are percentages (×100) and its RMS errors millimetres
+    (×1e3), from synthetic summaries."""
+    lqi = {"episodes": 200, "mean_rms_position_m": 0.012346, "crash_rate": 0.155}
+    lrn = {"episodes": 200, "mean_rms_position_m": 0.00765, "crash_rate": 0.065}
+    p = {
+        "rms_position_reduction": 0.38,
+        "both_survive": 160,
+        "lqi_rms_position_both_survive_m": 0.0101,
+        "learned_rms_position_both_survive_m": 0.0071,
+        "rms_position_reduction_both_survive": 0.297,
+        "learned_crashes_where_lqi_survives": 3,
+        "lqi_crashes_where_learned_survives": 21,
+    }
+    res = {
+        "held_out": {
+            "summary": {"LQI": lqi, "LQI + residual": lrn},
+            "paired_with_lqi": {"LQI + residual": p},
+            "task": "track",
+            "seed": HELD_OUT_SEED,
+        },
+        "thesis_cases": {
+            "nominal": {
+                "LQI": {"mean_rms_position_m": 0.01134, "lost_at_s": None},
+                "LQI + residual": {"mean_rms_position_m": 0.00456, "lost_at_s": None},
+            }
+        },
+    }
+    assert _headline(res) == [
+        "- Held-out draws (200, track task, default randomisation, seed 30000000): mean RMS position error "
+        "LQI 12.35 mm, LQI + residual 7.65 mm: **38.0 % lower** (goal: ≥ 30 % lower).",
+        "- On the 160 draws both survive: LQI 10.10 mm, LQI + residual 7.10 mm (29.7 % lower).",
+        "- Crash rate: LQI 15.5 %, LQI + residual 6.5 %; the learned policy crashes where LQI survives "
+        "in 3 draws, and survives where LQI crashes in 21.",
+        "- Thesis nominal mission (gentle prefilters): RMS position LQI 11.34 mm, LQI + residual 4.56 mm.",
+    ]
