@@ -8,6 +8,7 @@ are added here as they land.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -84,8 +85,6 @@ def _mission(args: argparse.Namespace) -> int:
     results = fly_missions([{**opts, "case": c, "record": False} for c in cases])
     elapsed = time.perf_counter() - t0
     if args.json:
-        import json
-
         out = {c: summary(r) for c, r in zip(cases, results, strict=True)}
         print(json.dumps(jsonable(out), indent=2, allow_nan=False))
         return 0
@@ -162,17 +161,27 @@ def _config_path(name: str) -> Path:
 
 
 def _json_object(path: Path, what: str) -> dict[str, object]:
-    import json as _json
-
     try:
-        loaded = _json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, _json.JSONDecodeError) as e:
+        loaded = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InvalidConfigError(f"{what} {str(path)!r} is not a readable JSON file: {e}") from None
     if not isinstance(loaded, dict):
         raise InvalidConfigError(
             f"{what} {str(path)!r} must hold a JSON object of options, got {type(loaded).__name__}"
         )
     return loaded
+
+
+def _ensemble_steps(text: str) -> list[int]:
+    """`--ensemble-steps`: "none" or comma-separated step counts."""
+    if text.strip().lower() == "none":
+        return []
+    try:
+        return [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected 'none' or comma-separated step counts, got {text!r}"
+        ) from None
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -198,18 +207,29 @@ def _train(args: argparse.Namespace) -> int:
         # Its ensemble was built from the first run's checkpoints; a resumed run saves
         # only its own, so it builds one only if a --config asks for those steps.
         overrides["ensemble_steps"] = []
-    for key in ("algo", "task", "control", "randomize", "num_envs", "total_timesteps", "seed"):
+    # On resume --total-timesteps counts the steps to add (without it the run goes on
+    # to its configured total).
+    keys = ["algo", "task", "control", "randomize", "num_envs", "seed", "ensemble_steps"]
+    if args.resume is None:
+        keys.append("total_timesteps")
+    for key in keys:
         v = getattr(args, key)
         if v is not None:
             overrides[key] = v
     cfg = TrainConfig.from_dict(overrides)
     _writable_dir(args.out)
+    what = f"{cfg.algo} ({cfg.control}, {cfg.task} task, randomisation {cfg.randomize}, {cfg.num_envs} envs)"
+    if args.resume is None:
+        print(f"training {what} for {cfg.total_timesteps:,} steps -> {args.out}")
+    else:
+        print(f"resuming {what} from {args.resume} -> {args.out}")
     t0 = time.perf_counter()
-    out = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
+    add = args.total_timesteps if args.resume is not None else None
+    out = train(cfg, args.out, resume=args.resume, progress=not args.no_progress, add_timesteps=add)
+    total = json.loads((out / "config.json").read_text())["total_timesteps"]
     print(
-        f"trained {cfg.algo} ({cfg.control}, {cfg.task}), configured for {cfg.total_timesteps:,} steps "
-        "(SB3 rounds up to whole rollouts), in "
-        f"{time.perf_counter() - t0:.0f} s -> {out}"
+        f"trained {cfg.algo} ({cfg.control}, {cfg.task}), configured for {total:,} steps in all "
+        f"(SB3 rounds up to whole rollouts), in {time.perf_counter() - t0:.0f} s -> {out}"
     )
     return 0
 
@@ -274,7 +294,13 @@ def build_parser() -> argparse.ArgumentParser:
     figures.add_argument("--out", default="figures", help="output directory (default ./figures)")
     _add_flight_options(figures)
     figures.set_defaults(func=_figures)
-    tr = sub.add_parser("train", help="train a residual (or direct) policy with stable-baselines3")
+    tr = sub.add_parser(
+        "train",
+        help="train a residual (or direct) policy with stable-baselines3",
+        description="Train a policy with stable-baselines3. Options left out come from --config, "
+        "else from TrainConfig's defaults (residual PPO on the track task, default randomisation, "
+        "64 envs, 2,000,000 steps; docs/envs.md, 'Training').",
+    )
     tr.add_argument("--out", required=True, help="run directory")
     tr.add_argument(
         "--config", help="JSON file of TrainConfig fields, or a shipped config's name (configs_*.json)"
@@ -284,7 +310,18 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--control", choices=["residual", "direct"])
     tr.add_argument("--randomize", choices=["none", "default", "thesis_perturbed"])
     tr.add_argument("--num-envs", dest="num_envs", type=int)
-    tr.add_argument("--total-timesteps", dest="total_timesteps", type=int)
+    tr.add_argument(
+        "--total-timesteps",
+        dest="total_timesteps",
+        type=int,
+        help="the run's total steps; with --resume, the steps to add (default: on to the run's total)",
+    )
+    tr.add_argument(
+        "--ensemble-steps",
+        dest="ensemble_steps",
+        type=_ensemble_steps,
+        help="checkpoint steps to average into ensemble/, comma-separated, or 'none'",
+    )
     tr.add_argument("--seed", type=int)
     tr.add_argument("--resume", help="checkpoint .zip to continue from")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -468,6 +468,10 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``num_threads``: ``None`` (one thread per core, default), ``1`` (the calling thread)
       or 2–256 (the calling thread and n − 1 helper threads, which stay awake for 1 ms
       after each step for the next one). Results are bit-identical whatever the choice.
+    - ``render_mode``: ``None`` or ``"rgb_array"`` (a 360 × 480 frame: the trajectory and
+      the body axes). ``gymnasium.make(..., render_mode="human")`` is Gymnasium's own
+      wrapper around ``"rgb_array"`` and needs ``pygame``.
+    - ``duration_s``: the episode length (s), in (0, 1e4]; ``None`` keeps the task's.
 
     ## Version History
 
@@ -499,7 +503,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._closed:
             raise gym.error.ClosedEnvironmentError("the env is closed; make a new one")
         _check_options(options)
-        super().reset(seed=seed)
+        if seed is not None and not _is_seed(seed):
+            raise InvalidConfigError(f"`seed` must be a non-negative integer or None, got {seed!r}")
+        super().reset(seed=None if seed is None else int(seed))
         self._needs_reset = None
         # The env's own seeded generator drives every draw of the episode.
         self.driver.rngs[0] = self.np_random
@@ -520,6 +526,13 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ShapeError(f"`action` must have shape (6,); got {a.shape}")
         if a.dtype not in (np.float32, np.float64):
             raise DTypeError(f"`action` must be float32 or float64; got dtype {a.dtype}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            # (Here rather than in the driver, whose message would index a batch row.)
+            from flapmav_env.errors import InvalidInputError
+
+            k = int(bad[0])
+            raise InvalidInputError(f"`action`[{k}] = {a[k]}: must be finite (in [-1, 1])")
         rep = self.driver.step(a.reshape(1, 6))
         terminated = bool(rep["terminated"][0])
         truncated = bool(rep["time_up"][0]) and not terminated
@@ -546,6 +559,11 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         return render_frame(np.asarray(self._trail), self._info)
 
 
+def _is_seed(s: Any) -> bool:
+    """A seed Gymnasium's `np_random` takes: a non-negative integer (not a bool)."""
+    return isinstance(s, int | np.integer) and not isinstance(s, bool) and bool(s >= 0)
+
+
 def _seed_list(seed: Any, num_envs: int) -> list[int | None]:
     """A per-env seed list: `num_envs` entries, each a non-negative integer or None."""
     try:
@@ -560,7 +578,7 @@ def _seed_list(seed: Any, num_envs: int) -> list[int | None]:
     for i, s in enumerate(entries):
         if s is None:
             out.append(None)
-        elif isinstance(s, int | np.integer) and not isinstance(s, bool) and s >= 0:
+        elif _is_seed(s):
             out.append(int(s))
         else:
             raise InvalidConfigError(f"`seed[{i}]` must be a non-negative integer or None, got {s!r}")
@@ -625,6 +643,11 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
         elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            if not _is_seed(seed):
+                raise InvalidConfigError(
+                    f"`seed` must be a non-negative integer, None, or a list of {self.num_envs} entries; "
+                    f"got {seed!r}"
+                )
             seeds = [int(seed) + i for i in range(self.num_envs)]
             # The vector env's own generator, as Gymnasium's VectorEnv.reset seeds it.
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
@@ -654,8 +677,10 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             from flapmav_env.errors import ShapeError
 
             raise ShapeError(f"`actions` must have shape ({self.num_envs}, 6); got {a.shape}")
+        if a.dtype not in (np.float32, np.float64):
+            raise DTypeError(f"`actions` must be float32 or float64; got dtype {a.dtype}")
         start = self._autoreset.copy()
-        if start.any() and a.dtype in (np.float32, np.float64):
+        if start.any():
             # NEXT_STEP: these rows reset instead of acting, so their actions are
             # unused (SyncVectorEnv ignores them too) and must not be validated. The
             # rows still step (one native call) with zeros, and the reset replaces them.

@@ -362,6 +362,26 @@ def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
     assert v.get_attr("np_random", np.int64(1))[0] is v.driver.rngs[1]
 
 
+def test_gymnasium_env_seeds_are_checked_with_a_flapmav_error() -> None:
+    """`reset(seed=...)` of the single and the vector env: a bad seed is an
+    InvalidConfigError (a FlapMAVError), not Gymnasium's generic error."""
+    from flapmav_env.envs import FlapMAVVectorEnv
+
+    env = gym.make("FlapMAV-Hover-v0")
+    vec = FlapMAVVectorEnv(2)
+    for bad in (-1, 1.5, True, "3"):
+        with pytest.raises(errors.InvalidConfigError, match="`seed` must be a non-negative integer"):
+            env.reset(seed=bad)  # type: ignore[arg-type]
+    for bad in (-1, np.int64(-3)):
+        with pytest.raises(errors.InvalidConfigError, match="`seed` must be a non-negative integer"):
+            vec.reset(seed=bad)
+    a, _ = env.reset(seed=np.int64(7))  # NumPy integers are seeds too
+    b, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(a, b)
+    obs, _ = vec.reset(seed=7)
+    np.testing.assert_array_equal(obs[0], b)
+
+
 def test_cli_bad_files_exit_2_with_a_message(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     from flapmav_env.cli import main
 
@@ -393,6 +413,17 @@ def test_env_arguments_of_the_wrong_type_are_named() -> None:
     ]:
         with pytest.raises(errors.DTypeError, match=field):
             gym.make("FlapMAV-Hover-v0", **kw)
+    # One flight-length limit for episodes, missions and batch calls, stated in full.
+    from flapmav_env.mission import fly_mission
+
+    for bad in (float("inf"), float("nan"), 0.0, -1.0, 1e5):
+        with pytest.raises(errors.InvalidConfigError, match=r"`duration_s`.*finite and in \(0, 1e4\] s"):
+            gym.make("FlapMAV-Hover-v0", duration_s=bad)
+    with pytest.raises(errors.InvalidConfigError, match=r"`duration_s`.*finite and in \(0, 1e4\] s"):
+        fly_mission(duration_s=1e9, record=False)
+    with pytest.raises(errors.InvalidConfigError, match=r"`duration_s`.*finite and in \[0, 1e4\] s"):
+        Batch(VehicleParams()).advance(1e5)
+    gym.make("FlapMAV-Hover-v0", duration_s=1e4)  # the limit itself is allowed
 
 
 def test_fuzz_findings_stay_fixed() -> None:
@@ -512,3 +543,31 @@ def test_mutation_audit_bounds() -> None:
     assert list(b.diverged) == [True] and b.divergence_reasons == ["runaway"]
     with pytest.raises(errors.InvalidConfigError, match=r"`residual_scale` entries must be in \[0, 100\]"):
         gym.make("FlapMAV-Hover-v0", residual_scale=-0.5)
+
+
+def test_action_errors_name_the_argument_and_index_of_each_api() -> None:
+    """The single env names `action`[k] of its (6,) action; the vector env and the SB3
+    adapter name `actions`[i, k] of their (N, 6) batch."""
+    import gymnasium as gym
+
+    from flapmav_env.envs import FlapMAVVectorEnv
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    env = gym.make("FlapMAV-Hover-v0")
+    env.reset(seed=0)
+    a = np.zeros(6, np.float32)
+    a[2] = np.nan
+    with pytest.raises(errors.InvalidInputError, match=r"^`action`\[2\] = nan: must be finite"):
+        env.step(a)
+    vec = FlapMAVVectorEnv(2)
+    vec.reset(seed=0)
+    b = np.zeros((2, 6))
+    b[1, 3] = np.inf
+    with pytest.raises(errors.InvalidInputError, match=r"^`actions`\[1, 3\] = inf: must be finite"):
+        vec.step(b)
+    with pytest.raises(errors.DTypeError, match=r"^`actions` must be float32 or float64"):
+        vec.step(np.zeros((2, 6), int))
+    sb3 = FlapMAVVecEnv(2, seed=0)
+    sb3.reset()
+    with pytest.raises(errors.InvalidInputError, match=r"^`actions`\[1, 3\] = inf"):
+        sb3.step(b)

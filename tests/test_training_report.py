@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -120,23 +121,39 @@ def test_ensemble_members_and_config() -> None:
         ensemble_members((2_500_000, 7_000_000), [5_500_032, 6_000_000, 7_000_000], 500_000)
     ok = TrainConfig(total_timesteps=2_000_000, ensemble_steps=(500_000, 2_000_000))
     assert TrainConfig.from_dict(ok.to_dict()) == ok
-    for bad in ((250_000,), (500_000, 500_000), (0,), 500_000):
+    for bad in ((250_000,), (500_000, 500_000), (0,), 500_000, (2_500_000,)):
         with pytest.raises(InvalidConfigError, match="ensemble_steps"):
             TrainConfig(total_timesteps=2_000_000, ensemble_steps=bad)  # type: ignore[arg-type]
 
 
 def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
+    """A resume trains on to the run's configured total (or `add_timesteps` more) and
+    records the new total; what it refuses leaves no run behind."""
     ckpt = sorted((smoke_run / "checkpoints").glob("step_*.zip"))[0]
     saved = json.loads((smoke_run / "config.json").read_text())
-    cfg = TrainConfig.from_dict({**saved, "total_timesteps": 1024})
+    cfg = TrainConfig.from_dict(saved)
     # The resumed run saves only its own checkpoints (steps 1024..2048, so only 2048):
     # the 1024 + 2048 ensemble is refused before any training.
     with pytest.raises(InvalidConfigError, match=r"ensemble_steps.*must lie in \(1024, 2048\]"):
         train(cfg, tmp_path / "resumed", resume=ckpt, progress=False)
     assert not (tmp_path / "resumed" / "model.zip").exists()
-    cfg = TrainConfig.from_dict({**saved, "total_timesteps": 1024, "ensemble_steps": []})
+    assert not (tmp_path / "resumed" / "config.json").exists()  # a refused run is no run
+    cfg = TrainConfig.from_dict({**saved, "ensemble_steps": []})
     out = train(cfg, tmp_path / "resumed2", resume=ckpt, progress=False)
     assert (out / "model.zip").exists()
+    rows = (out / "eval.csv").read_text().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in (rows[0], rows[-1])] == [1024, 2048]
+    assert json.loads((out / "config.json").read_text())["total_timesteps"] == 2048
+    # From the run's last checkpoint there is nothing left to train unless asked.
+    last = smoke_run / "checkpoints" / "step_2048.zip"
+    with pytest.raises(InvalidConfigError, match=r"checkpoint is at 2,048 steps.*configured for 2,048"):
+        train(cfg, tmp_path / "resumed3", resume=last, progress=False)
+    assert not (tmp_path / "resumed3" / "config.json").exists()
+    for bad in (0, -5, 1.5):
+        with pytest.raises(InvalidConfigError, match="add_timesteps"):
+            train(cfg, tmp_path / "r", resume=last, progress=False, add_timesteps=bad)  # type: ignore[arg-type]
+    with pytest.raises(InvalidConfigError, match="only with `resume`"):
+        train(cfg, tmp_path / "r", progress=False, add_timesteps=128)
 
 
 def test_resume_refuses_a_different_validation(smoke_run: Path, tmp_path: Path) -> None:
@@ -155,11 +172,11 @@ def test_resume_refuses_a_different_validation(smoke_run: Path, tmp_path: Path) 
         }
     )
     with pytest.raises(InvalidConfigError, match=r"fixes selection: 'score' -> 'no_new_crashes'"):
-        train(cfg, run, resume=ckpt, progress=False)
+        train(cfg, run, resume=ckpt, progress=False, add_timesteps=512)
     # Without the run's config.json the validation curve's own columns still refuse it.
     (run / "config.json").unlink()
     with pytest.raises(InvalidConfigError, match="cannot resume into"):
-        train(cfg, run, resume=ckpt, progress=False)
+        train(cfg, run, resume=ckpt, progress=False, add_timesteps=512)
 
 
 def test_runs_are_never_mixed(smoke_run: Path, tmp_path: Path) -> None:
@@ -187,7 +204,7 @@ def test_runs_are_never_mixed(smoke_run: Path, tmp_path: Path) -> None:
     argv = ["train", "--resume", str(run / "checkpoints" / "step_2048.zip"), "--out", str(run)]
     assert cli.main([*argv, "--total-timesteps", "128", "--no-progress"]) == 0
     after = json.loads((run / "config.json").read_text())
-    assert after == {**saved, "total_timesteps": 128, "ensemble_steps": []}
+    assert after == {**saved, "total_timesteps": 2048 + 128, "ensemble_steps": []}  # steps added
     assert (run / "tb").is_dir()  # not the checkpoint's old log directory
     # From another directory's checkpoint: that run's config; with none to find: exit 2.
     lone = tmp_path / "lone" / "ckpts"
@@ -515,11 +532,16 @@ def test_gsde_and_observation_mask(tmp_path: Path) -> None:
     other[:, list(mask)] += 3.0
     np.testing.assert_array_equal(pol.act(obs), pol.act(other))
     # Resuming continues the step counters: the first eval row is at the checkpoint's step.
+    # Its first validation uses the checkpoint's statistics as saved (SB3's reset at the
+    # start of learning would fold one more batch into them): the same row, bit for bit.
     ckpt = out / "model.zip"
-    again = TrainConfig.from_dict({**saved, "total_timesteps": 256})
-    resumed = train(again, tmp_path / "resumed", resume=ckpt, progress=False)
+    again = TrainConfig.from_dict(saved)
+    resumed = train(again, tmp_path / "resumed", resume=ckpt, progress=False, add_timesteps=256)
     rows = (resumed / "eval.csv").read_text().splitlines()[1:]
-    assert int(rows[0].split(",")[0]) >= 512
+    last = (out / "eval.csv").read_text().splitlines()[-1].split(",")
+    first = rows[0].split(",")
+    assert int(first[0]) == int(last[0]) >= 512
+    assert first[2:] == last[2:]  # (all but the wall time)
 
 
 def test_cli_finds_shipped_configs_and_names_the_training_extra(
@@ -540,6 +562,24 @@ def test_cli_finds_shipped_configs_and_names_the_training_extra(
     monkeypatch.setattr(importlib.util, "find_spec", lambda m: None if m == "torch" else real(m))
     with pytest.raises(InvalidConfigError, match=r"needs torch: pip install 'flapmav-env\[train\]'"):
         cli._need_training_extra("train")
+
+
+def test_cli_smoke_test_of_a_shipped_config_needs_its_own_ensemble(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A shipped config with a short budget keeps ensemble steps beyond it: refused before
+    anything is written (a retry must not find a "run" there), with the option that helps."""
+    from flapmav_env import cli
+
+    out = tmp_path / "smoke"
+    argv = ["train", "--config", "configs_residual_ppo_hover.json", "--total-timesteps", "16384"]
+    with pytest.raises(SystemExit) as stop:
+        cli.main([*argv, "--out", str(out)])
+    assert stop.value.code == 2 and not (out / "config.json").exists()
+    assert "--ensemble-steps none" in capsys.readouterr().err
+    assert cli._ensemble_steps("none") == [] and cli._ensemble_steps("1024,2048") == [1024, 2048]
+    with pytest.raises(argparse.ArgumentTypeError, match="comma-separated"):
+        cli._ensemble_steps("1e6")
 
 
 def test_bootstrap_ci_is_the_95_percent_percentile_interval_of_the_mean() -> None:

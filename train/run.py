@@ -17,7 +17,7 @@ import math
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +50,8 @@ class TrainConfig:
     randomize: str = "default"
     num_envs: int = 64
     total_timesteps: int = 2_000_000
+    """The run's total environment steps (a resumed run trains the rest, or what
+    ``train``'s ``add_timesteps`` asks for, and records its new total here)."""
     seed: int = 1
     learning_rate: float = 3e-4
     lr_schedule: str = "constant"
@@ -152,7 +154,12 @@ class TrainConfig:
         if not isinstance(steps, tuple | list) or not all(positive_int(v) for v in steps):
             raise InvalidConfigError(f"`ensemble_steps` must be a list of positive integers, got {steps!r}")
         for v in steps:
-            # (Not checked against total_timesteps: on resume that counts the added steps.)
+            if v > self.total_timesteps:
+                raise InvalidConfigError(
+                    f"`ensemble_steps` must lie in (0, total_timesteps = {self.total_timesteps}], got {v} "
+                    "(a shorter run, e.g. a smoke test of a shipped config, needs its own ensemble "
+                    "steps or none: `--ensemble-steps none`)"
+                )
             if v % self.checkpoint_every_steps:
                 raise InvalidConfigError(
                     f"`ensemble_steps` must be multiples of checkpoint_every_steps = "
@@ -282,9 +289,12 @@ def _obs_stats(vec: Any) -> tuple[np.ndarray, np.ndarray, float]:
     return vec.obs_rms.mean.copy(), vec.obs_rms.var.copy(), float(vec.clip_obs)
 
 
-def _save_norm(path: Path, vec: Any) -> None:
-    if hasattr(vec, "obs_rms"):
-        mean, var, clip = _obs_stats(vec)
+def _save_norm(path: Path, vec: Any, stats: tuple[np.ndarray, np.ndarray, float] | None = None) -> None:
+    """The observation statistics of `vec` (or the given `stats`) for evaluation."""
+    if stats is None and hasattr(vec, "obs_rms"):
+        stats = _obs_stats(vec)
+    if stats is not None:
+        mean, var, clip = stats
         np.savez(path, mean=mean, var=var, clip_obs=clip)
 
 
@@ -429,15 +439,30 @@ def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
         diffs = ", ".join(f"{k}: {before[k]!r} -> {now[k]!r}" for k in changed)
         raise InvalidConfigError(
             f"--resume: the run's {run_cfg} fixes {diffs}; a resumed run keeps its checkpoint's "
-            "options and validation (only total_timesteps, the steps to add, and the checkpoint/"
-            "evaluation cadence may change); pass the run's config with --config"
+            "options and validation (only total_timesteps and the checkpoint/evaluation cadence "
+            "may change); pass the run's config with --config"
         )
 
 
 def train(
-    cfg: TrainConfig, out_dir: str | Path, resume: str | Path | None = None, progress: bool = True
+    cfg: TrainConfig,
+    out_dir: str | Path,
+    resume: str | Path | None = None,
+    progress: bool = True,
+    add_timesteps: int | None = None,
 ) -> Path:
-    """Train per `cfg` into `out_dir`; returns the run directory."""
+    """Train per `cfg` into `out_dir`; returns the run directory.
+
+    With `resume` (a checkpoint), training continues from the checkpoint's step count up
+    to ``cfg.total_timesteps`` (e.g. after an interruption), or for `add_timesteps` more
+    steps; ``config.json`` then records the run's new total.
+    """
+    if add_timesteps is not None and (
+        resume is None or not (isinstance(add_timesteps, int) and add_timesteps > 0)
+    ):
+        raise InvalidConfigError(
+            f"`add_timesteps` must be a positive integer, and only with `resume`; got {add_timesteps!r}"
+        )
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
     from stable_baselines3 import PPO, SAC
@@ -451,7 +476,6 @@ def train(
     _check_run_dir(cfg, out, None if resume is None else Path(resume))
     torch.set_num_threads(cfg.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     env_kwargs = {
         "control": cfg.control,
         "randomize": cfg.randomize,
@@ -527,14 +551,28 @@ def train(
         linears = [m for m in head.modules() if isinstance(m, torch.nn.Linear)]
         torch.nn.init.zeros_(linears[-1].weight)
         torch.nn.init.zeros_(linears[-1].bias)
+    start = model.num_timesteps
+    steps = cfg.total_timesteps - start if add_timesteps is None else add_timesteps
+    if steps <= 0:
+        raise InvalidConfigError(
+            f"--resume: the checkpoint is at {start:,} steps and the run is configured for "
+            f"{cfg.total_timesteps:,} in total; pass --total-timesteps N to train N more"
+        )
+    end = start + steps
+    cfg = replace(cfg, total_timesteps=end)
     # The ensemble's checkpoints must be among the ones this run will save: refuse now
     # rather than after the training.
-    start, end = model.num_timesteps, model.num_timesteps + cfg.total_timesteps
     if cfg.ensemble_steps and not all(start < s <= end for s in cfg.ensemble_steps):
         raise InvalidConfigError(
             f"`ensemble_steps` {list(cfg.ensemble_steps)} must lie in ({start}, {end}], the steps "
             "this run saves checkpoints in (a resumed run saves only its own)"
         )
+    # (Written only now: a config refused above must not leave a "run" in `out`.)
+    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    # SB3 resets the envs when learning starts, and a VecNormalize in training mode
+    # folds that reset into its statistics: the resumed run's first validation uses
+    # the checkpoint's statistics as saved, so it repeats the checkpoint's own row.
+    resume_stats = _obs_stats(venv) if resume is not None and hasattr(venv, "obs_rms") else None
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(exist_ok=True)
     eval_csv = out / "eval.csv"
@@ -595,10 +633,10 @@ def train(
             self.next_eval = cfg.eval_every_steps
             self.next_ckpt = cfg.checkpoint_every_steps
 
-        def _evaluate(self) -> None:
+        def _evaluate(self, stats: tuple[np.ndarray, np.ndarray, float] | None = None) -> None:
             (out / "tmp").mkdir(exist_ok=True)
             self.model.save(out / "tmp" / "model.zip")
-            _save_norm(out / "tmp" / "obs_norm.npz", self.model.get_env())
+            _save_norm(out / "tmp" / "obs_norm.npz", self.model.get_env(), stats)
             shutil.copy(out / "config.json", out / "tmp" / "config.json")
             pol = LearnedPolicy.load(out / "tmp")
             sets, mm, pairs = validate(pol)
@@ -640,7 +678,7 @@ def train(
             self.next_eval = self.model.num_timesteps + cfg.eval_every_steps
             self.next_ckpt = self.model.num_timesteps + cfg.checkpoint_every_steps
             if self.model.num_timesteps == 0 or resume is not None:
-                self._evaluate()
+                self._evaluate(resume_stats)
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_eval:
@@ -657,7 +695,7 @@ def train(
             self._evaluate()
 
     model.learn(
-        total_timesteps=cfg.total_timesteps,
+        total_timesteps=steps,  # (on resume SB3 adds these to the checkpoint's count)
         callback=Periodic(),
         progress_bar=progress,
         reset_num_timesteps=resume is None,

@@ -177,10 +177,10 @@ impl Batch {
 
     /// Advance every vehicle by `duration_s` seconds of flight.
     pub fn advance_time(&mut self, duration_s: f64) -> CoreResult<()> {
-        if !(duration_s.is_finite() && (0.0..=1.0e4).contains(&duration_s)) {
+        if !(duration_s.is_finite() && (0.0..=crate::sim::MAX_FLIGHT_S).contains(&duration_s)) {
             return Err(CoreError::config(
                 "duration_s",
-                format!("must be in [0, 1e4] s, got {duration_s}"),
+                format!("must be finite and in [0, 1e4] s, got {duration_s}"),
             ));
         }
         self.advance_all(|v| Until::Time(v.time_s() + duration_s));

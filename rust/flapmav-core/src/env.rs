@@ -213,10 +213,13 @@ impl EnvConfig {
                 "each entry must be in [0, 100]",
             ));
         }
-        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+        if !(self.duration_s.is_finite()
+            && self.duration_s > 0.0
+            && self.duration_s <= crate::sim::MAX_FLIGHT_S)
+        {
             return Err(CoreError::config(
                 "duration_s",
-                format!("must be positive, got {}", self.duration_s),
+                format!("must be finite and in (0, 1e4] s, got {}", self.duration_s),
             ));
         }
         Ok(())

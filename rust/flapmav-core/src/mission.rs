@@ -211,10 +211,13 @@ pub struct FlightResult {
 /// Fly one closed-loop flight.
 pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
     spec.sim.validate()?;
-    if !(spec.duration_s.is_finite() && spec.duration_s > 0.0 && spec.duration_s <= 1.0e4) {
+    if !(spec.duration_s.is_finite()
+        && spec.duration_s > 0.0
+        && spec.duration_s <= crate::sim::MAX_FLIGHT_S)
+    {
         return Err(CoreError::config(
             "duration_s",
-            format!("must be in (0, 1e4] s, got {}", spec.duration_s),
+            format!("must be finite and in (0, 1e4] s, got {}", spec.duration_s),
         ));
     }
     let x0 = spec.initial_state.unwrap_or_else(|| {

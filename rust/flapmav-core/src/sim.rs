@@ -55,6 +55,10 @@ pub enum Integrator {
     FrameSplit,
 }
 
+/// Longest flight an episode, a mission or one batch call may ask for (s): 1e4 s
+/// is 2.4 M wingbeats, far beyond any task, and keeps step counts and times exact.
+pub const MAX_FLIGHT_S: f64 = 1.0e4;
+
 /// Default steps per wingbeat of [`Integrator::ImpulseRk4`].
 pub const IMPULSE_STEPS_PER_BEAT: u32 = 20;
 /// Steps per wingbeat at which [`Integrator::Rk4`] meets the same 1e-6 accuracy.

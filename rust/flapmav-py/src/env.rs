@@ -105,14 +105,14 @@ fn actions(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 6]>> {
         if v.shape() != [n, 6] {
             return Err(error(
                 Kind::Shape,
-                format!("`action` must have shape ({n}, 6); got {:?}", v.shape()),
+                format!("`actions` must have shape ({n}, 6); got {:?}", v.shape()),
             ));
         }
         v.outer_iter()
             .map(|r| std::array::from_fn(|k| f64::from(r[k])))
             .collect()
     } else if obj.cast::<PyArrayDyn<f64>>().is_ok() {
-        arrays::rows::<6>(obj, "action", n)?
+        arrays::rows::<6>(obj, "actions", n)?
     } else {
         let what = obj
             .cast::<PyUntypedArray>()
@@ -120,7 +120,7 @@ fn actions(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 6]>> {
             .unwrap_or_else(|_| "a non-array object".to_string());
         return Err(error(
             Kind::DType,
-            format!("`action` must be a float32 or float64 array of shape ({n}, 6); got {what}"),
+            format!("`actions` must be a float32 or float64 array of shape ({n}, 6); got {what}"),
         ));
     };
     let mut out = rows;
@@ -129,7 +129,7 @@ fn actions(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 6]>> {
             if !v.is_finite() {
                 return Err(error(
                     Kind::InvalidInput,
-                    format!("`action`[{i}, {k}] = {v}: must be finite (in [-1, 1])"),
+                    format!("`actions`[{i}, {k}] = {v}: must be finite (in [-1, 1])"),
                 ));
             }
             *v = v.clamp(-1.0, 1.0);
