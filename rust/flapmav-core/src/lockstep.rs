@@ -60,6 +60,7 @@ impl Group {
             amp: z,
             amp_omega: z,
             rotors: [Rotor::from_sin_cos((z, V::splat(1.0)), (z, V::splat(1.0))); 3],
+            back: (z, V::splat(1.0)),
         };
         Self {
             x: [z; 12],
@@ -93,6 +94,7 @@ impl Group {
             lw.offset.0[i] = w.offset;
             lw.amp.0[i] = w.amp;
             lw.amp_omega.0[i] = w.amp_omega;
+            (lw.back.0.0[i], lw.back.1.0[i]) = w.back;
             for (lr, r) in lw.rotors.iter_mut().zip(&w.rotors) {
                 lr.sin.0[i] = r.sin;
                 lr.cos.0[i] = r.cos;
@@ -120,6 +122,18 @@ impl Group {
 
     fn lane_sc(&self, i: usize) -> [(f64, f64); 3] {
         std::array::from_fn(|k| (self.sc[k].0.0[i], self.sc[k].1.0[i]))
+    }
+
+    /// Lane `i`'s wings' (sin, cos)(λ − shift) at the current stride's start
+    /// (the scalar form of [`WingNodes::stride_start`] on the lane's values).
+    #[inline(always)]
+    fn lane_wing_sc(&self, i: usize) -> [(f64, f64); 2] {
+        let one = |w: &WingNodes<V, 3>| {
+            let (s, c) = (w.rotors[0].sin.0[i], w.rotors[0].cos.0[i]);
+            let (so, co) = (w.back.0.0[i], w.back.1.0[i]);
+            (s.mul_add(co, -(c * so)), c.mul_add(co, s * so))
+        };
+        [one(&self.wings[0]), one(&self.wings[1])]
     }
 
     fn lane_integral(&self, i: usize) -> State {
@@ -255,6 +269,7 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
                     g.lane_x(i),
                     g.lane_sc(i),
                     &g.lane_integral(i),
+                    Some(g.lane_wing_sc(i)),
                     untils[i],
                 );
             }

@@ -140,6 +140,10 @@ struct WingState {
     inv_omega_s: f64,
     period_s: f64,
     stats: CycleStats,
+    /// (sin, cos)(λ − shift) at `phase_rad` in segment `seg`, carried by the
+    /// impulse split's rotors from the last interval (so a wing inside its
+    /// segment needs no library sine/cosine at the next interval start).
+    carried: Option<(f64, usize, (f64, f64))>,
 }
 
 /// Per-wing cycle bookkeeping for beat-mean measurements.
@@ -274,6 +278,7 @@ impl Vehicle {
             inv_omega_s: 0.0,
             period_s: 0.0,
             stats: CycleStats::default(),
+            carried: None,
         }
     }
 
@@ -293,6 +298,7 @@ impl Vehicle {
         for w in &mut self.wings {
             w.phase_rad = 0.0;
             w.cycles = 0;
+            w.carried = None;
             w.stats = CycleStats {
                 start_state: state,
                 last_start_state: state,
@@ -313,6 +319,7 @@ impl Vehicle {
         self.patch = PatchTrig::new(params.patch_width_rad);
         for w in &mut self.wings {
             w.shape = CycleShape::with_trig(w.active.a1, w.active.a2, &self.patch);
+            w.carried = None; // (its shift belonged to the old shape)
         }
         Ok(())
     }
@@ -446,7 +453,7 @@ impl Vehicle {
             };
             let t_start = self.time_s;
             let end = self.integrate_interval(cfg, &iv, &sample_taus);
-            if self.finish_interval(&iv, end.x, end.sc, &end.integral, until) {
+            if self.finish_interval(&iv, end.x, end.sc, &end.integral, end.wing_sc, until) {
                 record.extend(end.samples.into_iter().map(|(tau, x)| (t_start + tau, x)));
             }
         }
@@ -602,6 +609,7 @@ impl Vehicle {
         x_end: State,
         sc_end: [(f64, f64); 3],
         integral: &State,
+        wing_sc: Option<[(f64, f64); 2]>,
         until: Until,
     ) -> bool {
         let (before, sc_before) = (self.state, self.attitude_sc);
@@ -629,13 +637,18 @@ impl Vehicle {
                     st.running_duration_s = 0.0;
                     st.last_start_state = st.start_state;
                     st.start_state = self.state;
-                    // Bound the carried trigonometry's round-off drift to one cycle.
-                    self.attitude_sc = attitude_sin_cos(&self.state);
+                    // Bound the carried trigonometry's round-off drift (a few
+                    // ulp per cycle, as a random walk) to 8 right-wing cycles.
+                    if w == 0 && ws.cycles % 8 == 0 {
+                        self.attitude_sc = attitude_sin_cos(&self.state);
+                    }
                 } else {
                     ws.phase_rad = iv.next[w];
                 }
+                ws.carried = None;
             } else {
                 ws.phase_rad += iv.omega[w] * dt;
+                ws.carried = wing_sc.map(|sc| (ws.phase_rad, iv.seg[w], sc[w]));
             }
         }
         self.time_s = match until {
@@ -757,6 +770,7 @@ impl Vehicle {
             sc,
             integral,
             samples: samples.out,
+            wing_sc: None,
         }
     }
 
@@ -799,6 +813,7 @@ impl Vehicle {
             sc,
             integral,
             samples: samples.out,
+            wing_sc: node.base_sin_cos(),
         }
     }
 
@@ -928,6 +943,7 @@ impl Vehicle {
             sc,
             integral,
             samples: samples.out,
+            wing_sc: None,
         }
     }
 }
@@ -942,6 +958,8 @@ pub(crate) struct IntervalEnd {
     integral: State,
     /// The requested samples (offset in the interval (s), state).
     samples: Vec<(f64, State)>,
+    /// Each wing's (sin, cos)(λ − shift) at the interval end (impulse split).
+    wing_sc: Option<[(f64, f64); 2]>,
 }
 
 /// One interval between consecutive segment boundaries of either wing
@@ -1035,6 +1053,23 @@ pub(crate) struct WingNodes<T, const K: usize> {
     pub(crate) amp_omega: T,
     /// sin/cos (λ − shift) at each node.
     pub(crate) rotors: [Rotor<T>; K],
+    /// sin/cos of the first node's offset angle: rotating the first rotor back
+    /// by it gives sin/cos (λ − shift) at the current stride's start, so the
+    /// next interval starts without a library call.
+    pub(crate) back: (T, T),
+}
+
+impl<T: Real, const K: usize> WingNodes<T, K> {
+    /// sin/cos (λ − shift) at the current stride's start: the first rotor
+    /// rotated back by its node offset.
+    #[inline(always)]
+    pub(crate) fn stride_start(&self) -> (T, T) {
+        let (r, (so, co)) = (&self.rotors[0], self.back);
+        (
+            r.sin.mul_add(co, -(r.cos * so)),
+            r.cos.mul_add(co, r.sin * so),
+        )
+    }
 }
 
 impl<const K: usize> WingNodes<f64, K> {
@@ -1057,7 +1092,10 @@ impl<const K: usize> WingNodes<f64, K> {
         let (sb, cb) = if ws.phase_rad == ws.shape.bounds[seg] {
             v.patch.segment_start_sin_cos(seg)
         } else {
-            (ws.phase_rad - shift).sin_cos()
+            match ws.carried {
+                Some((phase, s, sc)) if phase == ws.phase_rad && s == seg => sc,
+                _ => (ws.phase_rad - shift).sin_cos(),
+            }
         };
         let step = small[0];
         let mut rotors = [Rotor::from_sin_cos((0.0, 1.0), step); K];
@@ -1070,6 +1108,7 @@ impl<const K: usize> WingNodes<f64, K> {
             amp,
             amp_omega: amp * omega,
             rotors,
+            back: small[1],
         }
     }
 }
@@ -1140,6 +1179,15 @@ impl<const K: usize> NodeLoads<K> {
         match cfg.fidelity {
             Fidelity::Averaged => Self::Averaged(v.averaged_total()),
             Fidelity::BladeElement => Self::Wings(v.wing_nodes(cfg, iv, offsets_s, stride_s)),
+        }
+    }
+
+    /// Each wing's (sin, cos)(λ − shift) at the current stride's start.
+    #[inline(always)]
+    fn base_sin_cos(&self) -> Option<[(f64, f64); 2]> {
+        match self {
+            Self::Averaged(_) => None,
+            Self::Wings(w) => Some(w.map(|wn| wn.stride_start())),
         }
     }
 
@@ -1285,9 +1333,11 @@ mod tests {
     use super::*;
 
     /// Every interval's load-node rotors equal those built from library sin/cos
-    /// of the wing phase (the construction before the segment-start cache), both
-    /// where a wing starts its segment (cached) and inside it, with interleaved
-    /// wings, stops at set times, ε = 0 and a change of ε mid-cycle.
+    /// of the wing phase (the construction before the segment-start cache and
+    /// the carried trig): bit for bit where a wing starts its segment (cached)
+    /// or has no carried value, to a few ulp where it carries the last
+    /// interval's rotor inside its segment; with interleaved wings, stops at set
+    /// times, ε = 0 and a change of ε mid-cycle (which drops the carried values).
     #[test]
     fn node_rotors_equal_library_construction() {
         use crate::limit_cycle::hover_limit_cycle;
@@ -1295,7 +1345,7 @@ mod tests {
         let p = VehicleParams::nominal();
         let x0 = hover_limit_cycle(&p, p.omega_star_rad_s(), StrokeRule::Physical);
         let cfg = SimConfig::default();
-        let (mut cached, mut fresh) = (0, 0);
+        let (mut cached, mut carried, mut fresh) = (0, 0, 0);
         for eps in [0.0, 0.1] {
             let mut q = p;
             q.patch_width_rad = eps;
@@ -1315,28 +1365,40 @@ mod tests {
                     for (w, wn) in nodes.iter().enumerate() {
                         let ws = &v.wings[w];
                         let (_, _, shift) = ws.shape.segment_coeffs(iv.seg[w]);
-                        if ws.phase_rad == ws.shape.bounds[iv.seg[w]] {
+                        let exact = if ws.phase_rad == ws.shape.bounds[iv.seg[w]] {
                             cached += 1;
+                            true
+                        } else if ws.carried.is_some_and(|(phase, seg, _)| {
+                            phase == ws.phase_rad && seg == iv.seg[w]
+                        }) {
+                            carried += 1;
+                            false
                         } else {
                             fresh += 1;
-                        }
+                            true
+                        };
                         let (sb, cb) = (ws.phase_rad - shift).sin_cos();
                         let step = sin_cos_small(h * iv.omega[w]);
                         for (r, c) in wn.rotors.iter().zip(RULE3.nodes) {
                             let (so, co) = sin_cos_small(iv.omega[w] * (c * h));
                             let want = (sb * co + cb * so, cb * co - sb * so);
-                            assert_eq!((r.sin, r.cos), want, "eps {eps}, beat {k}, wing {w}");
+                            if exact {
+                                assert_eq!((r.sin, r.cos), want, "eps {eps}, beat {k}, wing {w}");
+                            } else {
+                                let off = (r.sin - want.0).abs().max((r.cos - want.1).abs());
+                                assert!(off <= 1e-14, "eps {eps}, beat {k}, wing {w}: {off:e}");
+                            }
                             assert_eq!((r.step_sin, r.step_cos), step);
                         }
                     }
                     let end = v.integrate_interval(&cfg, &iv, &[]);
-                    v.finish_interval(&iv, end.x, end.sc, &end.integral, until);
+                    v.finish_interval(&iv, end.x, end.sc, &end.integral, end.wing_sc, until);
                 }
             }
         }
         assert!(
-            cached > 100 && fresh > 100,
-            "cached {cached}, fresh {fresh}"
+            cached > 100 && carried > 100 && fresh > 0,
+            "cached {cached}, carried {carried}, fresh {fresh}"
         );
     }
 
@@ -1374,7 +1436,7 @@ mod tests {
                     compared += 1;
                 }
                 let end = v.integrate_interval(&cfg, &iv, &[]);
-                v.finish_interval(&iv, end.x, end.sc, &end.integral, until);
+                v.finish_interval(&iv, end.x, end.sc, &end.integral, end.wing_sc, until);
             }
             compared
         }
