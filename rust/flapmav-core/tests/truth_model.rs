@@ -519,15 +519,15 @@ fn documented_accuracy_table_cells() {
 /// ("Near the Euler-angle singularity") to ±10 %.
 #[test]
 fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
-    let run = |integrator, steps_per_beat, stops: u32| {
+    // 0.25 s from rest under `inputs`, with `stops` equal advances.
+    let fly = |inputs: [f64; 6], integrator, steps_per_beat, stops: u32| {
         let cfg = SimConfig {
             steps_per_beat,
             integrator,
             ..SimConfig::default()
         };
         let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
-        v.set_inputs(&[0.0, 0.0, 0.55, 0.5, 0.45, 0.5])
-            .expect("inputs");
+        v.set_inputs(&inputs).expect("inputs");
         let mut max_theta: f64 = 0.0;
         for k in 1..=stops {
             v.advance(
@@ -538,6 +538,14 @@ fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
             max_theta = max_theta.max(v.state()[4].abs());
         }
         (*v.state(), max_theta)
+    };
+    let run = |integrator, steps_per_beat, stops| {
+        fly(
+            [0.0, 0.0, 0.55, 0.5, 0.45, 0.5],
+            integrator,
+            steps_per_beat,
+            stops,
+        )
     };
     // (Stops every millisecond for the reference's max |θ| only: stops change
     // the step grid of the coarse runs.)
@@ -571,16 +579,13 @@ fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
     }
     // The same split on both wings (no roll): the patches alone are harmless.
     let symmetric = |integrator, steps_per_beat| {
-        let cfg = SimConfig {
-            steps_per_beat,
+        pos(&fly(
+            [0.0, 0.0, 0.55, 0.55, 0.45, 0.45],
             integrator,
-            ..SimConfig::default()
-        };
-        let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
-        v.set_inputs(&[0.0, 0.0, 0.55, 0.55, 0.45, 0.45])
-            .expect("inputs");
-        v.advance(&cfg, Until::Time(0.25), None);
-        pos(v.state())
+            steps_per_beat,
+            1,
+        )
+        .0)
     };
     let e = rel_err(
         symmetric(Integrator::ImpulseRk4, 20),
