@@ -102,7 +102,8 @@ def test_hover_trim_balances_weight() -> None:
     assert abs(r[5] + left[5]) < 1e-12 * abs(r[5])
 
 
-def _mixed(n: int, threads: int | None) -> Batch:
+def _mixed_draws(n: int) -> tuple[list[VehicleParams], np.ndarray]:
+    """Parameters and inputs of `_mixed`'s vehicles (the same draws, independently)."""
     rng = np.random.default_rng(3)
     params = [
         VehicleParams(
@@ -110,8 +111,13 @@ def _mixed(n: int, threads: int | None) -> Batch:
         )
         for _ in range(n)
     ]
-    b = Batch(params, num_threads=threads)
     inputs = np.column_stack([rng.uniform(-0.05, 0.05, (n, 2)), rng.uniform(0.4, 0.6, (n, 4))])
+    return params, inputs
+
+
+def _mixed(n: int, threads: int | None) -> Batch:
+    params, inputs = _mixed_draws(n)
+    b = Batch(params, num_threads=threads)
     b.set_inputs(inputs)
     return b
 
@@ -123,11 +129,14 @@ def test_bit_identical_across_threads_and_batch_position() -> None:
         b.step(5)
         outs.append(b.states)
     assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
-    # One vehicle alone equals the same vehicle inside the batch.
+    # One vehicle alone equals the same vehicle inside the batch (its parameters and
+    # inputs taken from the draws, not read back from the batch under test).
     big = _mixed(200, 2)
+    params, inputs = _mixed_draws(200)
+    np.testing.assert_array_equal(big.inputs, inputs)
     k = 123
-    alone = Batch([big.params[k]], num_threads=1)
-    alone.set_inputs(big.inputs[k : k + 1].copy())
+    alone = Batch([params[k]], num_threads=1)
+    alone.set_inputs(inputs[k : k + 1].copy())
     big.step(5)
     alone.step(5)
     assert np.array_equal(alone.states[0], big.states[k])
