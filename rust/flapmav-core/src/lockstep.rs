@@ -125,7 +125,8 @@ impl Group {
     }
 
     /// Lane `i`'s wings' (sin, cos)(λ − shift) at the current stride's start
-    /// (the scalar form of [`WingNodes::stride_start`] on the lane's values).
+    /// (the scalar form of [`WingNodes::stride_start`] on the lane's values:
+    /// calling it on the whole lanes and picking lane `i` was 1.5 % slower).
     #[inline(always)]
     fn lane_wing_sc(&self, i: usize) -> [(f64, f64); 2] {
         let one = |w: &WingNodes<V, 3>| {

@@ -52,17 +52,36 @@ fn hover_trim_balances_weight_at_eps_zero() {
     }
 }
 
-/// Position after 0.25 s of open-loop hover from rest at trim, ε = 0.1.
-fn hover_from_rest(integrator: Integrator, steps_per_beat: u32) -> [f64; 3] {
+/// 0.25 s of open-loop flight from rest under `inputs`, in `stops` equal
+/// advances: the end state and the largest |θ| at the stops.
+fn from_rest(
+    inputs: [f64; 6],
+    integrator: Integrator,
+    steps_per_beat: u32,
+    stops: u32,
+) -> (State, f64) {
     let cfg = SimConfig {
         steps_per_beat,
         integrator,
         ..SimConfig::default()
     };
     let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
-    v.set_inputs(&TRIM).expect("inputs");
-    v.advance(&cfg, Until::Time(0.25), None);
-    let x = v.state();
+    v.set_inputs(&inputs).expect("inputs");
+    let mut max_theta: f64 = 0.0;
+    for k in 1..=stops {
+        v.advance(
+            &cfg,
+            Until::Time(0.25 * f64::from(k) / f64::from(stops)),
+            None,
+        );
+        max_theta = max_theta.max(v.state()[4].abs());
+    }
+    (*v.state(), max_theta)
+}
+
+/// Position after 0.25 s of open-loop hover from rest at trim, ε = 0.1.
+fn hover_from_rest(integrator: Integrator, steps_per_beat: u32) -> [f64; 3] {
+    let x = from_rest(TRIM, integrator, steps_per_beat, 1).0;
     [x[0], x[1], x[2]]
 }
 
@@ -519,28 +538,8 @@ fn documented_accuracy_table_cells() {
 /// ("Near the Euler-angle singularity") to ±10 %.
 #[test]
 fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
-    // 0.25 s from rest under `inputs`, with `stops` equal advances.
-    let fly = |inputs: [f64; 6], integrator, steps_per_beat, stops: u32| {
-        let cfg = SimConfig {
-            steps_per_beat,
-            integrator,
-            ..SimConfig::default()
-        };
-        let mut v = Vehicle::new(VehicleParams::nominal(), [0.0; 12]).expect("vehicle");
-        v.set_inputs(&inputs).expect("inputs");
-        let mut max_theta: f64 = 0.0;
-        for k in 1..=stops {
-            v.advance(
-                &cfg,
-                Until::Time(0.25 * f64::from(k) / f64::from(stops)),
-                None,
-            );
-            max_theta = max_theta.max(v.state()[4].abs());
-        }
-        (*v.state(), max_theta)
-    };
     let run = |integrator, steps_per_beat, stops| {
-        fly(
+        from_rest(
             [0.0, 0.0, 0.55, 0.5, 0.45, 0.5],
             integrator,
             steps_per_beat,
@@ -579,7 +578,7 @@ fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
     }
     // The same split on both wings (no roll): the patches alone are harmless.
     let symmetric = |integrator, steps_per_beat| {
-        pos(&fly(
+        pos(&from_rest(
             [0.0, 0.0, 0.55, 0.55, 0.45, 0.45],
             integrator,
             steps_per_beat,
