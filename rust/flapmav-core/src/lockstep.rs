@@ -86,7 +86,17 @@ impl Group {
     #[inline(always)]
     fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval) {
         let h = iv.step_s();
-        self.set_state_with(i, v.state(), v.attitude_sc());
+        // The lane holds the vehicle's state already: `idle` put it there before
+        // the first interval, and `finish_interval` took the lane's end state
+        // (a vehicle that diverged stops instead). Its attitude trig may have
+        // been re-anchored, so that is written.
+        debug_assert_eq!(&self.lane_x(i), v.state());
+        for (lsc, (s, c)) in self.sc.iter_mut().zip(v.attitude_sc()) {
+            (lsc.0.0[i], lsc.1.0[i]) = (s, c);
+        }
+        for li in &mut self.integral {
+            li.0[i] = 0.0;
+        }
         self.h.0[i] = h;
         let nodes = v.wing_nodes(cfg, iv, crate::impulse::RULE3.nodes.map(|c| c * h), h);
         for (lw, w) in self.wings.iter_mut().zip(&nodes) {
@@ -259,11 +269,13 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
         starts[i] = v.begin_advance();
     }
     loop {
-        for (i, b) in vehicles.iter_mut().enumerate() {
-            if done[i] || left[i] > 0 {
-                continue;
-            }
-            let v = b.borrow_mut();
+        // The lanes whose interval ended, as a bit mask (one branch per lane
+        // that has work, not one per lane and step).
+        let mut due = (0..n).fold(0u32, |m, i| m | (u32::from(!done[i] & (left[i] == 0)) << i));
+        while due != 0 {
+            let i = due.trailing_zeros() as usize;
+            due &= due - 1;
+            let v = vehicles[i].borrow_mut();
             if let Some(iv) = plans[i].take() {
                 v.finish_interval(
                     &iv,

@@ -612,9 +612,13 @@ impl Vehicle {
         wing_sc: Option<[(f64, f64); 2]>,
         until: Until,
     ) -> bool {
-        let (before, sc_before) = (self.state, self.attitude_sc);
-        self.state = x_end;
-        self.attitude_sc = sc_end;
+        // A diverged vehicle keeps its state from before the interval, so the
+        // test comes first (no copy of the old state to restore).
+        let why = diverged(&x_end);
+        if why.is_none() {
+            self.state = x_end;
+            self.attitude_sc = sc_end;
+        }
         let dt = iv.dt;
         for ws in &mut self.wings {
             for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
@@ -636,10 +640,10 @@ impl Vehicle {
                     st.running_integral = [0.0; 12];
                     st.running_duration_s = 0.0;
                     st.last_start_state = st.start_state;
-                    st.start_state = self.state;
+                    st.start_state = x_end;
                     // Bound the carried trigonometry's round-off drift (a few
                     // ulp per cycle, as a random walk) to 8 right-wing cycles.
-                    if w == 0 && ws.cycles % 8 == 0 {
+                    if w == 0 && ws.cycles % 8 == 0 && why.is_none() {
                         self.attitude_sc = attitude_sin_cos(&self.state);
                     }
                 } else {
@@ -655,9 +659,7 @@ impl Vehicle {
             Until::Time(t_end) if iv.hits_end => t_end,
             _ => self.time_s + dt,
         };
-        if let Some(reason) = diverged(&self.state) {
-            self.state = before;
-            self.attitude_sc = sc_before;
+        if let Some(reason) = why {
             self.divergence = Some(reason);
             return false;
         }
@@ -1260,8 +1262,22 @@ fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> St
     std::array::from_fn(|j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j])
 }
 
+#[inline(always)]
 fn diverged(x: &State) -> Option<Divergence> {
-    // (One comparison per component, as the finiteness test was: NaN fails it too.)
+    // The common case first, branch-free (one vector compare for all twelve
+    // components; NaN fails it too): every component in range and |θ| < 1.5.
+    let in_range = x.iter().fold(true, |ok, &v| ok & within(v, STATE_MAX));
+    if in_range && x[4].abs() < 1.5 {
+        None
+    } else {
+        diverged_why(x)
+    }
+}
+
+/// Why `x` counts as diverged, if it does ([`diverged`] outside its fast path).
+#[cold]
+#[inline(never)]
+fn diverged_why(x: &State) -> Option<Divergence> {
     if x.iter().any(|&v| !within(v, STATE_MAX)) {
         Some(if x.iter().all(|v| v.is_finite()) {
             Divergence::Runaway
