@@ -250,6 +250,7 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
         (1..=LANES).contains(&n),
         "a group holds 1 to {LANES} vehicles"
     );
+    prefetch_vehicles(vehicles);
     let lane = |i: usize| vehicles[i.min(n - 1)].borrow();
     let body = RigidBody::<V>::from_lanes(|i| *lane(i).body());
     let coeffs = AeroCoeffs::<V>::from_lanes(|i| *lane(i).coeffs());
@@ -305,6 +306,26 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
         split_step(&body, &loads, g.h, &mut g.x, &mut g.sc, &mut g.integral);
         for l in &mut left {
             *l = l.saturating_sub(1);
+        }
+    }
+}
+
+/// Ask for every cache line of the group's vehicles at once, so that in a
+/// batch larger than the caches their misses overlap instead of coming one
+/// by one as the bookkeeping first touches each field.
+#[inline(always)]
+fn prefetch_vehicles<B: BorrowMut<Vehicle>>(vehicles: &[B]) {
+    #[cfg(target_arch = "x86_64")]
+    for b in vehicles {
+        let v: &Vehicle = b.borrow();
+        let p = std::ptr::from_ref(v).cast::<i8>();
+        for off in (0..std::mem::size_of::<Vehicle>()).step_by(64) {
+            // SAFETY: a prefetch is a hint that never faults and reads nothing
+            // into the program; the address is inside `v`.
+            #[allow(unsafe_code)]
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(off));
+            }
         }
     }
 }
