@@ -20,7 +20,6 @@ use crate::sim::{
     Fidelity, Integrator, Interval, SimConfig, Until, Vehicle, WingNodes, split_step,
     wing_node_loads,
 };
-use crate::trig::Rotor;
 
 /// Vehicles per lockstep group (8 × f64 = two AVX2 registers).
 pub const LANES: usize = 8;
@@ -59,7 +58,8 @@ impl Group {
             offset: z,
             amp: z,
             amp_omega: z,
-            rotors: [Rotor::from_sin_cos((z, V::splat(1.0)), (z, V::splat(1.0))); 3],
+            nodes: [(z, V::splat(1.0)); 3],
+            stride: (z, V::splat(1.0)),
             back: (z, V::splat(1.0)),
         };
         Self {
@@ -105,11 +105,9 @@ impl Group {
             lw.amp.0[i] = w.amp;
             lw.amp_omega.0[i] = w.amp_omega;
             (lw.back.0.0[i], lw.back.1.0[i]) = w.back;
-            for (lr, r) in lw.rotors.iter_mut().zip(&w.rotors) {
-                lr.sin.0[i] = r.sin;
-                lr.cos.0[i] = r.cos;
-                lr.step_sin.0[i] = r.step_sin;
-                lr.step_cos.0[i] = r.step_cos;
+            (lw.stride.0.0[i], lw.stride.1.0[i]) = w.stride;
+            for (ln, n) in lw.nodes.iter_mut().zip(&w.nodes) {
+                (ln.0.0[i], ln.1.0[i]) = *n;
             }
         }
     }
@@ -140,7 +138,7 @@ impl Group {
     #[inline(always)]
     fn lane_wing_sc(&self, i: usize) -> [(f64, f64); 2] {
         let one = |w: &WingNodes<V, 3>| {
-            let (s, c) = (w.rotors[0].sin.0[i], w.rotors[0].cos.0[i]);
+            let (s, c) = (w.nodes[0].0.0[i], w.nodes[0].1.0[i]);
             let (so, co) = (w.back.0.0[i], w.back.1.0[i]);
             (s.mul_add(co, -(c * so)), c.mul_add(co, s * so))
         };

@@ -23,7 +23,7 @@ use crate::impulse::{
 };
 use crate::params::VehicleParams;
 use crate::real::{Real, SMALL_EACH_MAX, build, sin_cos_small_each};
-use crate::trig::{Rotor, sin_cos_near};
+use crate::trig::sin_cos_near;
 use crate::wingbeat::{CycleShape, PatchTrig, StrokeRule, Wing, WingInputs};
 
 /// Which load model drives the flight equations.
@@ -1054,23 +1054,33 @@ pub(crate) struct WingNodes<T, const K: usize> {
     /// amp · ω0 (1 + u) (rad/s).
     pub(crate) amp_omega: T,
     /// sin/cos (λ − shift) at each node.
-    pub(crate) rotors: [Rotor<T>; K],
-    /// sin/cos of the first node's offset angle: rotating the first rotor back
+    pub(crate) nodes: [(T, T); K],
+    /// sin/cos of the stride angle ω·stride, by which every node advances
+    /// (held once, not per node: fewer lane values to write and to load).
+    pub(crate) stride: (T, T),
+    /// sin/cos of the first node's offset angle: rotating the first node back
     /// by it gives sin/cos (λ − shift) at the current stride's start, so the
     /// next interval starts without a library call.
     pub(crate) back: (T, T),
 }
 
 impl<T: Real, const K: usize> WingNodes<T, K> {
-    /// sin/cos (λ − shift) at the current stride's start: the first rotor
+    /// sin/cos (λ − shift) at the current stride's start: the first node
     /// rotated back by its node offset.
     #[inline(always)]
     pub(crate) fn stride_start(&self) -> (T, T) {
-        let (r, (so, co)) = (&self.rotors[0], self.back);
-        (
-            r.sin.mul_add(co, -(r.cos * so)),
-            r.cos.mul_add(co, r.sin * so),
-        )
+        let ((s, c), (so, co)) = (self.nodes[0], self.back);
+        (s.mul_add(co, -(c * so)), c.mul_add(co, s * so))
+    }
+
+    /// Every node advances by one stride (angle addition, as [`crate::trig::Rotor::advance`]).
+    #[inline(always)]
+    pub(crate) fn advance(&mut self) {
+        let (ss, cs) = self.stride;
+        for n in &mut self.nodes {
+            let (s, c) = *n;
+            *n = (s.mul_add(cs, c * ss), c.mul_add(cs, -(s * ss)));
+        }
     }
 }
 
@@ -1099,23 +1109,23 @@ impl<const K: usize> WingNodes<f64, K> {
                 _ => (ws.phase_rad - shift).sin_cos(),
             }
         };
-        let step = small[0];
-        let mut rotors = [Rotor::from_sin_cos((0.0, 1.0), step); K];
-        for (r, &(so, co)) in rotors.iter_mut().zip(&small[1..]) {
-            *r = Rotor::from_sin_cos((sb * co + cb * so, cb * co - sb * so), step);
+        let mut nodes = [(0.0, 1.0); K];
+        for (n, &(so, co)) in nodes.iter_mut().zip(&small[1..]) {
+            *n = (sb * co + cb * so, cb * co - sb * so);
         }
         Self {
             dir,
             offset,
             amp,
             amp_omega: amp * omega,
-            rotors,
+            nodes,
+            stride: small[0],
             back: small[1],
         }
     }
 }
 
-/// Both wings' summed loads at the current stride's K nodes; then every rotor
+/// Both wings' summed loads at the current stride's K nodes; then every node
 /// steps to the next stride. Eq. (2.34)–(2.37) with (2.1)–(2.10).
 #[inline(always)]
 pub(crate) fn wing_node_loads<T: Real, const K: usize>(
@@ -1124,16 +1134,16 @@ pub(crate) fn wing_node_loads<T: Real, const K: usize>(
 ) -> [[T; 6]; K] {
     let mut total = [[T::splat(0.0); 6]; K];
     for (wn, wing) in wings.iter_mut().zip(Wing::BOTH) {
-        for (rotor, tot) in wn.rotors.iter_mut().zip(total.iter_mut()) {
-            let mu = wn.offset + wn.amp * rotor.sin;
-            let mu_dot = wn.amp_omega * rotor.cos;
+        for (&(sin, cos), tot) in wn.nodes.iter().zip(total.iter_mut()) {
+            let mu = wn.offset + wn.amp * sin;
+            let mu_dot = wn.amp_omega * cos;
             let (s, c) = mu.sin_cos_small();
             let l = wing_loads_dir(coeffs, wing, wn.dir, s, c, mu_dot);
             for k in 0..6 {
                 tot[k] += l[k];
             }
-            rotor.advance();
         }
+        wn.advance();
     }
     total
 }
@@ -1150,20 +1160,20 @@ fn wing_node_loads_one<const K: usize>(
     const { assert!(2 * K <= SMALL_EACH_MAX) };
     let mut mu = [0.0; SMALL_EACH_MAX];
     for (m, wn) in mu.chunks_mut(K).zip(wings.iter()) {
-        for (m, r) in m.iter_mut().zip(&wn.rotors) {
-            *m = wn.offset + wn.amp * r.sin;
+        for (m, &(sin, _)) in m.iter_mut().zip(&wn.nodes) {
+            *m = wn.offset + wn.amp * sin;
         }
     }
     let sc = sin_cos_small_each(&mu, 2 * K);
     let mut total = [[0.0; 6]; K];
     for ((wn, wing), sc) in wings.iter_mut().zip(Wing::BOTH).zip(sc.chunks(K)) {
-        for ((rotor, tot), &(s, c)) in wn.rotors.iter_mut().zip(total.iter_mut()).zip(sc) {
-            let l = wing_loads_dir(coeffs, wing, wn.dir, s, c, wn.amp_omega * rotor.cos);
+        for ((&(_, cos), tot), &(s, c)) in wn.nodes.iter().zip(total.iter_mut()).zip(sc) {
+            let l = wing_loads_dir(coeffs, wing, wn.dir, s, c, wn.amp_omega * cos);
             for k in 0..6 {
                 tot[k] += l[k];
             }
-            rotor.advance();
         }
+        wn.advance();
     }
     total
 }
@@ -1395,17 +1405,17 @@ mod tests {
                         };
                         let (sb, cb) = (ws.phase_rad - shift).sin_cos();
                         let step = sin_cos_small(h * iv.omega[w]);
-                        for (r, c) in wn.rotors.iter().zip(RULE3.nodes) {
+                        for (&(sin, cos), c) in wn.nodes.iter().zip(RULE3.nodes) {
                             let (so, co) = sin_cos_small(iv.omega[w] * (c * h));
                             let want = (sb * co + cb * so, cb * co - sb * so);
                             if exact {
-                                assert_eq!((r.sin, r.cos), want, "eps {eps}, beat {k}, wing {w}");
+                                assert_eq!((sin, cos), want, "eps {eps}, beat {k}, wing {w}");
                             } else {
-                                let off = (r.sin - want.0).abs().max((r.cos - want.1).abs());
+                                let off = (sin - want.0).abs().max((cos - want.1).abs());
                                 assert!(off <= 1e-14, "eps {eps}, beat {k}, wing {w}: {off:e}");
                             }
-                            assert_eq!((r.step_sin, r.step_cos), step);
                         }
+                        assert_eq!(wn.stride, step);
                     }
                     let end = v.integrate_interval(&cfg, &iv, &[]);
                     v.finish_interval(&iv, end.x, end.sc, &end.integral, end.wing_sc, until);
