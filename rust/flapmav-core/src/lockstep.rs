@@ -84,7 +84,7 @@ impl Group {
 
     /// Lane `i` starts interval `iv` of vehicle `v` (the scalar path's setup).
     #[inline(always)]
-    fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval) {
+    fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval, first: bool) {
         let h = iv.step_s();
         // The lane holds the vehicle's state already: `idle` put it there before
         // the first interval, and `finish_interval` took the lane's end state
@@ -99,11 +99,19 @@ impl Group {
         }
         self.h.0[i] = h;
         let nodes = v.wing_nodes(cfg, iv, crate::impulse::RULE3.nodes.map(|c| c * h), h);
-        for (lw, w) in self.wings.iter_mut().zip(&nodes) {
-            lw.dir.0[i] = w.dir;
-            lw.offset.0[i] = w.offset;
-            lw.amp.0[i] = w.amp;
-            lw.amp_omega.0[i] = w.amp_omega;
+        for (k, (lw, w)) in self.wings.iter_mut().zip(&nodes).enumerate() {
+            // A wing that goes on in its segment keeps its segment's values
+            // (fewer one-lane stores, which hold up the step's vector loads).
+            if first || v.wing_starts_segment(k, iv) {
+                lw.dir.0[i] = w.dir;
+                lw.offset.0[i] = w.offset;
+                lw.amp.0[i] = w.amp;
+                lw.amp_omega.0[i] = w.amp_omega;
+            }
+            debug_assert_eq!(
+                (lw.dir.0[i], lw.offset.0[i], lw.amp.0[i], lw.amp_omega.0[i]),
+                (w.dir, w.offset, w.amp, w.amp_omega)
+            );
             (lw.back.0.0[i], lw.back.1.0[i]) = w.back;
             (lw.stride.0.0[i], lw.stride.1.0[i]) = w.stride;
             for (ln, n) in lw.nodes.iter_mut().zip(&w.nodes) {
@@ -257,6 +265,8 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
     let mut starts = [0u64; LANES];
     let mut plans: [Option<Interval>; LANES] = [None; LANES];
     let mut left = [0u32; LANES];
+    // Lanes that have not started an interval yet (they hold idle values).
+    let mut fresh = [true; LANES];
     // Lanes beyond the group's vehicles idle throughout.
     let mut done: [bool; LANES] = std::array::from_fn(|i| i >= n);
     for i in 0..LANES {
@@ -287,7 +297,8 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
             }
             match v.plan_interval(cfg, untils[i], starts[i]) {
                 Some(iv) => {
-                    g.start(i, v, cfg, &iv);
+                    g.start(i, v, cfg, &iv, fresh[i]);
+                    fresh[i] = false;
                     left[i] = iv.n;
                     plans[i] = Some(iv);
                 }

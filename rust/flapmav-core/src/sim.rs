@@ -504,6 +504,14 @@ impl Vehicle {
         ]
     }
 
+    /// Whether wing `w` starts its segment in `iv` (otherwise it goes on in the
+    /// segment of the last interval, with the same segment values).
+    #[inline(always)]
+    pub(crate) fn wing_starts_segment(&self, w: usize, iv: &Interval) -> bool {
+        let ws = &self.wings[w];
+        ws.phase_rad == ws.shape.bounds[iv.seg[w]]
+    }
+
     /// Start an advance: clears the wrap flags; returns the right wing's cycle count.
     pub(crate) fn begin_advance(&mut self) -> u64 {
         self.last_wrapped = [false; 2];
