@@ -82,7 +82,8 @@ impl Group {
         }
     }
 
-    /// Lane `i` starts interval `iv` of vehicle `v` (the scalar path's setup).
+    /// Lane `i` starts interval `iv` of vehicle `v` (the scalar path's setup);
+    /// `first`: the lane's first interval of this call (it holds idle values).
     #[inline(always)]
     fn start(&mut self, i: usize, v: &Vehicle, cfg: &SimConfig, iv: &Interval, first: bool) {
         let h = iv.step_s();
@@ -324,6 +325,8 @@ fn advance_group_lanes<B: BorrowMut<Vehicle>>(
 /// by one as the bookkeeping first touches each field.
 #[inline(always)]
 fn prefetch_vehicles<B: BorrowMut<Vehicle>>(vehicles: &[B]) {
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = vehicles;
     #[cfg(target_arch = "x86_64")]
     for b in vehicles {
         let v: &Vehicle = b.borrow();
