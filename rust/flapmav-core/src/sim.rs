@@ -23,7 +23,7 @@ use crate::impulse::{
 };
 use crate::params::VehicleParams;
 use crate::real::{Real, SMALL_EACH_MAX, build, sin_cos_small_each};
-use crate::trig::sin_cos_near;
+use crate::trig::{rotate, sin_cos_near};
 use crate::wingbeat::{CycleShape, PatchTrig, StrokeRule, Wing, WingInputs};
 
 /// Which load model drives the flight equations.
@@ -908,7 +908,7 @@ impl Vehicle {
         let mut integral = [0.0; 12];
         // Loads at the 2n + 1 nodes τ = j·h/2. For the blade-element model each
         // wing's phase advances linearly inside the interval, so sin/cos of
-        // (λ − shift) follow by rotation (trig::Rotor), and sin/cos μ by the
+        // (λ − shift) follow by rotation (`trig::rotate`), and sin/cos μ by the
         // small-argument series (|μ| ≤ 1).
         let mut node = NodeLoads::new(self, cfg, iv, [0.0], 0.5 * h);
         let [mut loads_start] = node.next(&self.coeffs);
@@ -1081,13 +1081,14 @@ impl<T: Real, const K: usize> WingNodes<T, K> {
         (s.mul_add(co, -(c * so)), c.mul_add(co, s * so))
     }
 
-    /// Every node advances by one stride (angle addition, as [`crate::trig::Rotor::advance`]).
+    /// Every node advances by one stride.
     #[inline(always)]
     pub(crate) fn advance(&mut self) {
-        let (ss, cs) = self.stride;
+        // (The stride read once, before the loop: read inside it, the lane
+        // code was 3 % slower.)
+        let stride = self.stride;
         for n in &mut self.nodes {
-            let (s, c) = *n;
-            *n = (s.mul_add(cs, c * ss), c.mul_add(cs, -(s * ss)));
+            *n = rotate(*n, stride);
         }
     }
 }

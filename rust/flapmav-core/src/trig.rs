@@ -2,7 +2,7 @@
 //!
 //! - [`sin_cos_small`]: sin of |x| ≤ 1.25 by its Taylor polynomial to x¹⁹ and
 //!   cos = √(1 − sin²): the wing position μ is always within ±1 rad.
-//! - [`Rotor`]: the phase advances linearly inside an integration interval, so
+//! - [`rotate`]: the phase advances linearly inside an integration interval, so
 //!   sin/cos of λ follow from the angle-addition identity, one rotation per node.
 //! - [`sin_cos_near`]: sin/cos of θ + δ from those of θ and a short series of δ,
 //!   for the RK stages, whose attitude differs from the step's start by ~1e-5 rad.
@@ -66,54 +66,16 @@ pub fn sin_cos_small(x: f64) -> (f64, f64) {
     (x * p, q)
 }
 
-/// sin/cos of an angle that advances by a fixed increment: exact identities
-/// sin(a + d) = sin a cos d + cos a sin d, cos(a + d) = cos a cos d − sin a sin d.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rotor<T = f64> {
-    /// Current sine.
-    pub sin: T,
-    /// Current cosine.
-    pub cos: T,
-    pub(crate) step_sin: T,
-    pub(crate) step_cos: T,
-}
-
-impl Rotor {
-    /// Start at angle `a`, advancing by `d` per [`Rotor::advance`].
-    #[inline]
-    pub fn new(a: f64, d: f64) -> Self {
-        let (sin, cos) = a.sin_cos();
-        let (step_sin, step_cos) = d.sin_cos();
-        Self {
-            sin,
-            cos,
-            step_sin,
-            step_cos,
-        }
-    }
-}
-
-impl<T: Real> Rotor<T> {
-    /// Start at the angle with (sin, cos) = `start`, advancing by the angle with
-    /// (sin, cos) = `step`.
-    #[inline]
-    pub fn from_sin_cos(start: (T, T), step: (T, T)) -> Self {
-        Self {
-            sin: start.0,
-            cos: start.1,
-            step_sin: step.0,
-            step_cos: step.1,
-        }
-    }
-
-    /// Advance by one increment.
-    #[inline(always)]
-    pub fn advance(&mut self) {
-        let s = self.sin.mul_add(self.step_cos, self.cos * self.step_sin);
-        let c = self.cos.mul_add(self.step_cos, -(self.sin * self.step_sin));
-        self.sin = s;
-        self.cos = c;
-    }
+/// (sin, cos)(a + d) from (sin, cos) a and (sin, cos) d by the exact identities
+/// sin(a + d) = sin a cos d + cos a sin d, cos(a + d) = cos a cos d − sin a sin d
+/// (fused multiply–adds): the phase advances linearly inside an integration
+/// interval, so a node's sin/cos follows from the last one by one rotation.
+#[inline(always)]
+pub fn rotate<T: Real>((sin_a, cos_a): (T, T), (sin_d, cos_d): (T, T)) -> (T, T) {
+    (
+        sin_a.mul_add(cos_d, cos_a * sin_d),
+        cos_a.mul_add(cos_d, -(sin_a * sin_d)),
+    )
 }
 
 /// |δ| up to which [`sin_cos_near`] uses its series (beyond, the library).
@@ -169,14 +131,14 @@ mod tests {
     }
 
     #[test]
-    fn rotor_and_near_identities_match_library() {
+    fn rotation_and_near_identities_match_library() {
         let (a, d) = (0.3_f64, 0.013_f64);
-        let mut r = Rotor::new(a, d);
+        let (mut r, step) = (a.sin_cos(), d.sin_cos());
         for k in 1..=100 {
-            r.advance();
+            r = rotate(r, step);
             let x = a + f64::from(k) * d;
             assert!(
-                (r.sin - x.sin()).abs() < 1e-14 && (r.cos - x.cos()).abs() < 1e-14,
+                (r.0 - x.sin()).abs() < 1e-14 && (r.1 - x.cos()).abs() < 1e-14,
                 "step {k}"
             );
         }
