@@ -10,8 +10,8 @@ vehicles and the task schedules.
 
 from __future__ import annotations
 
-import copy
 import numbers
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -288,7 +288,7 @@ class Driver:
             diverged=reason == "diverged",
             termination_reason=reason,
             episode_start=episode_start,
-            draw=copy.deepcopy(self.draws[index]),
+            draw=_copy_draw(self.draws[index]),
         )
         return info
 
@@ -320,9 +320,19 @@ class Driver:
         # (masked by ``_draw``, Gymnasium's convention), not copied every step.
         draw = np.full(self.num_envs, None, dtype=object)
         for i in np.flatnonzero(episode_start):
-            draw[i] = copy.deepcopy(self.draws[int(i)])
+            draw[i] = _copy_draw(self.draws[int(i)])
         info["draw"], info["_draw"] = draw, episode_start.copy()
         return info
+
+
+def _copy_draw(draw: dict[str, Any]) -> dict[str, Any]:
+    """A copy of an episode's draw that the caller may change freely.
+
+    The draw is a dict of floats (``params``) and one array (``initial_offset``),
+    so two levels of copy are a deep copy; ``copy.deepcopy`` took half of a
+    single env's ``step()``.
+    """
+    return {k: v.copy() for k, v in draw.items()}
 
 
 def _spaces() -> tuple[spaces.Box, spaces.Box]:
@@ -488,7 +498,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         self.driver = Driver(1, task=task, **kwargs)
         self.action_space, self.observation_space = _spaces()
         self._bound = _OBS_BOUND
-        self._trail: list[np.ndarray] = []
+        # The last 600 positions (2.5 s), for render().
+        self._trail: deque[np.ndarray] = deque(maxlen=600)
         self._info: dict[str, Any] = {}
         # Why step() must wait for reset(): None once reset.
         self._needs_reset: str | None = "call reset() before step()"
@@ -510,7 +521,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         # The env's own seeded generator drives every draw of the episode.
         self.driver.rngs[0] = self.np_random
         rep = self.driver.reset([0])
-        self._trail = [rep["state"][0, :3].copy()]
+        self._trail.clear()
+        self._trail.append(rep["state"][0, :3].copy())
         self._info = self.driver.info(rep, 0, 0, True)
         return self._obs(rep), self._info
 
@@ -526,12 +538,11 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ShapeError(f"`action` must have shape (6,); got {a.shape}")
         if a.dtype not in (np.float32, np.float64):
             raise DTypeError(f"`action` must be float32 or float64; got dtype {a.dtype}")
-        bad = np.flatnonzero(~np.isfinite(a))
-        if bad.size:
+        if not np.isfinite(a).all():
             # (Here rather than in the driver, whose message would index a batch row.)
             from flapmav_env.errors import InvalidInputError
 
-            k = int(bad[0])
+            k = int(np.flatnonzero(~np.isfinite(a))[0])
             raise InvalidInputError(f"`action`[{k}] = {a[k]}: must be finite (in [-1, 1])")
         rep = self.driver.step(a.reshape(1, 6))
         terminated = bool(rep["terminated"][0])
@@ -542,7 +553,6 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"the episode has ended ({'terminated' if terminated else 'truncated'}); call reset()"
             )
         self._trail.append(rep["state"][0, :3].copy())
-        self._trail = self._trail[-600:]
         self._info = self.driver.info(rep, 0, 0, False)
         return self._obs(rep), float(rep["reward"][0]), terminated, truncated, self._info
 

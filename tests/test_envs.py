@@ -225,6 +225,19 @@ def test_randomization_draws_are_reported_and_validated() -> None:
         gym.make("FlapMAV-Hover-v0", randomize="extreme")
 
 
+def test_a_reported_draw_is_the_callers_copy() -> None:
+    # Changing one step's info["draw"] must not change what later steps report.
+    env = gym.make("FlapMAV-Hover-v0", randomize="default")
+    _, info = env.reset(seed=3)
+    mass, offset = info["draw"]["params"]["mass_kg"], info["draw"]["initial_offset"].copy()
+    _, _, _, _, info = env.step(np.zeros(6, np.float32))
+    info["draw"]["params"]["mass_kg"] = -1.0
+    info["draw"]["initial_offset"][:] = np.nan
+    _, _, _, _, info = env.step(np.zeros(6, np.float32))
+    assert info["draw"]["params"]["mass_kg"] == mass
+    assert np.array_equal(info["draw"]["initial_offset"], offset)
+
+
 @pytest.mark.parametrize("task", ["hover", "track", "mission"])
 def test_reference_starts_at_the_vehicles_start(task: str) -> None:
     from flapmav_env._core import thesis_mission_schedule
