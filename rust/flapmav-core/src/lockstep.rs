@@ -21,8 +21,13 @@ use crate::sim::{
     wing_node_loads,
 };
 
-/// Vehicles per lockstep group (8 × f64 = two AVX2 registers).
+/// Vehicles per lockstep group (8 × f64: one AVX-512 register). With AVX2
+/// alone a group runs as two groups of [`AVX2_LANES`].
 pub const LANES: usize = 8;
+
+/// Lanes per group of the AVX2 code (4 × f64, one register): on an AVX2-only
+/// CPU (AMD Zen 3) 8–12 % faster than 8 lanes in two registers (measured).
+const AVX2_LANES: usize = 4;
 
 /// Vehicles per parallel task for `n` vehicles: whole lockstep groups, or for
 /// fewer than two groups' worth, halves (so both cores of a small batch work).
@@ -39,32 +44,30 @@ pub fn task_size(n: usize) -> usize {
 /// vehicles go one by one.
 pub const MIN_GROUP: usize = 4;
 
-type V = Lanes<LANES>;
-
-/// The per-lane integration state of one group.
-struct Group {
-    x: [V; 12],
-    sc: [(V, V); 3],
-    integral: [V; 12],
-    wings: [WingNodes<V, 3>; 2],
-    h: V,
+/// The per-lane integration state of one group of `L` lanes.
+struct Group<const L: usize> {
+    x: [Lanes<L>; 12],
+    sc: [(Lanes<L>, Lanes<L>); 3],
+    integral: [Lanes<L>; 12],
+    wings: [WingNodes<Lanes<L>, 3>; 2],
+    h: Lanes<L>,
 }
 
-impl Group {
+impl<const L: usize> Group<L> {
     fn new() -> Self {
-        let z = V::default();
+        let z = Lanes::<L>::default();
         let wing = WingNodes {
-            dir: V::splat(1.0),
+            dir: Lanes::splat(1.0),
             offset: z,
             amp: z,
             amp_omega: z,
-            nodes: [(z, V::splat(1.0)); 3],
-            stride: (z, V::splat(1.0)),
-            back: (z, V::splat(1.0)),
+            nodes: [(z, Lanes::splat(1.0)); 3],
+            stride: (z, Lanes::splat(1.0)),
+            back: (z, Lanes::splat(1.0)),
         };
         Self {
             x: [z; 12],
-            sc: [(z, V::splat(1.0)); 3],
+            sc: [(z, Lanes::splat(1.0)); 3],
             integral: [z; 12],
             wings: [wing; 2],
             h: z,
@@ -146,7 +149,7 @@ impl Group {
     /// calling it on the whole lanes and picking lane `i` was 1.5 % slower).
     #[inline(always)]
     fn lane_wing_sc(&self, i: usize) -> [(f64, f64); 2] {
-        let one = |w: &WingNodes<V, 3>| {
+        let one = |w: &WingNodes<Lanes<L>, 3>| {
             let (s, c) = (w.nodes[0].0.0[i], w.nodes[0].1.0[i]);
             let (so, co) = (w.back.0.0[i], w.back.1.0[i]);
             (s.mul_add(co, -(c * so)), c.mul_add(co, s * so))
@@ -191,9 +194,9 @@ pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
 /// blade-element loads) until its own `until(i, vehicle)`.
 ///
 /// The lane arithmetic is compiled three times: for the build's baseline
-/// target and, on x86-64, with AVX2 + FMA (4 f64 per instruction) and with
-/// AVX-512F + FMA (the group's 8 lanes in one register), the widest the CPU
-/// has chosen at run time. Every multiply–add that fuses is written as
+/// target and, on x86-64, with AVX2 + FMA (4 f64 per instruction; the group
+/// as two groups of [`AVX2_LANES`]) and with AVX-512F + FMA (the group's 8
+/// lanes in one register), the widest the CPU has chosen at run time. Every multiply–add that fuses is written as
 /// `mul_add` (IEEE fused, the same bits in hardware and in the baseline's
 /// library call) and nothing else fuses, so all three give the same bits.
 fn advance_group<B: BorrowMut<Vehicle>>(
@@ -223,7 +226,7 @@ fn advance_group<B: BorrowMut<Vehicle>>(
             return;
         }
     }
-    advance_group_lanes(vehicles, cfg, until);
+    advance_group_lanes::<LANES, B>(vehicles, cfg, until);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -233,7 +236,7 @@ fn advance_group_avx512<B: BorrowMut<Vehicle>>(
     cfg: &SimConfig,
     until: impl Fn(usize, &Vehicle) -> Until,
 ) {
-    advance_group_lanes(vehicles, cfg, until);
+    advance_group_lanes::<LANES, B>(vehicles, cfg, until);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -243,34 +246,33 @@ fn advance_group_avx2<B: BorrowMut<Vehicle>>(
     cfg: &SimConfig,
     until: impl Fn(usize, &Vehicle) -> Until,
 ) {
-    advance_group_lanes(vehicles, cfg, until);
+    for (k, sub) in vehicles.chunks_mut(AVX2_LANES).enumerate() {
+        advance_group_lanes::<AVX2_LANES, B>(sub, cfg, |i, v| until(k * AVX2_LANES + i, v));
+    }
 }
 
 #[inline(always)]
-fn advance_group_lanes<B: BorrowMut<Vehicle>>(
+fn advance_group_lanes<const L: usize, B: BorrowMut<Vehicle>>(
     vehicles: &mut [B],
     cfg: &SimConfig,
     until: impl Fn(usize, &Vehicle) -> Until,
 ) {
     let n = vehicles.len();
-    assert!(
-        (1..=LANES).contains(&n),
-        "a group holds 1 to {LANES} vehicles"
-    );
+    assert!((1..=L).contains(&n), "a group holds 1 to {L} vehicles");
     prefetch_vehicles(vehicles);
     let lane = |i: usize| vehicles[i.min(n - 1)].borrow();
-    let body = RigidBody::<V>::from_lanes(|i| *lane(i).body());
-    let coeffs = AeroCoeffs::<V>::from_lanes(|i| *lane(i).coeffs());
-    let mut g = Group::new();
-    let mut untils = [Until::RightCycles(0); LANES];
-    let mut starts = [0u64; LANES];
-    let mut plans: [Option<Interval>; LANES] = [None; LANES];
-    let mut left = [0u32; LANES];
+    let body = RigidBody::<Lanes<L>>::from_lanes(|i| *lane(i).body());
+    let coeffs = AeroCoeffs::<Lanes<L>>::from_lanes(|i| *lane(i).coeffs());
+    let mut g = Group::<L>::new();
+    let mut untils = [Until::RightCycles(0); L];
+    let mut starts = [0u64; L];
+    let mut plans: [Option<Interval>; L] = [None; L];
+    let mut left = [0u32; L];
     // Lanes that have not started an interval yet (they hold idle values).
-    let mut fresh = [true; LANES];
+    let mut fresh = [true; L];
     // Lanes beyond the group's vehicles idle throughout.
-    let mut done: [bool; LANES] = std::array::from_fn(|i| i >= n);
-    for i in 0..LANES {
+    let mut done: [bool; L] = std::array::from_fn(|i| i >= n);
+    for i in 0..L {
         g.idle(i, lane(i).state());
     }
     for (i, b) in vehicles.iter_mut().enumerate() {
@@ -373,7 +375,9 @@ mod tests {
         // (and the run-time dispatcher, which picks one of them).
         let mut runners: Vec<(&str, Runner)> = vec![
             ("dispatch", |g, c, u| advance_group(g, c, u)),
-            ("baseline", |g, c, u| advance_group_lanes(g, c, u)),
+            ("baseline", |g, c, u| {
+                advance_group_lanes::<LANES, _>(g, c, u)
+            }),
         ];
         #[cfg(target_arch = "x86_64")]
         {
@@ -389,7 +393,7 @@ mod tests {
                 runners.push(("avx512", |g, c, u| unsafe { advance_group_avx512(g, c, u) }));
             }
         }
-        for n in [1, 3, LANES] {
+        for n in [1, 3, 5, LANES] {
             let mut alone: Vec<Vehicle> = (0..n).map(make).collect();
             let mut groups: Vec<Vec<Vehicle>> =
                 runners.iter().map(|_| (0..n).map(make).collect()).collect();
