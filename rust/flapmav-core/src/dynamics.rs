@@ -141,13 +141,16 @@ impl<T: Real> KinematicMaps<T> {
         fn m<T: Real>(m: &[[T; 3]; 3], a: &[T; 6], o: usize, i: usize) -> T {
             m[i][0] * a[o] + m[i][1] * a[o + 1] + m[i][2] * a[o + 2]
         }
+        // E's third column is [0, 0, 1] (Eq. 5.3): its products are left out
+        // (adding 0·a or 1·a changes no bit but the sign of a zero).
+        let e = &self.e;
         [
             m(&self.rt, a, 0, 0),
             m(&self.rt, a, 0, 1),
             m(&self.rt, a, 0, 2),
-            m(&self.e, a, 3, 0),
-            m(&self.e, a, 3, 1),
-            m(&self.e, a, 3, 2),
+            e[0][0] * a[3] + e[0][1] * a[4],
+            e[1][0] * a[3] + e[1][1] * a[4],
+            e[2][0] * a[3] + e[2][1] * a[4] + a[5],
         ]
     }
 }
