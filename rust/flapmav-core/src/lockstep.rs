@@ -74,17 +74,6 @@ impl<const L: usize> Group<L> {
         }
     }
 
-    #[inline(always)]
-    fn set_state_with(&mut self, i: usize, x: &State, sc: [(f64, f64); 3]) {
-        for ((lx, li), &v) in self.x.iter_mut().zip(&mut self.integral).zip(x) {
-            lx.0[i] = v;
-            li.0[i] = 0.0;
-        }
-        for (lsc, (s, c)) in self.sc.iter_mut().zip(sc) {
-            (lsc.0.0[i], lsc.1.0[i]) = (s, c);
-        }
-    }
-
     /// Lane `i` starts interval `iv` of vehicle `v` (the scalar path's setup);
     /// `first`: the lane's first interval of this call (it holds idle values).
     #[inline(always)]
@@ -128,7 +117,13 @@ impl<const L: usize> Group<L> {
     /// never read (lanes are independent), so its attitude trig need not match
     /// `x`: zero angles save three library calls.
     fn idle(&mut self, i: usize, x: &State) {
-        self.set_state_with(i, x, [(0.0, 1.0); 3]);
+        for ((lx, li), &v) in self.x.iter_mut().zip(&mut self.integral).zip(x) {
+            lx.0[i] = v;
+            li.0[i] = 0.0;
+        }
+        for lsc in &mut self.sc {
+            (lsc.0.0[i], lsc.1.0[i]) = (0.0, 1.0);
+        }
         self.h.0[i] = 0.0;
         for w in &mut self.wings {
             w.amp.0[i] = 0.0;
