@@ -22,6 +22,7 @@ __all__ = [
     "cycle_average",
     "fly_missions",
     "hover_limit_cycle",
+    "lane_code",
     "linear_cdm",
     "lqi_gains",
     "nonlinear_cdm",
@@ -299,3 +300,6 @@ class ControllerBank:
         ...
 
 def vehicle_size_bytes() -> int: ...
+def lane_code() -> str:
+    """The lockstep lane code this CPU runs, e.g. "AVX2 + FMA, 4 lanes"."""
+    ...

@@ -15,9 +15,22 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from flapmav_env import Batch, VehicleParams, hover_limit_cycle, vehicle_size_bytes
+from flapmav_env._core import lane_code
 
 if TYPE_CHECKING:
     from flapmav_env.envs import Integrator
+
+
+def cpu_name() -> str:
+    """The CPU's model name (Linux `/proc/cpuinfo`), else what `platform` knows."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _window(fn: Any, work: float, min_time_s: float) -> float:
@@ -149,7 +162,8 @@ def main(quick: bool = False) -> int:
     t = 0.2 if quick else 0.6
     sizes = [1, 64, 1024] if quick else [1, 64, 1024, 16384]
     print(
-        f"flapmav bench on {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"flapmav bench on {cpu_name()} ({platform.machine()}, {os.cpu_count()} cores, "
+        f"lane code {lane_code()}), "
         "default accuracy (impulse_rk4, 20 steps/beat: <= 1e-6 relative position error after 0.25 s)"
     )
     print(

@@ -185,6 +185,22 @@ pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
     }
 }
 
+/// Which compiled version of the lane code [`advance_group`] runs on this CPU,
+/// and its lanes per group (for benchmark reports).
+pub fn lane_code() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("fma") {
+            return "AVX-512F + FMA, 8 lanes";
+        }
+        if has!("avx2") && has!("fma") {
+            return "AVX2 + FMA, 4 lanes";
+        }
+    }
+    "baseline, 8 lanes"
+}
+
 /// Advance each of `vehicles` (1 to [`LANES`]; impulse-split integrator,
 /// blade-element loads) until its own `until(i, vehicle)`.
 ///

@@ -20,6 +20,12 @@ fn vehicle_size_bytes() -> usize {
     std::mem::size_of::<flapmav_core::Vehicle>()
 }
 
+/// The lockstep lane code this CPU runs (instruction set, lanes per group).
+#[pyfunction]
+fn lane_code() -> &'static str {
+    flapmav_core::lockstep::lane_code()
+}
+
 /// Native core of flapmav_env (private: import from `flapmav_env`).
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -44,6 +50,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mission::climb_stability, m)?)?;
     m.add_function(wrap_pyfunction!(mission::thesis_mission_schedule, m)?)?;
     m.add_function(wrap_pyfunction!(vehicle_size_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(lane_code, m)?)?;
     m.add("STATE_NAMES", flapmav_core::dynamics::STATE_NAMES.to_vec())?;
     m.add(
         "INPUT_NAMES",
