@@ -22,7 +22,7 @@ use crate::sim::{
 };
 
 /// Vehicles per lockstep group (8 × f64: one AVX-512 register). With AVX2
-/// alone a group runs as two groups of [`AVX2_LANES`].
+/// alone a group runs as two groups of 4 (`AVX2_LANES`).
 pub const LANES: usize = 8;
 
 /// Lanes per group of the AVX2 code (4 × f64, one register): on an AVX2-only
@@ -185,7 +185,7 @@ pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
     }
 }
 
-/// Which compiled version of the lane code [`advance_group`] runs on this CPU,
+/// Which compiled version of the lane code [`advance_vehicles`] runs on this CPU,
 /// and its lanes per group (for benchmark reports).
 pub fn lane_code() -> &'static str {
     #[cfg(target_arch = "x86_64")]
