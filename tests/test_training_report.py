@@ -462,11 +462,15 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     lqi = run_scenarios("lqi", held["task"], held["seed"], k, "default")
     learned = run_scenarios(load_policy(SHIPPED), held["task"], held["seed"], k, "default")
     # The vector env seeds env i with seed + i, so the first k draws of the report's
-    # 200 are these k: per-draw numbers must match exactly.
+    # 200 are these k. The LQI (all Rust) must match bit for bit on any x86-64 CPU. The
+    # policy network runs in PyTorch, whose float32 kernels round differently on
+    # different CPUs (AVX-512 against AVX2): on an AMD Zen 3 the learned per-draw RMS
+    # differs from the Intel machine's report by 1.7e-8 relative (session 21), and by
+    # nothing on the machine that made it. 1e-6 is well below any figure the report prints.
     want_lqi = np.array(held["per_draw"]["LQI"]["rms_position"][:k])
     want_learned = np.array(held["per_draw"]["LQI + residual"]["rms_position"][:k])
     np.testing.assert_array_equal(lqi.rms_position, want_lqi)
-    np.testing.assert_array_equal(learned.rms_position, want_learned)
+    np.testing.assert_allclose(learned.rms_position, want_learned, rtol=1e-6, atol=0)
     assert lqi.crashed.tolist() == held["per_draw"]["LQI"]["crashed"][:k]
     assert learned.crashed.tolist() == held["per_draw"]["LQI + residual"]["crashed"][:k]
 
