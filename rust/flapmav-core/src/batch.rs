@@ -1,10 +1,10 @@
 //! A batch of independent vehicles stepped together, in parallel over
 //! vehicles ([`crate::workers`]), and (`step`, `advance_time` with the default
 //! integrator) in SIMD lockstep groups of up to 8 vehicles (4 on AVX2-only
-//! CPUs; [`crate::lockstep`]; recorded steps go one vehicle at a time). Each vehicle is integrated by
-//! exactly the same sequential arithmetic whatever the batch size, grouping or
-//! thread count, so results are bit-identical for a vehicle alone, inside any
-//! batch, on any number of threads.
+//! CPUs; [`crate::lockstep`]; recorded steps go one vehicle at a time). Each
+//! vehicle is integrated by exactly the same sequential arithmetic whatever the
+//! batch size, grouping or thread count, so results are bit-identical for a
+//! vehicle alone, inside any batch, on any number of threads.
 
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult, try_vec};

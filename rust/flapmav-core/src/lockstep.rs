@@ -185,20 +185,40 @@ pub fn advance_vehicles<B: BorrowMut<Vehicle>>(
     }
 }
 
-/// Which compiled version of the lane code [`advance_vehicles`] runs on this CPU,
-/// and its lanes per group (for benchmark reports).
-pub fn lane_code() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        if has!("avx512f") && has!("fma") {
-            return "AVX-512F + FMA, 8 lanes";
+/// The compiled versions of the lane code (see [`advance_group`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+enum LaneCode {
+    Avx512,
+    Avx2,
+    Baseline,
+}
+
+impl LaneCode {
+    /// The widest version this CPU runs.
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("fma") {
+                return Self::Avx512;
+            }
+            if has!("avx2") && has!("fma") {
+                return Self::Avx2;
+            }
         }
-        if has!("avx2") && has!("fma") {
-            return "AVX2 + FMA, 4 lanes";
-        }
+        Self::Baseline
     }
-    "baseline, 8 lanes"
+}
+
+/// Which compiled version of the lane code [`advance_vehicles`] runs on this
+/// CPU, and its lanes per group (for benchmark reports).
+pub fn lane_code() -> &'static str {
+    match LaneCode::detect() {
+        LaneCode::Avx512 => "AVX-512F + FMA, 8 lanes",
+        LaneCode::Avx2 => "AVX2 + FMA, 4 lanes",
+        LaneCode::Baseline => "baseline, 8 lanes",
+    }
 }
 
 /// Advance each of `vehicles` (1 to [`LANES`]; impulse-split integrator,
@@ -215,29 +235,19 @@ fn advance_group<B: BorrowMut<Vehicle>>(
     cfg: &SimConfig,
     until: impl Fn(usize, &Vehicle) -> Until,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        if has!("avx512f") && has!("fma") {
-            // SAFETY: the function enables only AVX-512F and FMA (and the AVX2
-            // and AVX they imply), which the CPU was just found to have.
-            #[allow(unsafe_code)]
-            unsafe {
-                advance_group_avx512(vehicles, cfg, until);
-            }
-            return;
-        }
-        if has!("avx2") && has!("fma") {
-            // SAFETY: the function enables only AVX2 and FMA (and the AVX they
-            // imply), which the CPU was just found to have.
-            #[allow(unsafe_code)]
-            unsafe {
-                advance_group_avx2(vehicles, cfg, until);
-            }
-            return;
-        }
+    match LaneCode::detect() {
+        // SAFETY: the function enables only AVX-512F and FMA (and the AVX2 and
+        // AVX they imply), which `detect` just found the CPU to have.
+        #[cfg(target_arch = "x86_64")]
+        #[allow(unsafe_code)]
+        LaneCode::Avx512 => unsafe { advance_group_avx512(vehicles, cfg, until) },
+        // SAFETY: the function enables only AVX2 and FMA (and the AVX they
+        // imply), which `detect` just found the CPU to have.
+        #[cfg(target_arch = "x86_64")]
+        #[allow(unsafe_code)]
+        LaneCode::Avx2 => unsafe { advance_group_avx2(vehicles, cfg, until) },
+        _ => advance_group_lanes::<LANES, B>(vehicles, cfg, until),
     }
-    advance_group_lanes::<LANES, B>(vehicles, cfg, until);
 }
 
 #[cfg(target_arch = "x86_64")]
