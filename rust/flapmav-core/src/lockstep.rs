@@ -227,9 +227,10 @@ pub fn lane_code() -> &'static str {
 /// The lane arithmetic is compiled three times: for the build's baseline
 /// target and, on x86-64, with AVX2 + FMA (4 f64 per instruction; the group
 /// as two groups of [`AVX2_LANES`]) and with AVX-512F + FMA (the group's 8
-/// lanes in one register), the widest the CPU has chosen at run time. Every multiply–add that fuses is written as
-/// `mul_add` (IEEE fused, the same bits in hardware and in the baseline's
-/// library call) and nothing else fuses, so all three give the same bits.
+/// lanes in one register), the widest the CPU has chosen at run time. Every
+/// multiply–add that fuses is written as `mul_add` (IEEE fused, the same bits
+/// in hardware and in the baseline's library call) and nothing else fuses, so
+/// all three give the same bits.
 fn advance_group<B: BorrowMut<Vehicle>>(
     vehicles: &mut [B],
     cfg: &SimConfig,
