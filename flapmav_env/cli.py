@@ -100,6 +100,9 @@ def _mission(args: argparse.Namespace) -> int:
     )
     for c, r in zip(cases, results, strict=True):
         lo, hi, mean = r["input_min"], r["input_max"], r["input_mean"]
+        if r["updates"] == 0:
+            print(f"  {c}: no controller update in {r['flown_s']:.4g} s of flight")
+            continue
         print(
             f"  {c}: inputs uRW [{lo[0]:.3f}, {hi[0]:.3f}] mean {mean[0]:.3f}; "
             f"aRW1 [{lo[2]:.3f}, {hi[2]:.3f}] mean {mean[2]:.3f}; "

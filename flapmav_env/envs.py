@@ -203,6 +203,10 @@ class Driver:
             if not isinstance(v, str):
                 raise DTypeError(f"`{name}` must be a string, got {type(v).__name__} {v!r}")
         for key, w in (reward or {}).items():
+            if not isinstance(key, str):
+                raise DTypeError(
+                    f"`reward` keys must be weight names (str), got {type(key).__name__} {key!r}"
+                )
             if not isinstance(w, numbers.Real) or isinstance(w, bool):
                 raise DTypeError(f"`reward[{key!r}]` must be a real number, got {type(w).__name__} {w!r}")
         scale = _residual_scale(residual_scale)

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from flapmav_env.errors import InvalidConfigError
 from flapmav_env.mission import fly_missions
 
 
@@ -153,9 +154,17 @@ def thesis_figures(out_dir: str | Path, **options: Any) -> list[Path]:
     """Fly the nominal and perturbed missions with `options` and write Figs 7.1–7.13."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    nominal, perturbed = fly_missions([{**options, "case": "nominal"}, {**options, "case": "perturbed"}])
+    nominal, perturbed = fly_missions(
+        [{**options, "case": c, "record": True} for c in ("nominal", "perturbed")]
+    )
     keys = ("fidelity", "eps", "prefilter", "measurement")
     tag = ", ".join(f"{k}={options[k]}" for k in keys if k in options)
+    for case, r in (("nominal", nominal), ("perturbed", perturbed)):
+        if r["updates"] == 0:
+            raise InvalidConfigError(
+                f"the {case} flight logged no controller update in its {r['flown_s']:.4g} s "
+                "(`duration_s` must cover at least the first wingbeats), so there is nothing to plot"
+            )
     ln, lp = nominal["log"], perturbed["log"]
     model = "averaged-model" if options.get("fidelity") == "averaged" else "blade-element"
     nt = f"nominal {model} simulation" + (f" ({tag})" if tag else "")

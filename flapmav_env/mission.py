@@ -19,6 +19,13 @@ time histories; :func:`fly_missions` flies many in parallel in Rust. Options
   ``schedule`` (list of ``(t_s, [x_d, y_d, z_d, phi_d])``, default the thesis
   mission), ``initial_state`` (12 floats; default the hover limit cycle),
   ``phase_rate_max`` [0.9], ``record`` [True].
+
+A result holds per-axis ``max_abs_error`` and ``rms_error``, ``max_abs_pitch_rad``,
+``lost`` / ``lost_at_s`` / ``lost_reason``, the applied inputs' ``input_min`` /
+``input_max`` / ``input_mean``, ``saturation_fraction``, ``updates``, ``flown_s``,
+``carrier_hz`` and (if recorded) ``log``. A flight that ended before its first
+controller update (shorter than the first wingbeat of a beat-mean measurement, or
+diverged at once) reports ``updates = 0`` and None for the errors, pitch and inputs.
 """
 
 from __future__ import annotations
@@ -74,10 +81,16 @@ def format_table(rows: Sequence[tuple[str, dict[str, Any]]]) -> str:
     head += f" {'max|θ|':>8s}  outcome"
     lines = [head, "-" * len(head)]
     for label, r in rows:
-        cells = " ".join(f"{r['max_abs_error'][a]:10.4f} {r['rms_error'][a]:9.4f}" for a in AXES)
+        cells = " ".join(f"{_cell(r['max_abs_error'][a], 10)} {_cell(r['rms_error'][a], 9)}" for a in AXES)
         outcome = f"lost at {r['lost_at_s']:.2f} s ({r['lost_reason']})" if r["lost"] else "completed"
-        lines.append(f"{label:34s} {cells} {r['max_abs_pitch_rad']:8.4f}  {outcome}")
+        if r["updates"] == 0:
+            outcome += " (no controller update)"
+        lines.append(f"{label:34s} {cells} {_cell(r['max_abs_pitch_rad'], 8)}  {outcome}")
     return "\n".join(lines)
+
+
+def _cell(v: float | None, width: int) -> str:
+    return f"{'—':>{width}s}" if v is None else f"{v:{width}.4f}"
 
 
 def to_json(result: dict[str, Any]) -> str:

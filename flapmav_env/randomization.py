@@ -24,6 +24,7 @@ needs a steady amplitude split beyond the patch's reversal limit.
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
@@ -40,6 +41,14 @@ __all__ = ["PRESETS", "Randomization", "resolve"]
 # offsets are added to the base vehicle's (±5 mm, ±4 mm), so their ranges stay at the
 # vehicle's scale and every draw is a valid vehicle.
 _LIMITS = {"root_dx_m": 0.01, "root_dz_m": 0.01}
+
+
+def _as_float(x: Any) -> float:
+    """`x` as a float; inf for an integer too large for one (so the range check names it)."""
+    try:
+        return float(x)
+    except OverflowError:
+        return math.inf
 
 
 @dataclass(frozen=True)
@@ -84,7 +93,7 @@ class Randomization:
                 continue
             # Any real number (NumPy scalars too, not bool), stored as a float.
             if isinstance(v, numbers.Real) and not isinstance(v, bool):
-                v = float(v)
+                v = _as_float(v)
                 object.__setattr__(self, f.name, v)
             if f.name in ("mass_scale", "alpha_scale"):
                 if not (isinstance(v, float) and np.isfinite(v) and 0.1 <= v <= 3.0):
@@ -99,7 +108,7 @@ class Randomization:
                 isinstance(r, tuple | list | np.ndarray)
                 and len(r) == 2
                 and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in r)
-                and all(np.isfinite(x) for x in r)
+                and all(np.isfinite(_as_float(x)) for x in r)
                 and 0.0 <= r[0] <= r[1] <= np.pi / 4
             )
             if not ok:

@@ -88,7 +88,11 @@ class FlapMAVVecEnv(VecEnv):
         self.driver = Driver(num_envs, task=task, **kwargs)
         action_space, observation_space = _spaces()
         self.render_mode = None
+        num_envs = self.driver.num_envs  # a plain int (a NumPy integer was accepted)
         super().__init__(num_envs, observation_space, action_space)
+        # What the driver was built with (task, control, randomization, core, ...)
+        # configures the native batch: set_attr may add attributes, not replace these.
+        self._driver_fixed = frozenset(vars(self.driver)) | frozenset(dir(type(self.driver)))
         self._actions: np.ndarray | None = None
         self._closed = False
         self._episode_returns = np.zeros(num_envs)
@@ -198,6 +202,11 @@ class FlapMAVVecEnv(VecEnv):
         if attr_name in _ENV_ATTRS:
             # (Fixed for these envs; setting the driver's would not change get_attr.)
             raise InvalidConfigError(f"`{attr_name}` of the envs of FlapMAVVecEnv is fixed and cannot be set")
+        if attr_name in self._driver_fixed:
+            raise InvalidConfigError(
+                f"`{attr_name}` is fixed when FlapMAVVecEnv is built (it configures or holds the "
+                "native driver's state) and cannot be set; pass options to FlapMAVVecEnv(...) instead"
+            )
         # All envs share one native driver, so an attribute can only be set for all.
         if idx and sorted(set(idx)) != list(range(self.num_envs)):
             raise InvalidConfigError(

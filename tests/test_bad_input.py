@@ -571,3 +571,64 @@ def test_action_errors_name_the_argument_and_index_of_each_api() -> None:
     sb3.reset()
     with pytest.raises(errors.InvalidInputError, match=r"^`actions`\[1, 3\] = inf"):
         sb3.step(b)
+
+
+def test_session22_review_findings_stay_fixed(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Session 22's bad-input review: each case once raised a raw error or reported
+    numbers that were not measured."""
+    from flapmav_env.figures import thesis_figures
+    from flapmav_env.mission import fly_mission, format_table
+    from flapmav_env.randomization import Randomization
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    # A flight without a controller update has no errors to report (not zeros).
+    r = fly_mission(initial_state=[1e8] * 12, duration_s=0.05)
+    assert r["lost_reason"] == "diverged" and r["updates"] == 0
+    assert set(r["max_abs_error"].values()) == {None} and set(r["rms_error"].values()) == {None}
+    assert r["max_abs_pitch_rad"] is None and r["input_min"] is None and r["saturation_fraction"] is None
+    assert "no controller update" in format_table([("lost at once", r)])
+    # ... and figures of such a flight are refused with the reason, not an IndexError.
+    with pytest.raises(errors.InvalidConfigError, match="no controller update"):
+        thesis_figures(tmp_path, duration_s=1e-3)
+    # Schedules name the point; a list pair (as JSON gives it) is accepted.
+    assert fly_mission(schedule=[[0.0, [0, 0, 0, 0]]], duration_s=0.02)["updates"] > 0
+    with pytest.raises(errors.ShapeError, match=r"`schedule\[0\] command` must have 4 entries"):
+        fly_mission(schedule=[(0.0, [0, 0, 0])], duration_s=0.02)
+    with pytest.raises(errors.DTypeError, match=r"`schedule\[1\]` must be a pair"):
+        fly_mission(schedule=[(0.0, [0, 0, 0, 0]), 5.0], duration_s=0.02)
+    with pytest.raises(errors.DTypeError, match=r"`schedule\[0\]` time must be a number"):
+        fly_mission(schedule=[("a", [0, 0, 0, 0])], duration_s=0.02)
+    # An orbit no simulation may start from is blamed on the parameters.
+    tiny = VehicleParams(inertia_xx_kg_m2=1e-20, inertia_yy_kg_m2=1e-20, inertia_zz_kg_m2=1e-20)
+    with pytest.raises(errors.InvalidParameterError, match="hover limit cycle of these parameters"):
+        hover_limit_cycle(tiny)
+    with pytest.raises(errors.InvalidConfigError, match="`plant`: its hover limit cycle"):
+        fly_mission(plant=tiny, duration_s=0.02)
+    # Integers too large for a float are range errors naming the field.
+    with pytest.raises(errors.InvalidConfigError, match="eps_range_rad"):
+        Randomization(eps_range_rad=(0, 2**1000))
+    with pytest.raises(errors.DTypeError, match=r"`reward` keys must be weight names"):
+        gym.make("FlapMAV-Hover-v0", reward={1: 1.0})
+    # The SB3 adapter refuses to replace what configures its native driver.
+    v = FlapMAVVecEnv(np.int64(2))
+    assert type(v.num_envs) is int
+    for name, value in (
+        ("control", "direct"),
+        ("task", "track"),
+        ("randomization", "default"),
+        ("num_envs", 5),
+    ):
+        with pytest.raises(errors.InvalidConfigError, match=f"`{name}` is fixed when FlapMAVVecEnv is built"):
+            v.set_attr(name, value)
+    assert v.get_attr("control") == ["residual", "residual"] and v.num_envs == 2
+    v.set_attr("note", 1)  # new attributes are still the user's
+    assert v.get_attr("note") == [1, 1]
+    v.reset()
+
+
+def test_a_singular_normal_form_is_refused() -> None:
+    from flapmav_env import normal_form
+
+    with pytest.raises(errors.InvalidParameterError, match="no normal form"):
+        normal_form(VehicleParams(cd_scale=1e-300))
+    assert np.isfinite(normal_form(VehicleParams())["b5_b3_pinv"])

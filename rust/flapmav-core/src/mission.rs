@@ -227,7 +227,14 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
             spec.sim.stroke_rule,
         )
     });
-    let mut vehicle = Vehicle::new(spec.plant, x0)?;
+    let mut vehicle = Vehicle::new(spec.plant, x0).map_err(|e| match spec.initial_state {
+        // The default start is derived from the plant: name the plant, not a state.
+        None => CoreError::config(
+            "plant",
+            format!("its hover limit cycle is not a state the simulator accepts ({e})"),
+        ),
+        Some(_) => e,
+    })?;
     let ctrl = &spec.controller;
     vehicle.set_carrier(ctrl.carrier_rad_s)?;
     let mut st = ControllerState::default();

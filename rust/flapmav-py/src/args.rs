@@ -110,31 +110,63 @@ pub fn command(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<[f64; 4]> {
 /// One schedule: (time_s, [x_d, y_d, z_d, φ_d]) points.
 pub type Points = Vec<(f64, [f64; 4])>;
 
+/// One schedule: a sequence of (time_s, [x_d, y_d, z_d, φ_d]) points, each point
+/// any 2-sequence (a tuple, or a list as JSON gives it). Errors name the point.
+pub fn schedule(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Points> {
+    let points = obj.try_iter().map_err(|_| {
+        error(
+            Kind::DType,
+            format!(
+                "`{field}` must be a list of (time_s, [x_d, y_d, z_d, phi_d]) points, got {}",
+                crate::errors::type_name(obj)
+            ),
+        )
+    })?;
+    points
+        .enumerate()
+        .map(|(j, point)| {
+            let point = point?;
+            let at = format!("{field}[{j}]");
+            let pair: Vec<Bound<'_, PyAny>> = point
+                .extract()
+                .ok()
+                .filter(|v: &Vec<_>| v.len() == 2)
+                .ok_or_else(|| {
+                    error(
+                        Kind::DType,
+                        format!(
+                            "`{at}` must be a pair (time_s, [x_d, y_d, z_d, phi_d]), got {}",
+                            crate::errors::type_name(&point)
+                        ),
+                    )
+                })?;
+            let t: f64 = pair[0].extract().map_err(|_| {
+                error(
+                    Kind::DType,
+                    format!(
+                        "`{at}` time must be a number of seconds, got {}",
+                        crate::errors::type_name(&pair[0])
+                    ),
+                )
+            })?;
+            Ok((t, command(&pair[1], &format!("{at} command"))?))
+        })
+        .collect()
+}
+
 /// Schedules: per index, a sequence of (time_s, command) pairs.
 pub fn schedules(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Vec<Points>> {
-    let shape_err = || {
+    let outer = obj.try_iter().map_err(|_| {
         error(
             Kind::DType,
             format!(
                 "`{field}` must be a list (one per index) of lists of (time_s, [x_d, y_d, z_d, phi_d])"
             ),
         )
-    };
-    let outer = obj.try_iter().map_err(|_| shape_err())?;
+    })?;
     outer
         .enumerate()
-        .map(|(i, sched)| {
-            let sched = sched?;
-            let points = sched.try_iter().map_err(|_| shape_err())?;
-            points
-                .enumerate()
-                .map(|(j, point)| {
-                    let (t, c): (f64, Bound<'_, PyAny>) =
-                        point?.extract().map_err(|_| shape_err())?;
-                    Ok((t, command(&c, &format!("{field}[{i}][{j}] command"))?))
-                })
-                .collect()
-        })
+        .map(|(i, sched)| schedule(&sched?, &format!("{field}[{i}]")))
         .collect()
 }
 

@@ -466,5 +466,18 @@ pub fn py_hover_limit_cycle<'py>(
     let w = carrier_rad_s.unwrap_or_else(|| params.0.omega_star_rad_s());
     flapmav_core::sim::check_carrier(0, w).map_err(core_err)?;
     let x = guarded(|| hover_limit_cycle(&params.0, w, rule))?;
+    // Parameters valid one by one can still make an orbit no simulation may start
+    // from (inertias of 1e-20 kg m^2 spin at 1e11 rad/s): say so here, not later
+    // as a bad `state` the caller never passed.
+    if let Err(e) = flapmav_core::sim::check_state(0, &x) {
+        return Err(error(
+            Kind::InvalidParameter,
+            format!(
+                "the hover limit cycle of these parameters is not a state the simulator accepts \
+                 ({}); check that the inertias and mass fit the wing loads",
+                e.to_string().replace(" of vehicle 0", "")
+            ),
+        ));
+    }
     Ok(Array1::from(x.to_vec()).into_pyarray(py))
 }

@@ -204,6 +204,20 @@ pub fn normal_form<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let w = carrier(&params, carrier_rad_s)?;
     let nf = nform::normal_form(&params.0, w);
+    // Parameters valid one by one can still leave G1 without rank 4 (no drag at all:
+    // cd_scale = 1e-300): there is no normal form to return, rather than inf or zeros.
+    let finite =
+        nf.g1_pinv.iter().chain(&nf.products).all(|v| v.is_finite()) && nf.b5_b3_pinv.is_finite();
+    if !finite || nf.g1_pinv.amax() == 0.0 {
+        return Err(error(
+            Kind::InvalidParameter,
+            format!(
+                "these parameters give no normal form: G1 (Eq. 6.10) is singular or its \
+                 pseudo-inverse overflows (B5 B3+ = {}); check the lift and drag scales",
+                nf.b5_b3_pinv
+            ),
+        ));
+    }
     let d = PyDict::new(py);
     d.set_item("G1", to_numpy(py, &nf.g1))?;
     d.set_item("G1_pinv", to_numpy(py, &nf.g1_pinv))?;

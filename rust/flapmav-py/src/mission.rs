@@ -187,9 +187,11 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
             .as_deref()
             .unwrap_or("blade_element"),
     )?;
-    let schedule = match get::<Vec<(f64, [f64; 4])>>(d, "schedule")? {
-        None => Schedule::thesis_mission(),
-        Some(points) => Schedule::new(points).map_err(core_err)?,
+    let schedule = match d.get_item("schedule")? {
+        Some(v) if !v.is_none() => {
+            Schedule::new(args::schedule(&v, "schedule")?).map_err(core_err)?
+        }
+        _ => Schedule::thesis_mission(),
     };
     let initial_state = match get::<Vec<f64>>(d, "initial_state")? {
         None => None,
@@ -217,23 +219,28 @@ fn result_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let m = &r.metrics;
+    // A flight that ended before its first controller update (shorter than the
+    // first beat of a beat-mean measurement, or diverged at once) has no
+    // errors or inputs to report: None, not the accumulators' zeros.
+    let some = |v: f64| (m.updates > 0).then_some(v);
     let axes = ["x", "y", "z", "phi"];
     let max_e = PyDict::new(py);
     let rms_e = PyDict::new(py);
     for (k, a) in axes.iter().enumerate() {
-        max_e.set_item(a, m.max_abs_error[k])?;
-        rms_e.set_item(a, m.rms_error[k])?;
+        max_e.set_item(a, some(m.max_abs_error[k]))?;
+        rms_e.set_item(a, some(m.rms_error[k]))?;
     }
     d.set_item("max_abs_error", max_e)?;
     d.set_item("rms_error", rms_e)?;
-    d.set_item("max_abs_pitch_rad", m.max_abs_pitch_rad)?;
+    d.set_item("max_abs_pitch_rad", some(m.max_abs_pitch_rad))?;
     d.set_item("lost", m.lost_at_s.is_some())?;
     d.set_item("lost_at_s", m.lost_at_s)?;
     d.set_item("lost_reason", m.lost_reason)?;
-    d.set_item("input_min", m.input_min.to_vec())?;
-    d.set_item("input_max", m.input_max.to_vec())?;
-    d.set_item("input_mean", m.input_mean.to_vec())?;
-    d.set_item("saturation_fraction", m.saturation_fraction)?;
+    let inputs = |v: &[f64; 6]| (m.updates > 0).then(|| v.to_vec());
+    d.set_item("input_min", inputs(&m.input_min))?;
+    d.set_item("input_max", inputs(&m.input_max))?;
+    d.set_item("input_mean", inputs(&m.input_mean))?;
+    d.set_item("saturation_fraction", some(m.saturation_fraction))?;
     d.set_item("updates", m.updates)?;
     d.set_item("flown_s", m.flown_s)?;
     d.set_item(
