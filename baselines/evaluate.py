@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.actor import Actor
 from flapmav_env.envs import FlapMAVVectorEnv
 from flapmav_env.randomization import Randomization
 
@@ -78,8 +79,13 @@ class LearnedPolicy:
             obs_mask=tuple(cfg.get("obs_mask", ())),
         )
 
+    def __post_init__(self) -> None:
+        self._actor = Actor.from_policy(self.model.policy)
+
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        """The network's input for env observations `obs`: masked, normalised, float32."""
+        """The network's input for env observations `obs`: masked and normalised as in
+        training (SB3's VecNormalize), float64."""
+        obs = np.asarray(obs, np.float64)
         if self.obs_mask:
             obs = obs.copy()
             obs[..., list(self.obs_mask)] = 0.0
@@ -87,25 +93,14 @@ class LearnedPolicy:
             obs = np.clip(
                 (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon), -self.clip_obs, self.clip_obs
             )
-        return obs.astype(np.float32)
+        return obs
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Deterministic action: ``model.predict(normalize(obs), deterministic=True)``
-        without its per-call checks and mode switches (the same arithmetic, tested; about
-        half the cost per call, which matters for single-env missions)."""
-        import torch
-
-        x = self.normalize(obs)
-        pol = self.model.policy
-        single = x.ndim == 1
-        with torch.no_grad():
-            a = pol._predict(torch.as_tensor(x.reshape(1, -1) if single else x), deterministic=True)
-        out = a.cpu().numpy().reshape((-1, *pol.action_space.shape))
-        if pol.squash_output:
-            out = pol.unscale_action(out)
-        else:
-            out = np.clip(out, pol.action_space.low, pol.action_space.high)
-        return np.asarray(out[0] if single else out, dtype=np.float32)
+        """Deterministic action (``model.predict(..., deterministic=True)``'s function),
+        computed in float64 by :class:`~baselines.actor.Actor`: the same bits for an
+        observation whatever the batch and the torch build (torch's float32 products
+        are neither); float32 like the env's action space."""
+        return self._actor(self.normalize(obs)).astype(np.float32)
 
 
 ENSEMBLE_FILE = "ensemble.json"
@@ -148,7 +143,9 @@ class EnsemblePolicy:
         return cls(p, [LearnedPolicy.load(p / m) for m in spec["members"]])
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.mean([m.act(obs) for m in self.members], axis=0).astype(np.float32)
+        # (The float32 member actions summed in float64 in member order: the same
+        # bits for any batch.)
+        return np.mean([m.act(obs) for m in self.members], axis=0, dtype=np.float64).astype(np.float32)
 
 
 Policy = LearnedPolicy | EnsemblePolicy

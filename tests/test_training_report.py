@@ -83,7 +83,7 @@ def test_checkpoint_ensemble_is_the_mean_of_its_members(smoke_run: Path) -> None
     # Each member is its checkpoint with that checkpoint's observation statistics.
     assert not np.array_equal(members[0].obs_mean, members[1].obs_mean)
     obs = np.random.default_rng(1).standard_normal((6, 35)).astype(np.float32) * 0.1
-    want = np.mean([m.act(obs) for m in members], axis=0).astype(np.float32)
+    want = np.mean([m.act(obs) for m in members], axis=0, dtype=np.float64).astype(np.float32)
     np.testing.assert_array_equal(ens.act(obs), want)
     assert not np.array_equal(members[0].act(obs), members[1].act(obs))
     # Validated on the run's validation sets, with its draws lost where the LQI flies:
@@ -463,16 +463,27 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     learned = run_scenarios(load_policy(SHIPPED), held["task"], held["seed"], k, "default")
     # The vector env seeds env i with seed + i, so the first k draws of the report's
     # 200 are these k. The LQI (all Rust) must match bit for bit on any x86-64 CPU. The
-    # policy network runs in PyTorch, whose float32 kernels round differently on
-    # different CPUs (AVX-512 against AVX2): on an AMD Zen 3 the learned per-draw RMS
-    # differs from the Intel machine's report by 1.7e-8 relative (session 21), and by
-    # nothing on the machine that made it. 1e-6 is well below any figure the report prints.
+    # learned policy's actions are the same bits in a batch of any size (baselines/actor.py),
+    # so on the CPU and NumPy build that wrote the report it matches bit for bit too; on
+    # others NumPy's BLAS kernels may round its float64 products differently (1e-16),
+    # which these benign draws keep far below the 1e-6 here (well below any printed figure).
     want_lqi = np.array(held["per_draw"]["LQI"]["rms_position"][:k])
     want_learned = np.array(held["per_draw"]["LQI + residual"]["rms_position"][:k])
     np.testing.assert_array_equal(lqi.rms_position, want_lqi)
     np.testing.assert_allclose(learned.rms_position, want_learned, rtol=1e-6, atol=0)
     assert lqi.crashed.tolist() == held["per_draw"]["LQI"]["crashed"][:k]
     assert learned.crashed.tolist() == held["per_draw"]["LQI + residual"]["crashed"][:k]
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped policy")
+def test_a_learned_policy_flies_each_draw_the_same_whatever_the_number_of_envs() -> None:
+    """Session 22's finding: with torch's float32 batches, draw 0 of a scenario set flew
+    differently alone (N=1) than among 3 or 200 envs. Now its metrics are the same bits."""
+    pol = load_policy(SHIPPED)
+    runs = [run_scenarios(pol, "hover", 30_000_000, n, "default", duration_s=1.0) for n in (1, 3)]
+    for field in ("rms_error", "max_error", "rms_position", "effort", "crashed"):
+        a, b = (np.asarray(getattr(r, field)) for r in runs)
+        np.testing.assert_array_equal(a[:1], b[:1], err_msg=field)
 
 
 @pytest.mark.parametrize("extra", [{}, {"use_sde": True}], ids=["plain", "gsde"])
@@ -498,13 +509,17 @@ def test_sac_smoke(tmp_path: Path, extra: dict[str, object]) -> None:
 
 
 def _assert_act_is_predict(pol: LearnedPolicy) -> None:
-    """`act` is SB3's deterministic `predict` on the normalised observation, bit for bit."""
+    """`act` is SB3's deterministic `predict` on the normalised observation (torch's
+    float32 to its rounding), and each row's action is the same bits whatever the batch."""
     obs = np.random.default_rng(7).standard_normal((9, 35)).astype(np.float32)
-    want, _ = pol.model.predict(pol.normalize(obs), deterministic=True)
-    np.testing.assert_array_equal(pol.act(obs), want)
-    one, _ = pol.model.predict(pol.normalize(obs[0]), deterministic=True)
+    want, _ = pol.model.predict(pol.normalize(obs).astype(np.float32), deterministic=True)
+    got = pol.act(obs)
+    assert got.dtype == np.float32 and got.shape == (9, 6)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6 * float(np.abs(want).max()))
     assert pol.act(obs[0]).shape == (6,)
-    np.testing.assert_array_equal(pol.act(obs[0]), one)
+    for i in range(len(obs)):  # one row, a slice, or the whole batch: the same action
+        np.testing.assert_array_equal(pol.act(obs[i]), got[i])
+        np.testing.assert_array_equal(pol.act(obs[i:]), got[i:])
 
 
 def test_gsde_and_observation_mask(tmp_path: Path) -> None:
