@@ -187,7 +187,10 @@ class Batch:
     @property
     def divergence_reasons(self) -> list[str | None]: ...
     @property
-    def last_beat_mean(self) -> _F64: ...
+    def last_beat_mean(self) -> _F64:
+        """Mean state over each vehicle's last completed right-wing cycle (N, 12), exact
+        for the integrated solution; a NaN row for a vehicle that has completed none (not
+        yet, or diverged in its first beat: see ``diverged``)."""
 
 def hover_limit_cycle(
     params: VehicleParams,

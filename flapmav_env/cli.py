@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -22,7 +23,11 @@ from flapmav_env.errors import InvalidConfigError, InvalidInputError, InvalidPar
 
 
 def _demo(args: argparse.Namespace) -> int:
+    # Every option is checked before the first line is printed.
+    if not (math.isfinite(args.seconds) and 0.0 < args.seconds <= 1e4):
+        raise InvalidConfigError(f"--seconds must be finite and in (0, 1e4] s, got {args.seconds:g}")
     p = VehicleParams(patch_width_rad=args.eps)
+    batch = Batch(p, num_vehicles=2, steps_per_beat=args.steps, integrator=args.integrator)
     p0 = p.replace(patch_width_rad=0.0)
     w = p.omega_star_rad_s()
     print("flapmav demo: nominal vehicle (Table 7.1 + docs/model.md defaults)")
@@ -40,7 +45,6 @@ def _demo(args: argparse.Namespace) -> int:
     names = ["x", "z", "theta", "w", "q"]
     idx = [0, 2, 4, 8, 10]
     print("  " + "   ".join(f"{n} = {x0[i]: .4e}" for n, i in zip(names, idx, strict=True)))
-    batch = Batch(p, num_vehicles=2, steps_per_beat=args.steps, integrator=args.integrator)
     print(
         f"\nOpen-loop flight at trim for {args.seconds:g} s (truth model, {batch.integrator}, "
         f"{batch.steps_per_beat} steps/beat):"

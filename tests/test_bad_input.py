@@ -632,3 +632,36 @@ def test_a_singular_normal_form_is_refused() -> None:
     with pytest.raises(errors.InvalidParameterError, match="no normal form"):
         normal_form(VehicleParams(cd_scale=1e-300))
     assert np.isfinite(normal_form(VehicleParams())["b5_b3_pinv"])
+
+
+def test_bad_options_are_refused_before_any_output_or_run_directory(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Session 22's review: these printed half their output, or created the run directory,
+    before they failed; a repeated reset index silently kept only its last row."""
+    import json
+
+    from flapmav_env.cli import main
+
+    for argv, msg in (
+        (["demo", "--seconds", "-1"], "--seconds must be finite and in (0, 1e4] s"),
+        (["demo", "--steps", "0"], "steps_per_beat"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        out = capsys.readouterr()
+        assert e.value.code == 2 and msg in out.err and out.out == "", argv
+    for key, value, msg in (
+        ("randomize", "bogus", "`randomize` must be"),
+        ("num_envs", 2_000_000, "`num_envs`"),
+    ):
+        cfg = tmp_path / f"{key}.json"
+        cfg.write_text(json.dumps({key: value}))
+        run = tmp_path / f"run_{key}"
+        with pytest.raises(SystemExit) as e:
+            main(["train", "--config", str(cfg), "--out", str(run)])
+        assert e.value.code == 2 and msg in capsys.readouterr().err and not run.exists()
+    b = Batch(VehicleParams(), num_vehicles=2)
+    with pytest.raises(errors.InvalidInputError, match=r"`indices\[1\]` = 0 repeats `indices\[0\]`"):
+        b.reset(np.zeros((2, 12)), indices=[0, 0])
+    core = EnvCore(2)
+    with pytest.raises(errors.InvalidInputError, match="repeats"):
+        core.reset([1, 1], [VehicleParams()] * 2, np.zeros((2, 12)), [[(0.0, [0, 0, 0, 0])]] * 2)

@@ -24,8 +24,11 @@ from typing import Any
 import numpy as np
 
 from flapmav_env.errors import InvalidConfigError
+from flapmav_env.randomization import resolve
 
 OBS_SIZE = 35
+MAX_ENVS = 1_000_000
+"""The native env's largest batch (``EnvCore``'s ``num_envs`` range)."""
 """Length of the envs' observation vector (``obs_mask`` indexes it)."""
 
 # Options a resumed run cannot change: the checkpoint keeps its own algorithm,
@@ -136,6 +139,12 @@ class TrainConfig:
             v = getattr(self, name)
             if not positive_int(v):
                 raise InvalidConfigError(f"`{name}` must be a positive integer, got {v!r}")
+        # Checked here, before a run directory exists (the env would refuse them later).
+        if self.num_envs > MAX_ENVS:
+            raise InvalidConfigError(f"`num_envs` must be in [1, {MAX_ENVS}], got {self.num_envs}")
+        if not isinstance(self.randomize, str):
+            raise InvalidConfigError(f"`randomize` must be a preset name, got {self.randomize!r}")
+        resolve(self.randomize)
         for name in ("seed", "eval_seed"):
             # Required: a None seed would let SB3 and torch draw from global entropy.
             v = getattr(self, name)

@@ -75,7 +75,8 @@ pub fn usize_in(obj: &Bound<'_, PyAny>, field: &str, lo: usize, hi: usize) -> Py
     unsigned_in(obj, field, lo, hi)
 }
 
-/// A sequence of indices into `n` items (each in `[0, n)`), e.g. `indices`.
+/// A sequence of distinct indices into `n` items (each in `[0, n)`), e.g. the
+/// `indices` of a reset (a repeated one would silently keep only its last row).
 pub fn index_list(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<usize>> {
     let hi = n.saturating_sub(1);
     let items = obj.try_iter().map_err(|_| {
@@ -84,9 +85,23 @@ pub fn index_list(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec
             format!("`{field}` must be a sequence of integers in [0, {hi}]"),
         )
     })?;
+    let mut first = vec![usize::MAX; n];
     items
         .enumerate()
-        .map(|(k, item)| usize_in(&item?, &format!("{field}[{k}]"), 0, hi))
+        .map(|(k, item)| {
+            let i = usize_in(&item?, &format!("{field}[{k}]"), 0, hi)?;
+            if first[i] != usize::MAX {
+                return Err(error(
+                    Kind::InvalidInput,
+                    format!(
+                        "`{field}[{k}]` = {i} repeats `{field}[{}]`: each index may appear once",
+                        first[i]
+                    ),
+                ));
+            }
+            first[i] = k;
+            Ok(i)
+        })
         .collect()
 }
 
