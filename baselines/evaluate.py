@@ -80,6 +80,8 @@ class LearnedPolicy:
         )
 
     def __post_init__(self) -> None:
+        # A copy of the network's weights as they are now: load new weights by
+        # building a new LearnedPolicy (LearnedPolicy.load).
         self._actor = Actor.from_policy(self.model.policy)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:

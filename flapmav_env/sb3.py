@@ -12,6 +12,7 @@ seed ``s`` uses seed ``s + i`` (as the Gymnasium vector env).
 from __future__ import annotations
 
 import copy
+import inspect
 from collections.abc import Sequence
 from typing import Any
 
@@ -92,7 +93,11 @@ class FlapMAVVecEnv(VecEnv):
         super().__init__(num_envs, observation_space, action_space)
         # What the driver was built with (task, control, randomization, core, ...)
         # configures the native batch: set_attr may add attributes, not replace these.
-        self._driver_fixed = frozenset(vars(self.driver)) | frozenset(dir(type(self.driver)))
+        # (The constructor's option names too: most go into the native core unstored.)
+        options = inspect.signature(Driver.__init__).parameters
+        self._driver_fixed = (
+            frozenset(vars(self.driver)) | frozenset(dir(type(self.driver))) | frozenset(options)
+        )
         self._actions: np.ndarray | None = None
         self._closed = False
         self._episode_returns = np.zeros(num_envs)

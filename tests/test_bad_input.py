@@ -617,6 +617,9 @@ def test_session22_review_findings_stay_fixed(tmp_path) -> None:  # type: ignore
         ("task", "track"),
         ("randomization", "default"),
         ("num_envs", 5),
+        ("randomize", "none"),  # constructor options the driver does not store as such
+        ("duration_s", 0.1),
+        ("residual_scale", (1.0,) * 6),
     ):
         with pytest.raises(errors.InvalidConfigError, match=f"`{name}` is fixed when FlapMAVVecEnv is built"):
             v.set_attr(name, value)
@@ -652,6 +655,7 @@ def test_bad_options_are_refused_before_any_output_or_run_directory(tmp_path, ca
     for key, value, msg in (
         ("randomize", "bogus", "`randomize` must be"),
         ("num_envs", 2_000_000, "`num_envs`"),
+        ("eval_episodes", 2_000_000, "`eval_episodes` must be at most"),
     ):
         cfg = tmp_path / f"{key}.json"
         cfg.write_text(json.dumps({key: value}))

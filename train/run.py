@@ -27,9 +27,9 @@ from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import resolve
 
 OBS_SIZE = 35
+"""Length of the envs' observation vector (``obs_mask`` indexes it)."""
 MAX_ENVS = 1_000_000
 """The native env's largest batch (``EnvCore``'s ``num_envs`` range)."""
-"""Length of the envs' observation vector (``obs_mask`` indexes it)."""
 
 # Options a resumed run cannot change: the checkpoint keeps its own algorithm,
 # network and hyperparameters, and the run's validation curve its own draws.
@@ -139,9 +139,12 @@ class TrainConfig:
             v = getattr(self, name)
             if not positive_int(v):
                 raise InvalidConfigError(f"`{name}` must be a positive integer, got {v!r}")
-        # Checked here, before a run directory exists (the env would refuse them later).
-        if self.num_envs > MAX_ENVS:
-            raise InvalidConfigError(f"`num_envs` must be in [1, {MAX_ENVS}], got {self.num_envs}")
+        # Checked here, before a run directory exists (the env would refuse them later,
+        # under its own name `num_envs`): every size that becomes one env batch.
+        for name in ("num_envs", "eval_episodes", "mission_eval_episodes"):
+            v = getattr(self, name)
+            if isinstance(v, int) and v > MAX_ENVS:
+                raise InvalidConfigError(f"`{name}` must be at most {MAX_ENVS} (one env batch), got {v}")
         if not isinstance(self.randomize, str):
             raise InvalidConfigError(f"`randomize` must be a preset name, got {self.randomize!r}")
         resolve(self.randomize)
@@ -158,6 +161,10 @@ class TrainConfig:
             if not (isinstance(s, tuple | list) and len(s) == 2 and all(positive_int(v) for v in s)):
                 raise InvalidConfigError(
                     f"`extra_eval_sets` must be a list of [seed, draws] pairs of positive integers, got {s!r}"
+                )
+            if s[1] > MAX_ENVS:
+                raise InvalidConfigError(
+                    f"`extra_eval_sets` draws must be at most {MAX_ENVS} (one env batch), got {s!r}"
                 )
         steps = self.ensemble_steps
         if not isinstance(steps, tuple | list) or not all(positive_int(v) for v in steps):
