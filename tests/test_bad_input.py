@@ -179,6 +179,10 @@ def test_params_roundtrip_and_pickle() -> None:
     assert p.replace(alpha_deg=40.0).alpha_deg == 40.0
     assert eval(repr(p), {"VehicleParams": VehicleParams}) == p
     assert VehicleParams.field_names()[0] == "mass_kg"
+    # Hashable, consistently with ==: parameter sets can key dicts and caches.
+    assert hash(pickle.loads(pickle.dumps(p))) == hash(p)
+    assert len({p, VehicleParams(**p.to_dict()), VehicleParams()}) == 2
+    assert hash(VehicleParams(root_dz_right_m=-0.0)) == hash(VehicleParams(root_dz_right_m=0.0))
 
 
 def test_reward_overrides_are_validated_and_applied() -> None:

@@ -115,6 +115,18 @@ flapmav_core::with_vehicle_param_fields!(pymethods_with_getters, {
         params_dict(py, &self.0)
     }
 
+    /// Consistent with `==` (field by field; 0.0 and -0.0 hash alike, and no field
+    /// can be NaN), so parameter sets can key dicts and caches.
+    fn __hash__(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        for name in CoreParams::FIELD_NAMES {
+            let v = self.0.get_field(name).unwrap_or(0.0);
+            (if v == 0.0 { 0.0_f64 } else { v }).to_bits().hash(&mut h);
+        }
+        h.finish()
+    }
+
     fn __reduce__<'py>(
         slf: &Bound<'py, Self>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
