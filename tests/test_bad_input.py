@@ -604,10 +604,11 @@ def test_session22_review_findings_stay_fixed(tmp_path) -> None:  # type: ignore
         fly_mission(schedule=[("a", [0, 0, 0, 0])], duration_s=0.02)
     # An orbit no simulation may start from is blamed on the parameters.
     tiny = VehicleParams(inertia_xx_kg_m2=1e-20, inertia_yy_kg_m2=1e-20, inertia_zz_kg_m2=1e-20)
-    with pytest.raises(errors.InvalidParameterError, match="hover limit cycle of these parameters"):
-        hover_limit_cycle(tiny)
-    with pytest.raises(errors.InvalidConfigError, match="`plant`: its hover limit cycle"):
-        fly_mission(plant=tiny, duration_s=0.02)
+    for call in (lambda: hover_limit_cycle(tiny), lambda: fly_mission(plant=tiny, duration_s=0.02)):
+        with pytest.raises(
+            errors.InvalidParameterError, match=r"`hover limit cycle state\[10\] \(q\) \(from the mass"
+        ):
+            call()
     # Integers too large for a float are range errors naming the field.
     with pytest.raises(errors.InvalidConfigError, match="eps_range_rad"):
         Randomization(eps_range_rad=(0, 2**1000))

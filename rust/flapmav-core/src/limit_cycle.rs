@@ -12,6 +12,7 @@ use std::f64::consts::TAU;
 
 use crate::aero::{AeroCoeffs, wing_loads_at};
 use crate::dynamics::State;
+use crate::error::{CoreError, CoreResult};
 use crate::params::VehicleParams;
 use crate::quadrature::integrate_cycle;
 use crate::wingbeat::{CycleShape, StrokeRule, Wing, WingInputs};
@@ -31,6 +32,32 @@ fn bernoulli(n: usize, x: f64) -> f64 {
 /// orbit of Eq. (5.1) under the forcing of Sec. 2.3 (`docs/model.md`, "Hover limit cycle").
 pub fn hover_limit_cycle(p: &VehicleParams, carrier_rad_s: f64, rule: StrokeRule) -> State {
     periodic_offset(p, WingInputs::TRIM, carrier_rad_s, rule)
+}
+
+/// [`hover_limit_cycle`], refused when the orbit is no state a simulation may
+/// start from: parameters valid one by one can still spin the body (inertias of
+/// 1e-20 kg m² reach 1e11 rad/s), and the error then names the parameters rather
+/// than a state the caller never passed.
+pub fn checked_hover_limit_cycle(
+    p: &VehicleParams,
+    carrier_rad_s: f64,
+    rule: StrokeRule,
+) -> CoreResult<State> {
+    let x = hover_limit_cycle(p, carrier_rad_s, rule);
+    match crate::sim::check_state(0, &x) {
+        Ok(()) => Ok(x),
+        Err(CoreError::InvalidInput {
+            field,
+            value,
+            allowed,
+            ..
+        }) => Err(CoreError::InvalidParameter {
+            field: format!("hover limit cycle {field} (from the mass, inertias and wing loads)"),
+            value,
+            allowed,
+        }),
+        Err(e) => Err(e),
+    }
 }
 
 /// The same zero-mean periodic response for mirror-symmetric constant inputs
@@ -83,4 +110,36 @@ pub fn periodic_offset(
     x[8] = antiderivative(fz, 1) - g * antiderivative(my, 3);
     x[10] = antiderivative(my, 1);
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_limit_cycle_no_simulation_may_start_from_names_the_parameters() {
+        let p = VehicleParams::nominal();
+        let (w, rule) = (p.omega_star_rad_s(), StrokeRule::Physical);
+        assert_eq!(
+            checked_hover_limit_cycle(&p, w, rule),
+            Ok(hover_limit_cycle(&p, w, rule))
+        );
+        let tiny = VehicleParams {
+            inertia_xx_kg_m2: 1e-20,
+            inertia_yy_kg_m2: 1e-20,
+            inertia_zz_kg_m2: 1e-20,
+            ..p
+        };
+        assert!(tiny.validate().is_ok());
+        match checked_hover_limit_cycle(&tiny, w, rule) {
+            Err(CoreError::InvalidParameter { field, value, .. }) => {
+                assert!(
+                    field.starts_with("hover limit cycle state[10] (q)"),
+                    "{field}"
+                );
+                assert!(value.abs() > 1e9, "{value}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
 }

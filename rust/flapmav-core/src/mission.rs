@@ -8,7 +8,7 @@ use crate::control::{
 };
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult};
-use crate::limit_cycle::hover_limit_cycle;
+use crate::limit_cycle::checked_hover_limit_cycle;
 use crate::params::VehicleParams;
 use crate::sim::{SimConfig, Until, Vehicle};
 use crate::wingbeat::Wing;
@@ -220,21 +220,15 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
             format!("must be finite and in (0, 1e4] s, got {}", spec.duration_s),
         ));
     }
-    let x0 = spec.initial_state.unwrap_or_else(|| {
-        hover_limit_cycle(
+    let x0 = match spec.initial_state {
+        Some(x) => x,
+        None => checked_hover_limit_cycle(
             &spec.plant,
             spec.plant.omega_star_rad_s(),
             spec.sim.stroke_rule,
-        )
-    });
-    let mut vehicle = Vehicle::new(spec.plant, x0).map_err(|e| match spec.initial_state {
-        // The default start is derived from the plant: name the plant, not a state.
-        None => CoreError::config(
-            "plant",
-            format!("its hover limit cycle is not a state the simulator accepts ({e})"),
-        ),
-        Some(_) => e,
-    })?;
+        )?,
+    };
+    let mut vehicle = Vehicle::new(spec.plant, x0)?;
     let ctrl = &spec.controller;
     vehicle.set_carrier(ctrl.carrier_rad_s)?;
     let mut st = ControllerState::default();

@@ -2,7 +2,7 @@
 //! the GIL; the stepping itself runs in `py.detach` (GIL released), in parallel.
 
 use flapmav_core::error::try_vec;
-use flapmav_core::limit_cycle::hover_limit_cycle;
+use flapmav_core::limit_cycle::checked_hover_limit_cycle;
 use flapmav_core::sim::{FRAME_STEPS_PER_BEAT, IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
 use flapmav_core::{Batch, Divergence, Fidelity, Integrator, SimConfig, State, StrokeRule};
 use numpy::ndarray::{Array1, Array2, Array3};
@@ -465,19 +465,6 @@ pub fn py_hover_limit_cycle<'py>(
     let rule = self::stroke_rule(stroke_rule)?;
     let w = carrier_rad_s.unwrap_or_else(|| params.0.omega_star_rad_s());
     flapmav_core::sim::check_carrier(0, w).map_err(core_err)?;
-    let x = guarded(|| hover_limit_cycle(&params.0, w, rule))?;
-    // Parameters valid one by one can still make an orbit no simulation may start
-    // from (inertias of 1e-20 kg m^2 spin at 1e11 rad/s): say so here, not later
-    // as a bad `state` the caller never passed.
-    if let Err(e) = flapmav_core::sim::check_state(0, &x) {
-        return Err(error(
-            Kind::InvalidParameter,
-            format!(
-                "the hover limit cycle of these parameters is not a state the simulator accepts \
-                 ({}); check that the inertias and mass fit the wing loads",
-                e.to_string().replace(" of vehicle 0", "")
-            ),
-        ));
-    }
+    let x = guarded(|| checked_hover_limit_cycle(&params.0, w, rule))?.map_err(core_err)?;
     Ok(Array1::from(x.to_vec()).into_pyarray(py))
 }
