@@ -63,12 +63,8 @@ class Layer:
         # per row with the same routine and sizes, whatever the number of rows. (One
         # (rows, in) @ (in, out) product would let BLAS pick its kernel, and so the
         # order of the sums, by the number of rows.)
-        y = (x[..., None, :] @ self.weight_t)[..., 0, :] + self.bias
+        y = (x[..., None, :] @ self.weight.T)[..., 0, :] + self.bias
         return y if self.activation is None else self.activation(y)
-
-    @property
-    def weight_t(self) -> np.ndarray:
-        return self.weight.T
 
 
 @dataclass(frozen=True)
