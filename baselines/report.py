@@ -29,6 +29,7 @@ from baselines.evaluate import (
 )
 from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import PRESETS, Randomization
+from flapmav_env.render import new_figure
 
 HELD_OUT_SEED = 30_000_000
 """Seed of the held-out draws 30000000.. (training uses 1..65, validation 900000.., the grid
@@ -128,18 +129,9 @@ def _paired(learned: EpisodeMetrics, lqi: EpisodeMetrics, seed: int) -> dict[str
     }
 
 
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _history_figure(hists: dict[str, dict[str, np.ndarray]], path: Path, title: str) -> Path:
-    plt = _plt()
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig = new_figure(figsize=(8, 9))
+    axes = fig.subplots(4, 1, sharex=True)
     styles = {"LQI": "-", "LQI + residual": "--", "direct": ":"}
     for name, h in hists.items():
         t, s, r, u = h["time_s"], h["state"], h["reference"], h["inputs"]
@@ -174,14 +166,13 @@ def _history_figure(hists: dict[str, dict[str, np.ndarray]], path: Path, title: 
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
 def _grid_figure(grid: dict[str, Any], path: Path) -> Path:
-    plt = _plt()
     names = list(grid["policies"])
-    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 7), squeeze=False)
+    fig = new_figure(figsize=(4.2 * len(names), 7))
+    axes = fig.subplots(2, len(names), squeeze=False)
     dm, da = np.array(grid["mass_offsets"]), np.array(grid["alpha_offsets"])
     for j, name in enumerate(names):
         succ = np.array(grid["policies"][name]["success"])
@@ -208,7 +199,6 @@ def _grid_figure(grid: dict[str, Any], path: Path) -> Path:
     fig.suptitle("Robustness map (dashed: training range)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
@@ -218,8 +208,8 @@ def _training_figure(run_dir: Path, path: Path) -> Path | None:
         return None
     data = np.genfromtxt(csv, delimiter=",", names=True)
     data = np.atleast_1d(data)
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    fig = new_figure(figsize=(9, 3.2))
+    axes = fig.subplots(1, 2)
     axes[0].plot(data["timesteps"], data["mean_rms_position_m"], "o-", label="LQI + residual")
     axes[0].plot(data["timesteps"], data["lqi_mean_rms_position_m"], "k--", label="LQI")
     axes[0].set_ylabel("validation mean RMS position error (m)")
@@ -232,7 +222,6 @@ def _training_figure(run_dir: Path, path: Path) -> Path | None:
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 

@@ -220,6 +220,7 @@ class Driver:
         self.control = control
         self.prefilter = prefilter
         self.measurement = measurement
+        self.wingbeats_per_step = wingbeats_per_step
         self.num_envs = int(num_envs)
         self.design = self.randomization.design_params() if self.randomization.design != "true" else None
         self.core = EnvCore(
@@ -241,13 +242,16 @@ class Driver:
         if self.randomization.design == "true" and self.num_envs > 1:
             raise InvalidConfigError("randomization `design='true'` needs one env per design (num_envs=1)")
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        # Each stream's seed (Gymnasium's `np_random_seed`): -1 until seeded.
+        self.seeds: list[int] = [-1] * self.num_envs
         self.draws: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         self.first_commands = np.zeros((self.num_envs, 4))
         self.last_report: dict[str, Any] = {}
         self.render_mode = None
 
     def seed(self, index: int, seed: int | None) -> None:
-        self.rngs[index], _ = seeding.np_random(seed)
+        """Start env `index`'s stream from `seed` (None: fresh entropy)."""
+        self.rngs[index], self.seeds[index] = seeding.np_random(seed)
 
     def reset(self, indices: list[int]) -> dict[str, Any]:
         """Draw and start new episodes in `indices`; returns their reports."""
@@ -393,7 +397,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Action Space
 
     ``Box(-1, 1, (6,), float32)`` over [uRW, uLW, aRW1, aLW1, aRW2, aLW2], held for
-    ``wingbeats_per_step`` wingbeats. ``control="direct"``: u = 0.9·a (phase rate,
+    ``wingbeats_per_step`` wingbeats (fewer in a step that ends the episode). ``control="direct"``: u = 0.9·a (phase rate,
     |u| < 1), amplitude = 0.5 + 0.5·a (rad, in [0, 1]). ``control="residual"``:
     inputs = thesis LQI inputs + G1⁺·(s_v ⊙ a[0:4]) + G2·(s_n ⊙ a[4:6]): the residual
     corrects the thesis's four virtual inputs (ΔΛ1 = ẍ, ΔΛ2 = ṙ, ΔΛ3 = ẇ, ΔΛ4 = ṗ
@@ -401,6 +405,11 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     adds the two null-space inputs (G2, default 0.005 each), all through the thesis
     allocation (Eq. 6.11); a raw per-input residual is badly conditioned on this
     vehicle (a 2e-4 rad left/right amplitude asymmetry turns the heading by 0.5 rad). Clipped to |u| ≤ 0.9, a ∈ [0, 1]; zero action is exactly the thesis controller.
+    The LQI base is updated at every wingbeat, also inside a step of several
+    wingbeats, while the residual is held; a ``control="direct"`` policy's inputs are
+    held for the whole step. So :class:`~flapmav_env.policies.LQIPolicy` in a direct env
+    flies the zero-residual trajectory only at ``wingbeats_per_step=1`` (the default);
+    at 5 it holds the LQI's inputs for 5 beats and loses most hover episodes.
     Values outside [-1, 1] are clipped; NaN/inf raise ``InvalidInputError``.
 
     ## Observation Space
@@ -433,6 +442,25 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``effort`` = −0.02·mean(a²), ``smoothness`` = −0.02·mean((a − a_prev)²)
     - ``crash`` = −10 on termination
 
+    ## Info
+
+    Every step's ``info`` (arrays with one row per env in the vector env):
+
+    - ``state``: the true state [x y z φ θ ψ u v w p q r] at the step end (m, rad, m/s, rad/s);
+      ``measured_state``: what the controller measured (``measurement``);
+    - ``reference``: the prefilters' [x, y, z, φ] reference; ``command``: the task's
+      current step command (the prefilters' input); ``first_command``: the episode's first;
+    - ``inputs``: the six inputs applied in the step's last wingbeat (after clipping);
+      ``lqi_inputs``: the LQI base computed at the step end from ``measured_state``,
+      i.e. the base of the *next* step's first wingbeat (so with a zero residual
+      ``inputs`` equals the previous step's ``lqi_inputs``); ``saturated``: whether
+      clipping changed an input in the step;
+    - ``time_s``: the simulated time (s); ``episode_start``: True in a reset's info;
+    - ``reward_<name>``: the reward terms below; ``crashed``, ``diverged`` and
+      ``termination_reason`` (None, ``"position_error"``, ``"tilt"``, ``"rate"`` or
+      ``"diverged"``): see Episode End; ``draw``: the episode's randomised parameters
+      and start offset.
+
     ## Starting State
 
     On the vehicle's hover limit cycle (the periodic orbit at trim) plus offsets: the
@@ -448,10 +476,14 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     singularity; ``info["diverged"]``); ``info["crashed"]`` and
     ``info["termination_reason"]`` say which. Truncated at the task's duration
     by the env itself when its simulated time reaches the task duration (``hover`` 3 s,
-    ``track`` 20 s, ``mission`` 120 s, or ``duration_s``). The ids register no step
+    ``track`` 20 s, ``mission`` 120 s, or ``duration_s``); a step of several wingbeats
+    stops at the wingbeat that reaches it, and ``step()`` after it raises
+    ``ResetNeeded``. The ids register no step
     limit: the number of steps in that time depends on the drawn vehicle's wingbeat
     rate and on ``wingbeats_per_step``, so a step count fixed at registration would cut
-    some episodes short (``gymnasium.make(..., max_episode_steps=n)`` still adds one).
+    some episodes short (``gymnasium.make(..., max_episode_steps=n)`` still adds one;
+    its truncation is Gymnasium's ``TimeLimit``, after which stepping on is the
+    caller's choice, as for any Gymnasium env).
 
     ## Arguments
 
@@ -500,6 +532,11 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
             raise InvalidConfigError(f"`render_mode` must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.driver = Driver(1, task=task, **kwargs)
+        # One frame per step: real time is the nominal wingbeat rate over the
+        # wingbeats per step (~241 Hz at one).
+        beats = int(kwargs.get("wingbeats_per_step", 1))
+        fps = max(1, round(VehicleParams.nominal().omega_star_hz() / beats))
+        self.metadata = {**type(self).metadata, "render_fps": fps}
         self.action_space, self.observation_space = _spaces()
         self._bound = _OBS_BOUND
         # The last 600 positions (2.5 s), for render().
@@ -646,6 +683,13 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     def _obs(self, obs: np.ndarray) -> np.ndarray:
         return np.clip(obs, -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
+
+    @property
+    def np_random_seed(self) -> tuple[int, ...]:  # type: ignore[override]  # (as SyncVectorEnv)
+        """The seed of each env's stream, as ``SyncVectorEnv`` reports it: env i of
+        ``reset(seed=s)`` has s + i; a list seeds each env; a stream started from
+        fresh entropy reports that entropy's seed."""
+        return tuple(self.driver.seeds)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None

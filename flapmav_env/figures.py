@@ -16,27 +16,17 @@ import numpy as np
 
 from flapmav_env.errors import InvalidConfigError
 from flapmav_env.mission import fly_missions
-
-
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from flapmav_env.render import new_figure
 
 
 def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _plt().close(fig)
     return path
 
 
 def trajectory_3d(log: dict[str, np.ndarray], path: Path, title: str) -> Path:
-    plt = _plt()
-    fig = plt.figure(figsize=(6.5, 5))
+    fig = new_figure(figsize=(6.5, 5))
     ax = fig.add_subplot(projection="3d")
     s, r = log["state"], log["reference"]
     ax.plot(r[:, 0], r[:, 1], r[:, 2], "k--", lw=1, label="desired")
@@ -55,9 +45,9 @@ def _series(
     path: Path,
     title: str,
 ) -> Path:
-    plt = _plt()
     t = log["time_s"]
-    fig, axes = plt.subplots(len(cols), 1, figsize=(7, 1.9 * len(cols)), sharex=True)
+    fig = new_figure(figsize=(7, 1.9 * len(cols)))
+    axes = fig.subplots(len(cols), 1, sharex=True)
     for ax, (label, y, ref, unit) in zip(np.atleast_1d(axes), cols, strict=True):
         ax.plot(t, y, "C0", lw=1, label=label)
         if ref is not None:
@@ -115,10 +105,10 @@ def inputs(log: dict[str, np.ndarray], path: Path, title: str) -> Path:
 def magnified(
     log: dict[str, np.ndarray], path: Path, title: str, center_s: float = 20.0, half_s: float = 0.05
 ) -> Path:
-    plt = _plt()
     t = log["time_s"]
     m = (t >= center_s - half_s) & (t <= center_s + half_s)
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3))
+    fig = new_figure(figsize=(8, 3))
+    axes = fig.subplots(1, 2)
     for ax, k in zip(axes, [0, 2], strict=True):
         ax.step(t[m], log["inputs"][m, k], where="post")
         ax.set_title(INPUT_LABELS[k])
@@ -131,10 +121,10 @@ def magnified(
 def magnified_pitch(
     log: dict[str, np.ndarray], path: Path, title: str, center_s: float = 20.0, half_s: float = 0.05
 ) -> Path:
-    plt = _plt()
     t = log["time_s"]
     m = (t >= center_s - half_s) & (t <= center_s + half_s)
-    fig, ax = plt.subplots(figsize=(6, 3))
+    fig = new_figure(figsize=(6, 3))
+    ax = fig.subplots()
     ax.plot(t[m], log["state"][m, 4], "o-", ms=3)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("theta at cycle starts (rad)")

@@ -4,11 +4,15 @@
 Rust) and acts on what a real controller has: the measured state, the command and
 the time, all in the env's ``info``. Fed the same values, it computes exactly the
 inputs the env's residual base computes, so "LQI in direct mode" and "LQI + zero
-residual" fly the same trajectory (to the rounding of mapping inputs to actions).
+residual" fly the same trajectory (to the rounding of mapping inputs to actions) at
+one wingbeat per step. With ``wingbeats_per_step`` = k > 1 they differ: the residual
+env updates its base every wingbeat, while a direct env holds the policy's inputs for
+k beats (a k-beat zero-order hold the LQI tolerates poorly); the policy warns.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -34,6 +38,13 @@ class LQIPolicy:
         if driver.control != "direct":
             raise ValueError(
                 "LQIPolicy acts on control='direct' envs (in residual mode the base is built in)"
+            )
+        if driver.wingbeats_per_step != 1:
+            warnings.warn(
+                f"LQIPolicy in a direct env with wingbeats_per_step={driver.wingbeats_per_step} holds "
+                "the LQI's inputs for that many wingbeats; the residual env's zero action, which "
+                "updates the LQI every wingbeat, is the thesis controller",
+                stacklevel=2,
             )
         self.num_envs = driver.num_envs
         self.vector = self.num_envs > 1 or hasattr(env, "num_envs")

@@ -10,13 +10,16 @@ from typing import Any
 import numpy as np
 
 
-def _plt() -> Any:
-    import matplotlib
+def new_figure(**figure_kwargs: Any) -> Any:
+    """A matplotlib ``Figure`` drawn by the Agg canvas, outside pyplot: the user's
+    backend and pyplot's figure list stay untouched (no ``matplotlib.use``, nothing
+    to close)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(**figure_kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def _body_axes(state: np.ndarray) -> np.ndarray:
@@ -38,9 +41,9 @@ def render_frame(
 ) -> np.ndarray:
     """An RGB frame (H, W, 3) uint8: side (y–x) and top (y–z) views of the recent
     trajectory, the reference and the body axes (x up: red, z ventral: blue)."""
-    plt = _plt()
     dpi = 80
-    fig, axes = plt.subplots(1, 2, figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    fig = new_figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    axes = fig.subplots(1, 2)
     state = np.asarray(info.get("state", np.zeros(12)))
     ref = np.asarray(info.get("reference", np.zeros(4)))
     body = _body_axes(state) * 0.05
@@ -66,19 +69,18 @@ def render_frame(
     fig.tight_layout()
     fig.canvas.draw()
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
     return frame
 
 
 def plot_episode(infos: Sequence[dict[str, Any]], path: str | Path | None = None, title: str = "") -> Any:
     """Time histories of one episode from its step infos: positions vs references,
     attitude, tracking errors and the six inputs. Returns the figure (saved if `path`)."""
-    plt = _plt()
     t = np.array([i["time_s"] for i in infos])
     s = np.array([i["state"] for i in infos])
     r = np.array([i["reference"] for i in infos])
     u = np.array([i["inputs"] for i in infos])
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig = new_figure(figsize=(8, 9))
+    axes = fig.subplots(4, 1, sharex=True)
     for k, n in enumerate("xyz"):
         axes[0].plot(t, s[:, k], f"C{k}", label=n)
         axes[0].plot(t, r[:, k], f"C{k}--", lw=0.8)

@@ -38,7 +38,34 @@ def test_constants_to_printed_digits(vectors: dict[str, Any]) -> None:
     for k in ("k1", "d1", "f1", "g1"):
         assert c[k] == pytest.approx(vectors["constants"][k], rel=1e-12)
     b = bessel_integrals(0.5)
-    assert b["I5"] == b["I46"] == pytest.approx(c["d1"], rel=1e-15)
+    assert b["I5"] == pytest.approx(c["d1"], rel=1e-15)
+
+
+@pytest.mark.parametrize("a", [0.0, 0.2, 0.5, 0.9, 1.0])
+def test_bessel_integrals_equal_quadrature_of_their_definitions(a: float) -> None:
+    """Eq. (3.8): I4 = ∫_0^{π/2}, I5 = ∫_{π/2}^{3π/2}, I6 = ∫_{3π/2}^{2π} of cos²λ cos(a sin λ) dλ,
+    I46 = I4 + I6; Eq. (4.9): dI5/da = −∫_{π/2}^{3π/2} cos²λ sin λ sin(a sin λ) dλ; I1 = ∫_0^{π/2}
+    cos²λ sin(a sin λ) dλ. The binding returns one function for I5 and I46, so each is checked
+    against its own defining integral, independently of the Bessel closed forms."""
+    from scipy.integrate import quad
+
+    def integral(f: Any, lo: float, hi: float) -> float:
+        val, err = quad(f, lo, hi, epsabs=1e-15, epsrel=1e-13, limit=200)
+        assert err < 1e-12
+        return float(val)
+
+    pi = np.pi
+    cos_cos = lambda lam: np.cos(lam) ** 2 * np.cos(a * np.sin(lam))  # noqa: E731
+    i4 = integral(cos_cos, 0.0, pi / 2)
+    i5 = integral(cos_cos, pi / 2, 3 * pi / 2)
+    i6 = integral(cos_cos, 3 * pi / 2, 2 * pi)
+    di5 = -integral(lambda lam: np.cos(lam) ** 2 * np.sin(lam) * np.sin(a * np.sin(lam)), pi / 2, 3 * pi / 2)
+    i1 = integral(lambda lam: np.cos(lam) ** 2 * np.sin(a * np.sin(lam)), 0.0, pi / 2)
+    b = bessel_integrals(a)
+    assert b["I46"] == pytest.approx(i4 + i6, rel=1e-10)
+    assert b["I5"] == pytest.approx(i5, rel=1e-10)
+    assert b["dI5_da"] == pytest.approx(di5, rel=1e-10, abs=1e-15)
+    assert b["I1"] == pytest.approx(i1, rel=1e-10, abs=1e-15)
 
 
 def test_closed_forms_equal_numerical_average_at_eps_zero() -> None:
@@ -162,12 +189,20 @@ def test_averaged_fidelity_runs_side_by_side_with_truth() -> None:
     inputs = np.array([[0.0, 0.0, 0.51, 0.51, 0.51, 0.51]])
     for b in (truth, avg):
         b.set_inputs(inputs)
-    worst = 0.0
-    for _ in range(120):  # half a second
+    gaps = []
+    for beat in range(120):  # half a second
         truth.step(1)
         avg.step(1)
-        worst = max(worst, float(np.linalg.norm(truth.last_beat_mean[0, :3] - avg.last_beat_mean[0, :3])))
+        # A diverged vehicle (or one with no completed beat) has a NaN last_beat_mean, and
+        # Python's max() silently drops NaN: check divergence and finiteness every beat.
+        assert not truth.diverged[0] and not avg.diverged[0], (beat, truth.divergence_reasons)
+        t_mean, a_mean = truth.last_beat_mean[0, :3], avg.last_beat_mean[0, :3]
+        assert np.all(np.isfinite(t_mean)) and np.all(np.isfinite(a_mean)), (beat, t_mean, a_mean)
+        gaps.append(float(np.linalg.norm(t_mean - a_mean)))
+    worst = float(np.max(gaps))  # np.max propagates NaN (unlike max())
+    assert np.isfinite(worst)
     # The truth model starts on the trim orbit, not the orbit of these inputs, so it
-    # picks up a small pitch drift; still within a few millimetres after 0.5 s.
-    assert worst < 5e-3
+    # picks up a small pitch drift; still within a few millimetres after 0.5 s (2.93 mm measured).
+    assert 0.0 < worst < 5e-3
+    assert truth.time_s[0] == pytest.approx(avg.time_s[0], rel=1e-12)
     assert avg.fidelity == "averaged"

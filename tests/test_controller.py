@@ -88,8 +88,9 @@ def test_truth_model_missions_meet_envelopes() -> None:
 
 def test_input_swing_at_the_climb_matches_figs_7_7_and_7_13_but_not_their_levels() -> None:
     """Sec. 7.1/7.2 text: u swings over 0.41-0.43 (nominal) and 0.49-0.515 (perturbed) near
-    t = 20 s. The widths are reproduced; the levels violate hover, (1 + u) a / 0.5 = w*/w0
-    (docs/model.md, "The input levels of Figs. 7.7 and 7.13")."""
+    t = 20 s. The nominal width (0.02) is reproduced; the perturbed swing is 0.020, narrower than
+    the text's 0.025; the levels violate hover, (1 + u) a / 0.5 = w*/w0 (docs/model.md, "The input
+    levels of Figs. 7.7 and 7.13")."""
     flights = [
         {
             "case": c,
@@ -101,10 +102,18 @@ def test_input_swing_at_the_climb_matches_figs_7_7_and_7_13_but_not_their_levels
         for c in ("nominal", "perturbed")
     ]
     ratio = {"nominal": 1.0, "perturbed": 240.9937 / 207.446}
-    for f, r, width in zip(flights, fly_missions(flights), (0.43 - 0.41, 0.515 - 0.49), strict=True):
+    measured = {"nominal": 0.01958, "perturbed": 0.01985}  # docs/model.md: "0.020 here"
+    text = {"nominal": 0.43 - 0.41, "perturbed": 0.515 - 0.49}
+    for f, r in zip(flights, fly_missions(flights), strict=True):
         t, u = r["log"]["time_s"], r["log"]["inputs"]
         near = (t > 19.99) & (t < 20.01)
-        assert np.ptp(u[near, 0]) == pytest.approx(width, rel=0.25)
+        width = float(np.ptp(u[near, 0]))
+        assert width == pytest.approx(measured[f["case"]], rel=0.03)
+        if f["case"] == "nominal":
+            assert width == pytest.approx(text["nominal"], rel=0.03)  # the text's 0.02 holds
+        else:
+            # Documented mismatch: the perturbed swing is narrower than the text's 0.025.
+            assert width < 0.9 * text["perturbed"]
         before = (t > 15) & (t < 19.9)  # steady hover before the climb
         hover = (1 + u[before, 0]) * u[before, 2] / 0.5
         np.testing.assert_allclose(hover, ratio[f["case"]], rtol=1e-3)

@@ -42,7 +42,76 @@ def test_checkers_pass(env_id: str, control: str) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)  # any checker warning fails the test
         gym_check_env(gym.make(env_id, control=control).unwrapped)
-    sb3_check_env(FlapMAVEnv(task=env_id.split("-")[1].lower(), control=control), warn=True)
+        sb3_check_env(FlapMAVEnv(task=env_id.split("-")[1].lower(), control=control), warn=True)
+
+
+def _expected_obs(info: dict, integrals: np.ndarray, g: float, b5: float) -> np.ndarray:
+    """The documented observation (FlapMAVEnv docstring, OBS_NAMES) from the info of a step at
+    which the reference is at rest (its derivatives, the prefilter rates, are zero)."""
+    m, ref = info["measured_state"], info["reference"]
+    x, y, z, phi, theta, psi, u, v, w, p, q, r = m
+    e1, e4, e9, e12 = x - ref[0], y - ref[1], z - ref[2], phi - ref[3]
+    errors = [e1, u, integrals[0], e4, v, g * psi, g * r, integrals[1]]
+    errors += [e9, w, integrals[2], theta, q - b5 * w, e12, p, integrals[3]]
+    highest = [0.0, 0.0, 0.0, 0.0]
+    return np.array(errors + highest + list(m[3:12]) + list(info["inputs"] - flapmav_env.TRIM_INPUTS))
+
+
+def test_observation_layout_matches_the_documented_meaning() -> None:
+    """Each of the 35 observation components against its documented meaning, from `info`
+    (measured state, reference, applied inputs, times), to float32 rounding: after reset
+    and after one step, while the hover reference still rests at the start position (the
+    schedule's first point lasts 0.01 s, two wingbeats), and then the tracking errors,
+    their integrals, attitude, velocities, rates and inputs after three more steps."""
+    from flapmav_env.envs import OBS_NAMES
+
+    assert len(OBS_NAMES) == 35 and OBS_NAMES[20] == "phi (rad)" and OBS_NAMES[29] == "uRW applied"
+    k = flapmav_env.lqi_gains()
+    g, b5 = k["g"], k["b5"]
+
+    def check(obs: np.ndarray, want: np.ndarray, idx: np.ndarray | slice = slice(None)) -> None:
+        assert obs.dtype == np.float32 and obs.shape == (35,)
+        got, exp = obs[idx].astype(np.float64), want[idx]
+        bad = np.flatnonzero(np.abs(got - exp) > 2**-23 * np.abs(exp) + 1e-30)
+        names = [OBS_NAMES[i] for i in np.arange(35)[idx][bad]]
+        assert bad.size == 0, f"{names}: obs {got[bad]} vs documented {exp[bad]}"
+
+    env = gym.make("FlapMAV-Hover-v0")
+    obs, info = env.reset(seed=3)
+    # Preconditions: the reference rests at the start position (nonzero), the measured
+    # state is not the true state (the lag-compensated beat mean), inputs are trim.
+    assert np.array_equal(info["reference"], info["first_command"])
+    assert np.abs(info["reference"][:3]).min() > 1e-3
+    assert abs(info["state"][10] - info["measured_state"][10]) > 0.1  # q: within-beat swing
+    integrals = np.zeros(4)  # Rectangle rule from the reset: sum of e(t_k) (t_k - t_{k-1}).
+    want = _expected_obs(info, integrals, g, b5)
+    check(obs, want)
+    assert np.all(obs[29:35] == 0.0) and np.all(obs[[2, 7, 10, 15]] == 0.0)
+    # One step with a residual: the applied inputs differ from the LQI base's.
+    t_prev = info["time_s"]
+    obs, _, term, trunc, info = env.step(np.full(6, 0.3, np.float32))
+    assert not (term or trunc) and info["time_s"] < 0.01
+    assert np.array_equal(info["reference"], info["first_command"])
+    assert np.abs(info["inputs"] - info["lqi_inputs"]).min() > 1e-4
+    m, ref = info["measured_state"], info["reference"]
+    e = np.array([m[0] - ref[0], m[1] - ref[1], m[2] - ref[2], m[3] - ref[3]])
+    integrals = integrals + e * (info["time_s"] - t_prev)
+    check(obs, _expected_obs(info, integrals, g, b5))
+    assert np.all(np.abs(obs[[2, 7, 10, 15]]) > 0)
+    # Three more steps: the command has moved to the origin and the reference follows
+    # it (rates no longer zero: e2, e5-e7, e10, e13 and 16-19 are not checked here).
+    for _ in range(3):
+        t_prev = info["time_s"]
+        obs, _, term, trunc, info = env.step(np.full(6, -0.2, np.float32))
+        assert not (term or trunc)
+        m, ref = info["measured_state"], info["reference"]
+        e = np.array([m[0] - ref[0], m[1] - ref[1], m[2] - ref[2], m[3] - ref[3]])
+        integrals = integrals + e * (info["time_s"] - t_prev)
+    assert np.array_equal(info["command"], np.zeros(4))
+    assert not np.array_equal(info["reference"], info["first_command"])
+    assert np.abs(obs[16:20]).max() > 1e-3  # the reference's highest derivatives act
+    at_rest_independent = np.r_[0, 2, 3, 7, 8, 10, 11, 12, 13, 15, 20:35]
+    check(obs, _expected_obs(info, integrals, g, b5), at_rest_independent)
 
 
 def test_seeding_is_reproducible_and_seeds_differ() -> None:
@@ -444,8 +513,7 @@ def test_the_drawn_vehicle_is_the_one_flown() -> None:
 
 def test_vector_seed_list_none_entries_continue_their_streams() -> None:
     """A None entry of a seed list keeps that env's stream going (as a single env's
-    reset() does), so the call repeats bit for bit; NumPy integers are accepted, and
-    a scalar seed also seeds the vector env's own generator (Gymnasium's VectorEnv)."""
+    reset() does), so the call repeats bit for bit; NumPy integers are accepted."""
 
     def run() -> tuple[np.ndarray, float]:
         venv = FlapMAVVectorEnv(2, randomize="default", duration_s=0.02)
@@ -461,7 +529,8 @@ def test_vector_seed_list_none_entries_continue_their_streams() -> None:
     assert np.array_equal(o1[1], so) and m1 == sinfo["draw"]["params"]["mass_kg"]
     venv = FlapMAVVectorEnv(2)
     venv.reset(seed=3)
-    assert venv.np_random_seed == 3
+    # Each env's seed, as SyncVectorEnv reports it (tests/test_episode_contract.py).
+    assert venv.np_random_seed == (3, 4)
     for bad in ([1, -2], [1, 2.5], [1, True], [1], 1.5):
         with pytest.raises(InvalidConfigError, match="seed"):
             venv.reset(seed=bad)  # type: ignore[arg-type]

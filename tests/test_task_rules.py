@@ -86,6 +86,54 @@ def test_termination_limits_of_each_task() -> None:
     assert _reason_after_one_step("track", off, [(0.0, [0.0, 0.0, 0.0, 1.05])]) is None
 
 
+def _one_trim_step(task: str, offset: np.ndarray) -> tuple[str | None, np.ndarray, np.ndarray]:
+    """(termination_reason, true state, reference) after one step of zero *direct* action:
+    the trim inputs, so no saturated controller moves the probe; the reference rests at the
+    origin. The limits are checked on the true state after each beat, whatever the control."""
+    d = Driver(1, task=task, control="direct")
+    x0 = hover_limit_cycle(VehicleParams()) + offset
+    d.core.reset([0], [VehicleParams()], x0[None, :], [HOVER_CMD])
+    rep = d.step(np.zeros((1, 6), np.float32))
+    return rep["termination_reason"][0], rep["state"][0], rep["reference"][0]
+
+
+@pytest.mark.parametrize(("task", "limit"), [("hover", 0.5), ("track", 1.0), ("mission", 1.0)])
+def test_position_limit_on_both_sides(task: str, limit: float) -> None:
+    """|p - p_ref| > 0.5 m (hover) / 1 m (track, mission) terminates; the norm, not each axis."""
+    directions = [np.eye(3)[k] * sign for k in range(3) for sign in (1.0, -1.0)]
+    directions.append(np.ones(3) / np.sqrt(3))  # each axis at 0.58 of the limit
+    for direction in directions:
+        for delta, want in ((-1e-3, None), (1e-3, "position_error")):
+            off = np.zeros(12)
+            off[:3] = direction * (limit + delta)
+            reason, state, ref = _one_trim_step(task, off)
+            err = float(np.linalg.norm(state[:3] - ref[:3]))
+            # The probe is still on its side of the limit, within 2 mm, when checked.
+            assert 0.0 < np.sign(delta) * (err - limit) < 2e-3, (direction, delta, err)
+            assert reason == want, (task, direction, delta, err, reason)
+
+
+def test_tilt_and_rate_limits_on_both_sides() -> None:
+    """|theta| or |psi| > 1 rad is a tilt, |p|, |q| or |r| > 100 rad/s a rate, each sign."""
+    for k in (4, 5):  # theta, psi
+        for sign in (1.0, -1.0):
+            for delta, want in ((-1e-3, None), (1e-3, "tilt")):
+                off = np.zeros(12)
+                off[k] = sign * (1.0 + delta)
+                reason, state, _ = _one_trim_step("track", off)
+                assert 0.0 < np.sign(delta) * (abs(state[k]) - 1.0) < 2e-3, (k, sign, delta, state[k])
+                assert reason == want, (k, sign, delta, state[k], reason)
+    for k in (9, 10, 11):  # p, q, r
+        for sign in (1.0, -1.0):
+            for delta, want in ((-1.0, None), (1.0, "rate")):
+                off = np.zeros(12)
+                off[k] = sign * (100.0 + delta)
+                reason, state, _ = _one_trim_step("track", off)
+                assert 0.0 < np.sign(delta) * (abs(state[k]) - 100.0) < 2.0, (k, sign, delta, state[k])
+                assert np.abs(state[4:6]).max() < 0.9  # no tilt on the way (0.84 rad at most)
+                assert reason == want, (k, sign, delta, state[k], reason)
+
+
 def test_crash_and_divergence_flags_are_exclusive() -> None:
     d = Driver(2)
     for i in range(2):
@@ -123,6 +171,23 @@ def test_randomization_draws_each_field_from_its_own_range() -> None:
     p, _ = Randomization(root_dz_m=0.002, root_dx_m=0.001).sample(np.random.default_rng(0), base)
     assert p.root_dz_left_m == p.root_dz_right_m != 0.0 and abs(p.root_dz_right_m) <= 0.002
     assert p.root_dx_left_m == p.root_dx_right_m != base.root_dx_right_m
+    # ... and are added to the base vehicle's own (nominal dx = -5 mm on both wings): with
+    # every *_rel zero the draws are dx, then dz (the documented order).
+    r = np.random.default_rng(0)
+    dx, dz = float(r.uniform(-0.001, 0.001)), float(r.uniform(-0.002, 0.002))
+    assert base.root_dx_right_m == base.root_dx_left_m == -0.005
+    assert p.root_dx_right_m == pytest.approx(base.root_dx_right_m + dx, rel=1e-15)
+    assert p.root_dx_left_m == pytest.approx(base.root_dx_left_m + dx, rel=1e-15)
+    assert p.root_dz_right_m == pytest.approx(base.root_dz_right_m + dz, rel=1e-15)
+    assert p.root_dz_left_m == pytest.approx(base.root_dz_left_m + dz, rel=1e-15)
+    # An asymmetric base: each wing keeps its own base offset plus the common draw.
+    skew = base.replace(
+        root_dx_right_m=-0.004, root_dx_left_m=-0.006, root_dz_right_m=0.001, root_dz_left_m=-0.0015
+    )
+    q, _ = Randomization(root_dz_m=0.002, root_dx_m=0.001).sample(np.random.default_rng(0), skew)
+    got = [q.root_dx_right_m, q.root_dx_left_m, q.root_dz_right_m, q.root_dz_left_m]
+    np.testing.assert_allclose(got, [-0.004 + dx, -0.006 + dx, 0.001 + dz, -0.0015 + dz], rtol=1e-15)
+    assert q.mass_kg == skew.mass_kg and q.inertia_yy_kg_m2 == skew.inertia_yy_kg_m2
 
 
 def test_track_schedule_is_a_waypoint_every_8_s_after_a_1_s_hover() -> None:

@@ -459,8 +459,9 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     res = json.loads(SHIPPED_REPORT.read_text())
     held = res["held_out"]
     k = 4
+    policy = load_policy(SHIPPED)
     lqi = run_scenarios("lqi", held["task"], held["seed"], k, "default")
-    learned = run_scenarios(load_policy(SHIPPED), held["task"], held["seed"], k, "default")
+    learned = run_scenarios(policy, held["task"], held["seed"], k, "default")
     # The vector env seeds env i with seed + i, so the first k draws of the report's
     # 200 are these k. The LQI (all Rust) must match bit for bit on any x86-64 CPU. The
     # learned policy's actions are the same bits in a batch of any size (baselines/actor.py),
@@ -473,6 +474,36 @@ def test_shipped_policy_reproduces_report_headline_on_a_few_draws() -> None:
     np.testing.assert_allclose(learned.rms_position, want_learned, rtol=1e-6, atol=0)
     assert lqi.crashed.tolist() == held["per_draw"]["LQI"]["crashed"][:k]
     assert learned.crashed.tolist() == held["per_draw"]["LQI + residual"]["crashed"][:k]
+    # Draws 0-3 crash under neither policy: also fly draws behind the crash claims, each
+    # alone at its own seed (a draw flies the same bits in a batch of any size; see
+    # test_a_learned_policy_flies_each_draw_the_same_whatever_the_number_of_envs).
+    _assert_draws_reproduce(policy, held, {13: (True, False), 16: (True, False), 18: (True, True)})
+
+
+def _assert_draws_reproduce(
+    policy: LearnedPolicy | EnsemblePolicy, held: dict, draws: dict[int, tuple[bool, bool]]
+) -> None:
+    """Each draw i (LQI crashed?, residual crashed?) as results.json says, flown with n = 1 at
+    seed + i: crash flag, crash time and RMS position as the first draws are compared."""
+    for i, roles in draws.items():
+        flown: tuple[tuple[str, str | LearnedPolicy | EnsemblePolicy, bool], ...] = (
+            ("LQI", "lqi", roles[0]),
+            ("LQI + residual", policy, roles[1]),
+        )
+        for name, pol, crashed in flown:
+            want = held["per_draw"][name]
+            assert want["crashed"][i] is crashed, (i, name, "results.json no longer says this")
+            m = run_scenarios(pol, held["task"], held["seed"] + i, 1, held["randomize"])
+            assert m.crashed.tolist() == [crashed], (i, name)
+            t_want = np.nan if want["crash_time_s"][i] is None else want["crash_time_s"][i]
+            if name == "LQI":  # all Rust: bit for bit
+                np.testing.assert_array_equal(m.crash_time_s, [t_want], err_msg=f"draw {i} {name}")
+                np.testing.assert_array_equal(m.rms_position, [want["rms_position"][i]], err_msg=f"draw {i}")
+            else:
+                np.testing.assert_allclose(m.crash_time_s, [t_want], rtol=1e-6, atol=0, err_msg=f"draw {i}")
+                np.testing.assert_allclose(
+                    m.rms_position, [want["rms_position"][i]], rtol=1e-6, atol=0, err_msg=f"draw {i}"
+                )
 
 
 @pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped policy")
@@ -806,3 +837,15 @@ def test_headline_states_rates_in_percent_and_errors_in_mm() -> None:
         "in 3 draws, and survives where LQI crashes in 21.",
         "- Thesis nominal mission (gentle prefilters): RMS position LQI 11.34 mm, LQI + residual 4.56 mm.",
     ]
+
+
+@pytest.mark.skipif(not SHIPPED.exists(), reason="no shipped policy")
+def test_shipped_policy_mission_validation_as_docs_envs_md_re_measures_it() -> None:
+    """docs/envs.md: re-flown with the current build, the shipped ensemble loses 2 of its
+    validation missions (seed 900000, default randomisation, 60 s) that the LQI flies:
+    draws 3 and 18 (validation.json, written at training time, says 1)."""
+    pol = load_policy(SHIPPED)
+    for i in (3, 18):
+        learned = run_scenarios(pol, "mission", 900_000 + i, 1, "default", duration_s=60.0)
+        lqi = run_scenarios("lqi", "mission", 900_000 + i, 1, "default", duration_s=60.0)
+        assert learned.crashed.tolist() == [True] and lqi.crashed.tolist() == [False], i

@@ -460,6 +460,28 @@ def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
         )
 
 
+# Constructor arguments the script sets itself (`extra` may not repeat them).
+_SET_BY_SCRIPT = frozenset(
+    "policy env learning_rate n_steps batch_size n_epochs gamma gae_lambda clip_range ent_coef "
+    "policy_kwargs tensorboard_log seed device verbose train_freq gradient_steps learning_starts".split()
+)
+
+
+def _check_extra(cfg: TrainConfig, algo: Any) -> None:
+    """`extra` names only constructor arguments of the algorithm that the script leaves free,
+    checked before the run directory exists (SB3 itself would fail after it does)."""
+    import inspect
+
+    free = sorted(
+        set(inspect.signature(algo.__init__).parameters) - _SET_BY_SCRIPT - {"self", "_init_setup_model"}
+    )
+    for key in cfg.extra:
+        if key not in free:
+            raise InvalidConfigError(
+                f"`extra` key {key!r} is not a free {algo.__name__} argument; allowed: {', '.join(free)}"
+            )
+
+
 def train(
     cfg: TrainConfig,
     out_dir: str | Path,
@@ -490,6 +512,7 @@ def train(
 
     out = Path(out_dir)
     _check_run_dir(cfg, out, None if resume is None else Path(resume))
+    _check_extra(cfg, PPO if cfg.algo == "ppo" else SAC)
     torch.set_num_threads(cfg.torch_threads)
     out.mkdir(parents=True, exist_ok=True)
     env_kwargs = {

@@ -526,8 +526,10 @@ fn step_group(
     let mut fly = [false; LANES];
     for _ in 0..cfg.wingbeats_per_step {
         for (i, s) in group.iter_mut().enumerate() {
-            fly[i] =
-                accs[i].termination.is_none() && begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
+            // A step stops at the episode's end: termination or the duration.
+            fly[i] = accs[i].termination.is_none()
+                && !time_up(s.vehicle.time_s(), cfg)
+                && begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
         }
         if !fly[..group.len()].iter().any(|&f| f) {
             break;
@@ -612,6 +614,12 @@ fn end_beat(s: &mut Slot, design: &ControllerDesign, cfg: &EnvConfig, acc: &mut 
     };
 }
 
+/// Whether an episode at time `t_s` has reached its duration (to 1 ns, the
+/// rounding of summed wingbeat periods).
+fn time_up(t_s: f64, cfg: &EnvConfig) -> bool {
+    t_s >= cfg.duration_s - 1e-9
+}
+
 /// The step's reward (beat means, effort, smoothness, crash) and report.
 fn finish_step(s: &mut Slot, a: &[f64; 6], cfg: &EnvConfig, acc: &StepAcc) {
     let w = &cfg.reward;
@@ -642,7 +650,7 @@ fn finish_step(s: &mut Slot, a: &[f64; 6], cfg: &EnvConfig, acc: &StepAcc) {
         reward: terms.iter().sum(),
         reward_terms: terms,
         termination,
-        time_up: t >= cfg.duration_s - 1e-9,
+        time_up: time_up(t, cfg),
         state: *s.vehicle.state(),
         measured: s.measured,
         reference: s.coords.reference,

@@ -165,6 +165,18 @@ fn truth_model_with_thesis_prefilters_is_lost_in_the_climb() {
         let t = r.metrics.lost_at_s.expect("lost");
         assert!((20.5..24.0).contains(&t), "lost at {t}");
     }
+    // The rows of docs/model.md's mission table (update them if these move).
+    for (r, (t_doc, theta_doc)) in results.iter().zip([(21.61, 1.09), (21.70, 1.33)]) {
+        let (t, theta) = (
+            r.metrics.lost_at_s.expect("lost"),
+            r.metrics.max_abs_pitch_rad,
+        );
+        assert!((t - t_doc).abs() <= 0.006, "lost at {t}, table {t_doc}");
+        assert!(
+            (theta - theta_doc).abs() <= 0.006,
+            "max theta {theta}, table {theta_doc}"
+        );
+    }
 }
 
 #[test]
@@ -210,6 +222,12 @@ fn perturbed_design_flies_the_thesis_prefilters_at_eps_0_1_and_0_2_not_0_05() {
     }
     let t = results[2].metrics.lost_at_s.expect("lost at eps 0.05");
     assert!((55.0..65.0).contains(&t), "lost at {t}");
+    // docs/model.md's table row: lost at 60.13 s, max θ 1.91 rad.
+    let theta = results[2].metrics.max_abs_pitch_rad;
+    assert!(
+        (t - 60.13).abs() <= 0.006 && (theta - 1.91).abs() <= 0.006,
+        "{t} s, {theta} rad"
+    );
 }
 
 #[test]
@@ -244,6 +262,10 @@ fn per_wing_timing_holds_the_heading_tighter_than_right_wing_timing() {
     }
     assert!(phi[0] <= 0.01 && phi[1] <= 0.02, "{phi:?}");
     assert!(phi[2] >= 0.04 && phi[3] >= 0.04, "{phi:?}");
+    // docs/model.md's table rows, to 3 %.
+    for (got, doc) in phi.iter().zip([0.0067, 0.0146, 0.0531, 0.0566]) {
+        assert!((got / doc - 1.0).abs() <= 0.03, "{phi:?}");
+    }
     // The other axes are equal to within a few mm.
     for k in 0..3 {
         for c in 0..2 {
@@ -300,8 +322,15 @@ fn mitigations_across_patch_widths_and_each_alone() {
     for r in &results[..6] {
         assert!(r.metrics.lost_at_s.is_none());
     }
-    // Gentle prefilters alone, with the thesis-like instantaneous sample, do not suffice.
-    assert!(results[6].metrics.lost_at_s.is_some());
+    // Gentle prefilters alone, with the thesis-like instantaneous sample, do not suffice:
+    // docs/model.md's table row, lost at 40.85 s with max θ 7.97 rad.
+    let m = &results[6].metrics;
+    let t = m.lost_at_s.expect("lost");
+    assert!(
+        (t - 40.85).abs() <= 0.006 && (m.max_abs_pitch_rad - 7.97).abs() <= 0.006,
+        "{t} s, {} rad",
+        m.max_abs_pitch_rad
+    );
 }
 
 #[test]

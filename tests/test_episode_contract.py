@@ -1,0 +1,150 @@
+"""What the env's docstring promises beyond the Gymnasium checkers: where a step of
+several wingbeats ends, what ``info["lqi_inputs"]`` is, rendering without side
+effects, the vector env's seeds, and options refused before any work is done."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import flapmav_env  # noqa: F401  (registers the ids)
+from flapmav_env import VehicleParams
+from flapmav_env.envs import FlapMAVVectorEnv
+from flapmav_env.errors import InvalidConfigError
+from flapmav_env.policies import LQIPolicy
+
+BEAT_S = 1.0 / VehicleParams.nominal().omega_star_hz()
+
+
+def _fly_until_truncated(env: gym.Env, max_steps: int = 10_000) -> tuple[list[float], dict]:
+    """Step times from the reset's (which has flown one trim wingbeat) to truncation."""
+    _, info = env.reset(seed=0)
+    times = [info["time_s"]]
+    for _ in range(max_steps):
+        _, _, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+        assert not terminated
+        times.append(info["time_s"])
+        if truncated:
+            return times, info
+    raise AssertionError("never truncated")
+
+
+@pytest.mark.parametrize(("beats", "duration_s"), [(10, 0.1), (7, 0.05), (10_000, 0.2)])
+def test_a_step_of_several_wingbeats_stops_at_the_episode_end(beats: int, duration_s: float) -> None:
+    """Truncation comes at the first wingbeat end at or after the duration, not at
+    the end of a step that would run past it (before session 23, 10 000 beats per
+    step and a 1-s episode flew to 41.5 s)."""
+    env = gym.make("FlapMAV-Hover-v0", wingbeats_per_step=beats, duration_s=duration_s)
+    times, _ = _fly_until_truncated(env)
+    # Trim hover: every beat lasts the nominal period (to the controller's ~1e-3).
+    assert duration_s - 1e-9 <= times[-1] < duration_s + 1.01 * BEAT_S
+    assert times[-2] < duration_s
+    # All steps but the last fly the full number of beats.
+    full = np.diff(times[:-1]) / BEAT_S
+    np.testing.assert_allclose(full, beats, rtol=2e-3)
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(6, np.float32))
+
+
+def test_the_vector_env_truncates_at_the_same_wingbeat() -> None:
+    venv = FlapMAVVectorEnv(3, wingbeats_per_step=10, duration_s=0.1)
+    venv.reset(seed=0)
+    single = gym.make("FlapMAV-Hover-v0", wingbeats_per_step=10, duration_s=0.1)
+    single.reset(seed=0)
+    for _ in range(5):
+        _, _, term, trunc, info = venv.step(np.zeros((3, 6), np.float32))
+        _, _, sterm, strunc, sinfo = single.step(np.zeros(6, np.float32))
+        assert info["time_s"][0] == sinfo["time_s"] and trunc[0] == strunc and term[0] == sterm
+        if strunc:
+            break
+    assert strunc and sinfo["time_s"] < 0.1 + 1.01 * BEAT_S
+
+
+def test_lqi_inputs_are_the_next_steps_base() -> None:
+    """With a zero residual, the inputs applied in step n + 1 are exactly step n's
+    ``lqi_inputs`` (the base computed at step n's end), as the docstring says."""
+    env = gym.make("FlapMAV-Hover-v0")
+    _, info = env.reset(seed=3)
+    base = info["lqi_inputs"]
+    for _ in range(30):
+        _, _, terminated, _, info = env.step(np.zeros(6, np.float32))
+        assert not terminated and not info["saturated"]
+        assert np.array_equal(info["inputs"], base)
+        base = info["lqi_inputs"]
+
+
+def test_lqi_policy_warns_when_it_holds_inputs_over_several_wingbeats() -> None:
+    with pytest.warns(UserWarning, match="wingbeats_per_step=5"):
+        LQIPolicy(gym.make("FlapMAV-Hover-v0", control="direct", wingbeats_per_step=5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        LQIPolicy(gym.make("FlapMAV-Hover-v0", control="direct"))
+
+
+def test_render_fps_is_real_time() -> None:
+    """One frame per step: the nominal wingbeat rate over the beats per step."""
+    f_hz = VehicleParams.nominal().omega_star_hz()
+    assert 240.0 < f_hz < 242.5
+    env = gym.make("FlapMAV-Hover-v0", render_mode="rgb_array")
+    assert env.metadata["render_fps"] == round(f_hz)
+    env4 = gym.make("FlapMAV-Hover-v0", render_mode="rgb_array", wingbeats_per_step=4)
+    assert env4.metadata["render_fps"] == round(f_hz / 4)
+    # Per instance: the class's metadata and the first env's are untouched.
+    assert env.metadata["render_fps"] == round(f_hz)
+
+
+def test_rendering_leaves_the_users_matplotlib_backend_alone(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """render(), plot_episode and the thesis figures draw outside pyplot: a user's
+    backend (here svg) and pyplot's figure list are unchanged afterwards."""
+    code = f"""
+import matplotlib, numpy as np, gymnasium as gym, flapmav_env
+from pathlib import Path
+from flapmav_env.render import plot_episode
+from flapmav_env.figures import magnified_pitch
+env = gym.make("FlapMAV-Hover-v0", render_mode="rgb_array")
+env.reset(seed=0)
+_, _, _, _, info = env.step(np.zeros(6, np.float32))
+frame = env.render()
+assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8 and frame.std() > 0
+plot_episode([info, info], {str(tmp_path / "ep.png")!r})
+log = {{"time_s": np.linspace(19.9, 20.1, 50), "state": np.zeros((50, 12))}}
+magnified_pitch(log, Path({str(tmp_path / "pitch.png")!r}), "t")
+import matplotlib.pyplot as plt
+print(matplotlib.get_backend(), len(plt.get_fignums()))
+"""
+    env = {**os.environ, "MPLBACKEND": "svg"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["svg", "0"]
+    assert (tmp_path / "ep.png").stat().st_size > 1000 and (tmp_path / "pitch.png").stat().st_size > 1000
+
+
+def test_vector_env_seeds_are_reported_as_sync_vector_env_reports_them() -> None:
+    ours = FlapMAVVectorEnv(2, duration_s=0.02)
+    sync = gym.make_vec("FlapMAV-Hover-v0", num_envs=2, vectorization_mode="sync", duration_s=0.02)
+    for seed in (5, [7, None], None, [None, 11]):
+        ours.reset(seed=seed)
+        sync.reset(seed=seed)
+        assert ours.np_random_seed == sync.np_random_seed
+    assert ours.np_random_seed == (7, 11)
+    fresh = FlapMAVVectorEnv(2, duration_s=0.02)
+    fresh.reset()
+    assert all(isinstance(s, int) and s >= 0 for s in fresh.np_random_seed)
+
+
+def test_train_refuses_an_unknown_algorithm_argument_before_the_run_directory(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from train.run import TrainConfig, train
+
+    for extra, match in (({"bogus": 1}, "'bogus' is not a free PPO argument"), ({"gamma": 0.9}, "'gamma'")):
+        cfg = TrainConfig(total_timesteps=64, num_envs=2, n_steps=32, batch_size=32, extra=extra)
+        with pytest.raises(InvalidConfigError, match=match) as e:
+            train(cfg, tmp_path / "run", progress=False)
+        assert "use_sde" in str(e.value)  # the allowed names are listed
+        assert not (tmp_path / "run").exists()
