@@ -19,7 +19,7 @@ Frames, units and conventions: ``docs/model.md``.
 
 from __future__ import annotations
 
-from flapmav_env import errors
+from flapmav_env import _core, errors
 from flapmav_env._core import (
     INPUT_NAMES,
     STATE_NAMES,
@@ -28,28 +28,31 @@ from flapmav_env._core import (
     EnvCore,
     VehicleParams,
     __version__,
-    averaging_constants,
-    bessel_integrals,
-    climb_stability,
-    control_effectiveness,
-    control_jacobian,
-    cycle_average,
-    fly_missions,
-    hover_limit_cycle,
-    linear_cdm,
-    lqi_gains,
-    nonlinear_cdm,
-    normal_form,
-    output_selection,
-    thesis_mission_schedule,
-    thesis_output_cases,
-    vehicle_size_bytes,
-    wing_loads,
 )
 from flapmav_env.envs import FlapMAVEnv, FlapMAVVectorEnv, register_envs
 from flapmav_env.errors import FlapMAVError
+from flapmav_env.errors import named_argument_types as _named
 from flapmav_env.policies import LQIPolicy
 from flapmav_env.randomization import Randomization
+
+# The native functions, with a wrong argument type named in a DTypeError.
+averaging_constants = _named(_core.averaging_constants)
+bessel_integrals = _named(_core.bessel_integrals)
+climb_stability = _named(_core.climb_stability)
+control_effectiveness = _named(_core.control_effectiveness)
+control_jacobian = _named(_core.control_jacobian)
+cycle_average = _named(_core.cycle_average)
+fly_missions = _named(_core.fly_missions)
+hover_limit_cycle = _named(_core.hover_limit_cycle)
+linear_cdm = _named(_core.linear_cdm)
+lqi_gains = _named(_core.lqi_gains)
+nonlinear_cdm = _named(_core.nonlinear_cdm)
+normal_form = _named(_core.normal_form)
+output_selection = _named(_core.output_selection)
+thesis_mission_schedule = _named(_core.thesis_mission_schedule)
+thesis_output_cases = _named(_core.thesis_output_cases)
+vehicle_size_bytes = _named(_core.vehicle_size_bytes)
+wing_loads = _named(_core.wing_loads)
 
 register_envs()
 

@@ -10,6 +10,11 @@ raises ``pyo3_runtime.PanicException``: an internal failure surfaces as
 
 from __future__ import annotations
 
+import functools
+import re
+from collections.abc import Callable
+from typing import ParamSpec, TypeVar
+
 __all__ = [
     "DTypeError",
     "FlapMAVError",
@@ -47,3 +52,31 @@ class DTypeError(FlapMAVError, TypeError):
 
 class SimulationError(FlapMAVError, RuntimeError):
     """An internal failure of the simulator (a bug: please report it)."""
+
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+_PROCESSING = re.compile(r"while processing '(\w+)'")
+
+
+def named_argument_types(f: Callable[_P, _R]) -> Callable[_P, _R]:
+    """`f` (a native function) with pyo3's argument-conversion ``TypeError`` re-raised as
+    :class:`DTypeError` naming the argument (pyo3 names it only in the exception's note)."""
+
+    @functools.wraps(f)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        try:
+            return f(*args, **kwargs)
+        except TypeError as e:
+            if isinstance(e, FlapMAVError):
+                raise
+            arg = next(
+                (m.group(1) for n in getattr(e, "__notes__", ()) if (m := _PROCESSING.search(n))), None
+            )
+            if arg is None:
+                raise
+            raise DTypeError(
+                f"`{arg}` of {f.__name__}() has the wrong type: {e} (see help({f.__name__}))"
+            ) from e
+
+    return wrapper

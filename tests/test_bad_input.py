@@ -674,3 +674,23 @@ def test_bad_options_are_refused_before_any_output_or_run_directory(tmp_path, ca
     core = EnvCore(2)
     with pytest.raises(errors.InvalidInputError, match="repeats"):
         core.reset([1, 1], [VehicleParams()] * 2, np.zeros((2, 12)), [[(0.0, [0, 0, 0, 0])]] * 2)
+
+
+def test_native_functions_name_an_argument_of_the_wrong_type() -> None:
+    """pyo3 names a wrongly typed argument only in the exception's note; the package's
+    functions raise DTypeError (a TypeError) naming it (session 23 review)."""
+    import flapmav_env as fe
+
+    p = fe.VehicleParams.nominal()
+    cases = [
+        (lambda: fe.climb_stability(p, [0.1]), "speeds"),  # type: ignore[arg-type]
+        (lambda: fe.climb_stability("abc"), "speeds"),  # type: ignore[arg-type]
+        (lambda: fe.bessel_integrals(object()), "a"),  # type: ignore[arg-type]
+        (lambda: fe.output_selection(p, 5), "outputs"),  # type: ignore[arg-type]
+    ]
+    for call, name in cases:
+        with pytest.raises(fe.errors.DTypeError, match=f"`{name}` of "):
+            call()
+    # A correct call is untouched, and the wrapper keeps the native docstring.
+    assert fe.climb_stability([0.1, 0.2], p) == fe._core.climb_stability([0.1, 0.2], p)
+    assert fe.climb_stability.__doc__ == fe._core.climb_stability.__doc__
