@@ -48,6 +48,8 @@ class LearnedPolicy:
     epsilon: float = 1e-8
     obs_mask: tuple[int, ...] = ()
     """Observation components the policy was trained without (zeroed before normalisation)."""
+    timing: str = "right_wing"
+    """The env timing the policy was trained with (its env must use it)."""
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -77,6 +79,7 @@ class LearnedPolicy:
             clip_obs=clip,
             residual_scale=scale,
             obs_mask=tuple(cfg.get("obs_mask", ())),
+            timing=cfg.get("timing", "right_wing"),
         )
 
     def __post_init__(self) -> None:
@@ -125,9 +128,11 @@ class EnsemblePolicy:
         paths = [m.path for m in self.members]
         if len(set(paths)) != len(paths):
             raise ValueError(f"ensemble {self.path} lists a member twice: {[str(q) for q in paths]}")
-        kinds = {(m.control, m.residual_scale) for m in self.members}
+        kinds = {(m.control, m.residual_scale, m.timing) for m in self.members}
         if len(kinds) != 1:
-            raise ValueError(f"ensemble {self.path}: members differ in control or residual_scale: {kinds}")
+            raise ValueError(
+                f"ensemble {self.path}: members differ in control, residual_scale or timing: {kinds}"
+            )
 
     @property
     def control(self) -> str:
@@ -136,6 +141,10 @@ class EnsemblePolicy:
     @property
     def residual_scale(self) -> tuple[float, ...] | None:
         return self.members[0].residual_scale
+
+    @property
+    def timing(self) -> str:
+        return self.members[0].timing
 
     @classmethod
     def load(cls, path: str | Path) -> EnsemblePolicy:
@@ -205,6 +214,8 @@ def run_scenarios(
     control = "residual" if policy == "lqi" else policy.control  # type: ignore[union-attr]
     if not isinstance(policy, str) and policy.residual_scale is not None and control == "residual":
         env_kwargs.setdefault("residual_scale", policy.residual_scale)
+    if not isinstance(policy, str):
+        env_kwargs.setdefault("timing", policy.timing)
     venv = FlapMAVVectorEnv(num_episodes, task=task, control=control, randomize=randomize, **env_kwargs)
     obs, info = venv.reset(seed=seed)
     n = num_episodes

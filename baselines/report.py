@@ -272,10 +272,18 @@ def build(
     train_cfg = json.loads((Path(policy_dir) / "config.json").read_text())
     res["training_config"] = train_cfg
     task = train_cfg["task"]
+    # The LQI flies the residual policy's env timing (the learned policies their own).
+    lqi_timing = learned.timing
+
+    def fly(pol: Any, *args: Any, **kwargs: Any) -> EpisodeMetrics:
+        if pol == "lqi":
+            kwargs.setdefault("timing", lqi_timing)
+        return run_scenarios(pol, *args, **kwargs)
+
     # (a) held-out draws on the task the policy was trained for.
     held: dict[str, EpisodeMetrics] = {}
     for name, pol in policies.items():
-        held[name] = run_scenarios(
+        held[name] = fly(
             pol,
             task,
             HELD_OUT_SEED,
@@ -303,7 +311,7 @@ def build(
         cases[case] = {}
         hist[case] = {}
         for name, pol in policies.items():
-            m = run_scenarios(
+            m = fly(
                 pol,
                 "mission",
                 0,
@@ -329,7 +337,7 @@ def build(
         for i, m_off in enumerate(dm):
             for j, a_off in enumerate(da):
                 r = replace(base, mass_scale=1.0 + float(m_off), alpha_scale=1.0 + float(a_off))
-                m = run_scenarios(pol, task, 700_000, c.grid_draws, r, duration_s=c.grid_duration_s)
+                m = fly(pol, task, 700_000, c.grid_draws, r, duration_s=c.grid_duration_s)
                 succ[i, j] = 1.0 - m.crashed.mean()
                 err[i, j] = m.rms_position.mean()
         grid["policies"][name] = {"success": succ.tolist(), "rms_position_m": err.tolist()}
@@ -339,9 +347,7 @@ def build(
     for eps in c.eps_values:
         r = replace(PRESETS["default"], eps_range_rad=(eps, eps))
         sweep[f"{eps:g}"] = {
-            name: _summary(
-                run_scenarios(pol, task, 800_000, c.mission_draws, r, duration_s=c.held_out_duration_s), 19
-            )
+            name: _summary(fly(pol, task, 800_000, c.mission_draws, r, duration_s=c.held_out_duration_s), 19)
             for name, pol in policies.items()
         }
     res["eps_sweep"] = sweep

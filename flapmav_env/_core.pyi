@@ -253,6 +253,7 @@ class EnvCore:
         residual_scale: Sequence[float] = ...,
         prefilter: Literal["gentle", "thesis"] = "gentle",
         measurement: Literal["lag_compensated", "beat_mean", "instantaneous"] = "lag_compensated",
+        timing: Literal["right_wing", "per_wing"] = "right_wing",
         y_law: Literal["printed", "lqr"] = "printed",
         design: VehicleParams | None = None,
         fidelity: Literal["blade_element", "averaged"] = "blade_element",

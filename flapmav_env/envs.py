@@ -30,6 +30,7 @@ Control = Literal["direct", "residual"]
 Fidelity = Literal["blade_element", "averaged"]
 Prefilter = Literal["gentle", "thesis"]
 Measurement = Literal["lag_compensated", "beat_mean", "instantaneous"]
+Timing = Literal["right_wing", "per_wing"]
 Integrator = Literal["impulse_rk4", "rk4", "frame_split"]
 
 __all__ = ["OBS_NAMES", "TASKS", "Driver", "FlapMAVEnv", "FlapMAVVectorEnv", "Task"]
@@ -154,6 +155,7 @@ _ENV_KWARGS = (
     "render_mode",
     "prefilter",
     "measurement",
+    "timing",
     "residual_scale",
     "steps_per_beat",
     "integrator",
@@ -176,6 +178,7 @@ class Driver:
         wingbeats_per_step: int = 1,
         prefilter: Prefilter = "gentle",
         measurement: Measurement = "lag_compensated",
+        timing: Timing = "right_wing",
         residual_scale: float | tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005),
         steps_per_beat: int | None = None,
         integrator: Integrator = "impulse_rk4",
@@ -198,6 +201,7 @@ class Driver:
             ("fidelity", fidelity),
             ("prefilter", prefilter),
             ("measurement", measurement),
+            ("timing", timing),
             ("integrator", integrator),
         ):
             if not isinstance(v, str):
@@ -220,6 +224,7 @@ class Driver:
         self.control = control
         self.prefilter = prefilter
         self.measurement = measurement
+        self.timing = timing
         self.wingbeats_per_step = wingbeats_per_step
         self.num_envs = int(num_envs)
         self.design = self.randomization.design_params() if self.randomization.design != "true" else None
@@ -231,6 +236,7 @@ class Driver:
             residual_scale=scale,
             prefilter=prefilter,
             measurement=measurement,
+            timing=timing,
             design=self.design,
             fidelity=fidelity,
             steps_per_beat=steps_per_beat,
@@ -489,7 +495,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``gymnasium.make("FlapMAV-Hover-v0", control="residual", fidelity="blade_element",
     randomize=None, wingbeats_per_step=1, render_mode=None, prefilter="gentle",
-    measurement="lag_compensated", residual_scale=(0.5, 2.0, 0.5, 2.0, 0.005, 0.005), steps_per_beat=None,
+    measurement="lag_compensated", timing="right_wing",
+    residual_scale=(0.5, 2.0, 0.5, 2.0, 0.005, 0.005), steps_per_beat=None,
     integrator="impulse_rk4", reward=None, duration_s=None, num_threads=None)``
 
     - ``control``: ``"residual"`` (default) or ``"direct"``.
@@ -501,6 +508,13 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
       the single envs' dicts into a nested dict of arrays, ``info["draw"]["params"][...]``).
     - ``prefilter``: ``"gentle"`` (default) or ``"thesis"`` (Table 6.1).
     - ``measurement``: ``"lag_compensated"`` (default), ``"beat_mean"``, ``"instantaneous"``.
+    - ``timing``: when the thesis controller (the residual base, and the observation's
+      error coordinates) updates: ``"right_wing"`` (default: once per step's wingbeat, at
+      the right wing's cycle start; the left wing takes the latest inputs at its own) or
+      ``"per_wing"`` (also at the left wing's cycle start inside the beat, as
+      ``flapmav mission``'s default does; the action is held). Per-wing holds the heading
+      about 8× tighter on the mission (``docs/envs.md``); the shipped policies were
+      trained with ``"right_wing"``.
     - ``integrator``: ``"impulse_rk4"`` (default: RK4 on the state minus the exactly
       integrated load impulse, 20 steps/beat), ``"rk4"`` (classic, 80 steps/beat) or
       ``"frame_split"`` (translation and angular momentum in the step-start body frame,

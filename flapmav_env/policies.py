@@ -39,6 +39,13 @@ class LQIPolicy:
             raise ValueError(
                 "LQIPolicy acts on control='direct' envs (in residual mode the base is built in)"
             )
+        if driver.timing != "right_wing":
+            warnings.warn(
+                f"LQIPolicy acts once per step; with timing={driver.timing!r} the env's controller "
+                "also updates inside the step (at the left wing's cycle start), which a direct-mode "
+                "policy cannot follow: use the residual env's zero action for per-wing timing",
+                stacklevel=2,
+            )
         if driver.wingbeats_per_step != 1:
             warnings.warn(
                 f"LQIPolicy in a direct env with wingbeats_per_step={driver.wingbeats_per_step} holds "

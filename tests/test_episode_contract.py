@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -82,6 +83,8 @@ def test_lqi_inputs_are_the_next_steps_base() -> None:
 def test_lqi_policy_warns_when_it_holds_inputs_over_several_wingbeats() -> None:
     with pytest.warns(UserWarning, match="wingbeats_per_step=5"):
         LQIPolicy(gym.make("FlapMAV-Hover-v0", control="direct", wingbeats_per_step=5))
+    with pytest.warns(UserWarning, match="timing='per_wing'"):
+        LQIPolicy(gym.make("FlapMAV-Hover-v0", control="direct", timing="per_wing"))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         LQIPolicy(gym.make("FlapMAV-Hover-v0", control="direct"))
@@ -148,3 +151,68 @@ def test_train_refuses_an_unknown_algorithm_argument_before_the_run_directory(tm
             train(cfg, tmp_path / "run", progress=False)
         assert "use_sde" in str(e.value)  # the allowed names are listed
         assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("timing", ["right_wing", "per_wing"])
+def test_the_envs_lqi_base_flies_the_mission_runner_bit_for_bit(timing: str) -> None:
+    """The Mission env with a zero residual is `flapmav mission`'s flight (same timing,
+    gentle prefilters, lag-compensated measurement): its state at every step end equals
+    the mission runner's at the same controller update, bit for bit, through the heading
+    change (5 s) and the climb (20 s). With per-wing timing the runner also updates at
+    the left wing's cycle starts, which the env does inside its steps."""
+    from flapmav_env.mission import fly_mission
+
+    duration = 25.0
+    log = fly_mission(duration_s=duration, timing=timing)["log"]
+    by_time = {float(t): s for t, s in zip(log["time_s"], log["state"], strict=True)}
+    env = gym.make("FlapMAV-Mission-v0", timing=timing, duration_s=duration)
+    env.reset(seed=0)
+    matched = 0
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+        if info["time_s"] in by_time:
+            assert np.array_equal(info["state"], by_time[info["time_s"]]), info["time_s"]
+            matched += 1
+        if terminated or truncated:
+            break
+    steps = round(duration * VehicleParams.nominal().omega_star_hz())
+    assert matched >= steps - 2
+    # The runner's first update is at the end of the env's reset (its trim wingbeat); with
+    # per-wing timing the others are the left wing's, inside the env's steps.
+    extra = len(log["time_s"]) - matched
+    assert (extra == 1) if timing == "right_wing" else (extra > 1000)
+
+
+def test_training_and_evaluation_carry_the_env_timing(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """`TrainConfig.timing` is checked and reaches the training envs and every validation
+    flight; a learned policy flies the timing it was trained with (old runs: right_wing)."""
+    import baselines.evaluate as ev
+    from train.run import TrainConfig
+
+    with pytest.raises(InvalidConfigError, match="`timing` must be 'right_wing' or 'per_wing'"):
+        TrainConfig(timing="both")
+    assert TrainConfig.from_dict({}).timing == "right_wing"
+    seen: list[str] = []
+
+    class Spy(FlapMAVVectorEnv):
+        def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+            seen.append(kwargs.get("timing", "right_wing"))
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(ev, "FlapMAVVectorEnv", Spy)
+
+    class Zero:  # the attributes run_scenarios reads of a learned policy
+        control, residual_scale, timing, path = "residual", None, "per_wing", Path("zero")
+
+        def act(self, obs: np.ndarray) -> np.ndarray:
+            return np.zeros((len(obs), 6), np.float32)
+
+    ev.run_scenarios(Zero(), "hover", 0, 1, duration_s=0.01)  # type: ignore[arg-type]
+    ev.run_scenarios("lqi", "hover", 0, 1, duration_s=0.01)
+    ev.run_scenarios("lqi", "hover", 0, 1, duration_s=0.01, timing="per_wing")
+    assert seen == ["per_wing", "right_wing", "per_wing"]
+    # Old runs' config.json has no timing: their policies fly right_wing.
+    import dataclasses
+
+    default = {f.name: f.default for f in dataclasses.fields(ev.LearnedPolicy)}["timing"]
+    assert default == "right_wing"

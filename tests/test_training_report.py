@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import types
 from dataclasses import replace
 from pathlib import Path
 
@@ -103,7 +104,7 @@ def test_checkpoint_ensemble_is_the_mean_of_its_members(smoke_run: Path) -> None
     assert m.rms_position.shape == (2,)
     single = EnsemblePolicy(ens_dir, members[:1])
     np.testing.assert_array_equal(single.act(obs), members[0].act(obs))
-    with pytest.raises(ValueError, match="differ in control or residual_scale"):
+    with pytest.raises(ValueError, match="differ in control, residual_scale or timing"):
         EnsemblePolicy(ens_dir, [members[0], replace(members[1], residual_scale=(1.0,) * 6)])
     with pytest.raises(ValueError, match="twice"):
         EnsemblePolicy(ens_dir, [members[0], members[0]])
@@ -783,6 +784,8 @@ def test_robustness_grid_success_is_one_minus_crash_rate(
     def fake_run(
         pol: object, task: str, seed: int, n: int, randomize: Randomization, **kw: object
     ) -> EpisodeMetrics:
+        # The LQI flies the learned policy's env timing (the learned policy its own).
+        assert kw.get("timing") == ("per_wing" if pol == "lqi" else None), (pol, kw)
         if seed != 700_000:  # not the grid
             return _episodes([False] * n, 1e-3)
         i, j = int(randomize.mass_scale > 1), int(randomize.alpha_scale > 1)
@@ -790,7 +793,8 @@ def test_robustness_grid_success_is_one_minus_crash_rate(
         return _episodes([k < crashes for k in range(n)], 1e-3 * (1 + 2 * i + j))
 
     monkeypatch.setattr(rp, "_check_control", lambda *a: None)
-    monkeypatch.setattr(rp, "load_policy", lambda p: "learned")
+    learned = types.SimpleNamespace(timing="per_wing")
+    monkeypatch.setattr(rp, "load_policy", lambda p: learned)
     monkeypatch.setattr(rp, "run_scenarios", fake_run)
     (tmp_path / "config.json").write_text(json.dumps({"task": "hover"}))
     cfg = ReportConfig(grid_points=2, grid_draws=4, held_out_draws=2, mission_draws=1, eps_values=(0.1,))

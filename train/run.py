@@ -38,7 +38,7 @@ _FIXED_ON_RESUME = tuple(
     "n_epochs gamma gae_lambda clip_range ent_coef log_std_init net_arch normalize_obs "
     "normalize_reward eval_episodes eval_seed eval_duration_s mission_eval_episodes "
     "mission_eval_duration_s extra_eval_sets selection mission_envs residual_scale obs_mask "
-    "reward extra".split()
+    "reward extra timing".split()
 )
 
 
@@ -94,6 +94,9 @@ class TrainConfig:
     """How many of the ``num_envs`` training envs fly the randomised Mission task instead of
     ``task`` (0: none), so that the policy also meets the waypoint legs' reference speeds."""
     residual_scale: tuple[float, ...] = (0.5, 2.0, 0.5, 2.0, 0.005, 0.005)
+    timing: str = "right_wing"
+    """When the env's LQI base updates (``flapmav_env`` ``timing=``): ``"right_wing"`` (the
+    shipped policies') or ``"per_wing"``; the validation's LQI flies the same timing."""
     obs_mask: tuple[int, ...] = ()
     """Observation components the policy does not see (set to 0), e.g. the absolute heading
     and body velocities (indices 20, 23, 24, 25) and the reference derivatives (16-19)."""
@@ -127,6 +130,8 @@ class TrainConfig:
             raise InvalidConfigError(
                 f"`mission_eval_duration_s` must be > 0 s, got {self.mission_eval_duration_s}"
             )
+        if self.timing not in ("right_wing", "per_wing"):
+            raise InvalidConfigError(f"`timing` must be 'right_wing' or 'per_wing', got {self.timing!r}")
         if self.selection not in ("score", "no_new_crashes"):
             raise InvalidConfigError(
                 f"`selection` must be 'score' or 'no_new_crashes', got {self.selection!r}"
@@ -520,6 +525,7 @@ def train(
         "randomize": cfg.randomize,
         "residual_scale": cfg.residual_scale,
         "reward": cfg.reward or None,
+        "timing": cfg.timing,
     }
     env: Any = FlapMAVVecEnv(cfg.num_envs - cfg.mission_envs, task=cfg.task, **env_kwargs)
     if cfg.mission_envs:
@@ -635,7 +641,9 @@ def train(
     hover_sets = [(cfg.eval_seed, cfg.eval_episodes), *cfg.extra_eval_sets]
 
     def hover(policy: str | Policy, seed: int, n: int) -> Any:
-        return run_scenarios(policy, cfg.task, seed, n, cfg.randomize, duration_s=cfg.eval_duration_s)
+        return run_scenarios(
+            policy, cfg.task, seed, n, cfg.randomize, duration_s=cfg.eval_duration_s, timing=cfg.timing
+        )
 
     lqi_sets = [hover("lqi", seed, n) for seed, n in hover_sets]
     lqi = lqi_sets[0]
@@ -649,6 +657,7 @@ def train(
             cfg.mission_eval_episodes,
             cfg.randomize,
             duration_s=cfg.mission_eval_duration_s,
+            timing=cfg.timing,
         )
 
     lqi_mission = mission("lqi") if cfg.mission_eval_episodes else None

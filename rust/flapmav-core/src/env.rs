@@ -12,6 +12,7 @@ use std::borrow::{Borrow, BorrowMut};
 use crate::cdm::TRIM_INPUTS;
 use crate::control::{
     ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PrefilterState,
+    Timing,
 };
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult, try_vec};
@@ -171,6 +172,11 @@ pub struct EnvConfig {
     pub wingbeats_per_step: u32,
     /// Measurement the observation and the LQI base use.
     pub measurement: Measurement,
+    /// When the controller updates: once per right-wing cycle (the default; the
+    /// left wing takes the latest inputs at its own cycle start) or also at each
+    /// left-wing cycle start inside it (the mission runner's default, which
+    /// holds the heading tighter; `docs/model.md`). The action is held either way.
+    pub timing: Timing,
     /// Reward weights.
     pub reward: RewardWeights,
     /// Crash bounds.
@@ -190,6 +196,7 @@ impl EnvConfig {
             residual_scale: DEFAULT_RESIDUAL_SCALE,
             wingbeats_per_step: 1,
             measurement: Measurement::LagCompensated,
+            timing: Timing::RightWing,
             reward: RewardWeights::default(),
             limits: TerminationLimits::default(),
             duration_s,
@@ -534,7 +541,12 @@ fn step_group(
         if !fly[..group.len()].iter().any(|&f| f) {
             break;
         }
-        advance_vehicles(group, sim, |i, _| Until::RightCycles(u64::from(fly[i])));
+        match cfg.timing {
+            Timing::RightWing => {
+                advance_vehicles(group, sim, |i, _| Until::RightCycles(u64::from(fly[i])));
+            }
+            Timing::PerWing => fly_beat_per_wing(group, acts, design, sim, cfg, &fly, &mut accs),
+        }
         for (i, s) in group.iter_mut().enumerate() {
             if fly[i] {
                 end_beat(s, design, cfg, &mut accs[i]);
@@ -543,6 +555,51 @@ fn step_group(
     }
     for ((s, a), acc) in group.iter_mut().zip(acts).zip(&accs[..]) {
         finish_step(s, a, cfg, acc);
+    }
+}
+
+/// One right-wing cycle of the slots in `fly` with [`Timing::PerWing`]: the group
+/// flies to the next cycle start of either wing; where it is the left wing's,
+/// the controller updates from the left wing's measurement and the held action
+/// is applied to the new base (as the mission runner's per-wing timing does),
+/// until the right wing's cycle ends.
+fn fly_beat_per_wing(
+    group: &mut [Slot],
+    acts: &[[f64; 6]],
+    design: &ControllerDesign,
+    sim: &SimConfig,
+    cfg: &EnvConfig,
+    fly: &[bool; LANES],
+    accs: &mut [StepAcc; LANES],
+) {
+    let mut open = *fly;
+    // Each pass ends at least one wing cycle of every open slot, so the loop ends
+    // within (faster wing's cycles per right-wing cycle) passes.
+    while open[..group.len()].iter().any(|&o| o) {
+        advance_vehicles(group, sim, |i, _| {
+            if open[i] {
+                Until::NextCycleStart
+            } else {
+                Until::RightCycles(0)
+            }
+        });
+        for (i, s) in group.iter_mut().enumerate() {
+            if !open[i] {
+                continue;
+            }
+            if s.vehicle.divergence().is_some() || s.vehicle.last_wrapped()[0] {
+                open[i] = false; // the beat is over (end_beat takes it)
+                continue;
+            }
+            let t = s.vehicle.time_s();
+            let cmd = s.schedule.command_at(t);
+            let measured =
+                measure(&s.vehicle, Wing::Left, cfg.measurement).unwrap_or(*s.vehicle.state());
+            s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
+            s.measured = measured;
+            s.base = design.allocate(&s.coords);
+            open[i] = begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
+        }
     }
 }
 

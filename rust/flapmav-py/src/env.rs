@@ -15,7 +15,7 @@ use pyo3::types::PyDict;
 use crate::args::{self, command, index_list, usize_in};
 use crate::arrays;
 use crate::errors::{Kind, core_err, error, guarded};
-use crate::mission::{measurement, prefilter, y_law};
+use crate::mission::{measurement, prefilter, timing, y_law};
 use crate::params::PyVehicleParams;
 
 /// Reports as a dict of arrays (one row per env).
@@ -150,7 +150,7 @@ pub struct PyEnvCore {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, reward=None, num_threads=None))]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", timing="right_wing", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, reward=None, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
@@ -160,6 +160,7 @@ impl PyEnvCore {
         residual_scale: Vec<f64>,
         prefilter: &str,
         measurement: &str,
+        timing: &str,
         y_law: &str,
         #[pyo3(from_py_with = args::design_or_none)] design: Option<PyVehicleParams>,
         fidelity: &str,
@@ -210,6 +211,7 @@ impl PyEnvCore {
         }
         cfg.residual_scale = scale;
         cfg.measurement = design.config.measurement;
+        cfg.timing = self::timing(timing)?;
         if !(max_position_error_m.is_finite() && max_position_error_m > 0.0) {
             return Err(error(
                 Kind::InvalidConfig,
