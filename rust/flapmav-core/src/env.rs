@@ -591,13 +591,7 @@ fn fly_beat_per_wing(
                 open[i] = false; // the beat is over (end_beat takes it)
                 continue;
             }
-            let t = s.vehicle.time_s();
-            let cmd = s.schedule.command_at(t);
-            let measured =
-                measure(&s.vehicle, Wing::Left, cfg.measurement).unwrap_or(*s.vehicle.state());
-            s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
-            s.measured = measured;
-            s.base = design.allocate(&s.coords);
+            update_controller(s, Wing::Left, design, cfg);
             open[i] = begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
         }
     }
@@ -632,6 +626,17 @@ fn begin_beat(
     true
 }
 
+/// The thesis controller's update at `wing`'s cycle start: its measurement, the
+/// command now, the error coordinates and the new LQI base.
+fn update_controller(s: &mut Slot, wing: Wing, design: &ControllerDesign, cfg: &EnvConfig) {
+    let t = s.vehicle.time_s();
+    let cmd = s.schedule.command_at(t);
+    let measured = measure(&s.vehicle, wing, cfg.measurement).unwrap_or(*s.vehicle.state());
+    s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
+    s.measured = measured;
+    s.base = design.allocate(&s.coords);
+}
+
 /// After a flown beat: the controller update, the beat's reward terms, termination.
 fn end_beat(s: &mut Slot, design: &ControllerDesign, cfg: &EnvConfig, acc: &mut StepAcc) {
     let w = &cfg.reward;
@@ -640,12 +645,7 @@ fn end_beat(s: &mut Slot, design: &ControllerDesign, cfg: &EnvConfig, acc: &mut 
         acc.termination = Some(Termination::Diverged);
         return;
     }
-    let t = s.vehicle.time_s();
-    let cmd = s.schedule.command_at(t);
-    let measured = measure(&s.vehicle, Wing::Right, cfg.measurement).unwrap_or(*s.vehicle.state());
-    s.coords = design.track(&mut s.ctrl, &measured, &cmd, t);
-    s.measured = measured;
-    s.base = design.allocate(&s.coords);
+    update_controller(s, Wing::Right, design, cfg);
     // Reward terms of this beat on the true state.
     let x = s.vehicle.state();
     let r = s.coords.reference;
