@@ -456,7 +456,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
       ``measured_state``: what the controller measured (``measurement``);
     - ``reference``: the prefilters' [x, y, z, φ] reference; ``command``: the task's
       current step command (the prefilters' input); ``first_command``: the episode's first;
-    - ``inputs``: the six inputs applied in the step's last wingbeat (after clipping);
+    - ``inputs``: the six inputs applied in the step's last wingbeat (after clipping; each
+      wing's as it took them at its last cycle start, so with ``timing="per_wing"`` the
+      left wing's are those of the update inside the beat);
       ``lqi_inputs``: the LQI base computed at the step end from ``measured_state``,
       i.e. the base of the *next* step's first wingbeat (so with a zero residual
       ``inputs`` equals the previous step's ``lqi_inputs``); ``saturated``: whether
@@ -700,7 +702,7 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     @property
     def np_random_seed(self) -> tuple[int, ...]:  # type: ignore[override]  # (as SyncVectorEnv)
-        """The seed of each env's stream, as ``SyncVectorEnv`` reports it: env i of
+        """The seed of each env's stream, as ``SyncVectorEnv`` reports it after a reset: env i of
         ``reset(seed=s)`` has s + i; a list seeds each env; a stream started from
         fresh entropy reports that entropy's seed."""
         return tuple(self.driver.seeds)

@@ -79,4 +79,7 @@ def named_argument_types(f: Callable[_P, _R]) -> Callable[_P, _R]:
                 f"`{arg}` of {f.__name__}() has the wrong type: {e} (see help({f.__name__}))"
             ) from e
 
+    # Pickled by reference to the package's name, not the native module's (whose
+    # attribute of that name is the unwrapped function).
+    wrapper.__module__ = "flapmav_env"
     return wrapper

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import flapmav_env  # noqa: F401  (registers the ids)
+import flapmav_env
 from flapmav_env import VehicleParams
 from flapmav_env.envs import FlapMAVVectorEnv
 from flapmav_env.errors import InvalidConfigError
@@ -100,6 +100,7 @@ def test_render_fps_is_real_time() -> None:
     assert env4.metadata["render_fps"] == round(f_hz / 4)
     # Per instance: the class's metadata and the first env's are untouched.
     assert env.metadata["render_fps"] == round(f_hz)
+    assert flapmav_env.FlapMAVEnv.metadata["render_fps"] == 30
 
 
 def test_rendering_leaves_the_users_matplotlib_backend_alone(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -216,3 +217,81 @@ def test_training_and_evaluation_carry_the_env_timing(monkeypatch) -> None:  # t
 
     default = {f.name: f.default for f in dataclasses.fields(ev.LearnedPolicy)}["timing"]
     assert default == "right_wing"
+
+
+def test_per_wing_inputs_report_what_each_wing_flew() -> None:
+    """With per-wing timing the left wing takes the update inside the beat; the right wing
+    flies the inputs set at the beat start, which are the previous step's ``lqi_inputs``
+    with a zero residual (bit for bit), and ``inputs`` reports those for it."""
+    env = gym.make("FlapMAV-Mission-v0", timing="per_wing", duration_s=8.0)
+    _, info = env.reset(seed=0)
+    base, left_moved = info["lqi_inputs"], 0
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+        assert np.array_equal(info["inputs"][[0, 2, 4]], base[[0, 2, 4]]), info["time_s"]
+        left_moved += not np.array_equal(info["inputs"][[1, 3, 5]], base[[1, 3, 5]])
+        base = info["lqi_inputs"]
+        if terminated or truncated:
+            break
+    assert not terminated and left_moved > 500  # the wings' cycles drift apart after the turn
+
+
+def test_per_wing_vector_env_equals_single_envs_in_lockstep_groups() -> None:
+    """9 envs (a lockstep group of 8 and a single vehicle) with per-wing timing and random
+    actions: each row equals a single env seeded s + i, bit for bit."""
+    n, steps = 9, 40
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, (steps, n, 6)).astype(np.float32)
+    venv = FlapMAVVectorEnv(n, task="track", timing="per_wing", randomize="default", wingbeats_per_step=2)
+    obs_v, _ = venv.reset(seed=40)
+    rows = [venv.step(a) for a in actions]
+    for i in range(n):
+        env = gym.make("FlapMAV-Track-v0", timing="per_wing", randomize="default", wingbeats_per_step=2)
+        obs, _ = env.reset(seed=40 + i)
+        assert np.array_equal(obs, obs_v[i])
+        for k in range(steps):
+            obs, r, term, trunc, info = env.step(actions[k, i])
+            o_v, r_v, term_v, _, info_v = rows[k]
+            assert np.array_equal(obs, o_v[i]) and r == r_v[i], (i, k)
+            assert np.array_equal(info["state"], info_v["state"][i]) and term == term_v[i]
+            if term or trunc:
+                break
+
+
+def test_the_wrapped_native_functions_pickle() -> None:
+    import pickle
+
+    import flapmav_env as fe
+
+    for f in (fe.cycle_average, fe.lqi_gains, fe.climb_stability):
+        assert pickle.loads(pickle.dumps(f)) is f
+
+
+def test_extra_may_set_what_the_script_leaves_free_for_that_algorithm() -> None:
+    from stable_baselines3 import PPO, SAC
+
+    from train.run import TrainConfig, _check_extra
+
+    _check_extra(TrainConfig(algo="sac", extra={"ent_coef": "auto_0.1"}), SAC)  # set only for PPO
+    with pytest.raises(InvalidConfigError, match="'ent_coef' is not a free PPO argument"):
+        _check_extra(TrainConfig(extra={"ent_coef": 0.1}), PPO)
+
+
+def test_resume_refuses_a_timing_an_older_run_did_not_have(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A run's config.json from before `timing` existed flew right_wing: resuming it with
+    per_wing would relabel a right-wing policy."""
+    import json
+
+    from train.run import TrainConfig, _check_run_dir
+
+    old = TrainConfig(normalize_obs=False, normalize_reward=False).to_dict()
+    del old["timing"]
+    (tmp_path / "config.json").write_text(json.dumps(old))
+    ckpt = tmp_path / "checkpoints" / "step_1.zip"
+    ckpt.parent.mkdir()
+    ckpt.write_bytes(b"")
+    same = TrainConfig(normalize_obs=False, normalize_reward=False)
+    _check_run_dir(same, tmp_path, ckpt)  # right_wing, as the old run
+    per_wing = TrainConfig(normalize_obs=False, normalize_reward=False, timing="per_wing")
+    with pytest.raises(InvalidConfigError, match="timing: 'right_wing' -> 'per_wing'"):
+        _check_run_dir(per_wing, tmp_path, ckpt)

@@ -455,9 +455,11 @@ def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
     except (OSError, json.JSONDecodeError):
         return
     now = cfg.to_dict()
-    changed = [k for k in _FIXED_ON_RESUME if k in before and before[k] != now[k]]
+    # Keys an older run's config lacks had their defaults then (e.g. timing).
+    defaults = TrainConfig().to_dict()
+    changed = [k for k in _FIXED_ON_RESUME if before.get(k, defaults[k]) != now[k]]
     if changed:
-        diffs = ", ".join(f"{k}: {before[k]!r} -> {now[k]!r}" for k in changed)
+        diffs = ", ".join(f"{k}: {before.get(k, defaults[k])!r} -> {now[k]!r}" for k in changed)
         raise InvalidConfigError(
             f"--resume: the run's {run_cfg} fixes {diffs}; a resumed run keeps its checkpoint's "
             "options and validation (only total_timesteps and the checkpoint/evaluation cadence "
@@ -465,11 +467,17 @@ def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
         )
 
 
-# Constructor arguments the script sets itself (`extra` may not repeat them).
-_SET_BY_SCRIPT = frozenset(
-    "policy env learning_rate n_steps batch_size n_epochs gamma gae_lambda clip_range ent_coef "
-    "policy_kwargs tensorboard_log seed device verbose train_freq gradient_steps learning_starts".split()
-)
+# Constructor arguments the script sets itself, per algorithm (`extra` may not repeat them).
+_SET_BY_SCRIPT = {
+    "PPO": frozenset(
+        "policy env learning_rate n_steps batch_size n_epochs gamma gae_lambda clip_range ent_coef "
+        "policy_kwargs tensorboard_log seed device verbose".split()
+    ),
+    "SAC": frozenset(
+        "policy env learning_rate batch_size gamma train_freq gradient_steps learning_starts "
+        "policy_kwargs tensorboard_log seed device verbose".split()
+    ),
+}
 
 
 def _check_extra(cfg: TrainConfig, algo: Any) -> None:
@@ -477,9 +485,8 @@ def _check_extra(cfg: TrainConfig, algo: Any) -> None:
     checked before the run directory exists (SB3 itself would fail after it does)."""
     import inspect
 
-    free = sorted(
-        set(inspect.signature(algo.__init__).parameters) - _SET_BY_SCRIPT - {"self", "_init_setup_model"}
-    )
+    taken = _SET_BY_SCRIPT[algo.__name__] | {"self", "_init_setup_model"}
+    free = sorted(set(inspect.signature(algo.__init__).parameters) - taken)
     for key in cfg.extra:
         if key not in free:
             raise InvalidConfigError(

@@ -548,7 +548,8 @@ fn step_group(
             Timing::PerWing => fly_beat_per_wing(group, acts, design, sim, cfg, &fly, &mut accs),
         }
         for (i, s) in group.iter_mut().enumerate() {
-            if fly[i] {
+            // (A slot whose inputs could not be set inside the beat has ended.)
+            if fly[i] && accs[i].termination.is_none() {
                 end_beat(s, design, cfg, &mut accs[i]);
             }
         }
@@ -592,7 +593,13 @@ fn fly_beat_per_wing(
                 continue;
             }
             update_controller(s, Wing::Left, design, cfg);
+            // The right wing keeps the beat's inputs (the next beat's are set
+            // before its cycle ends); the left wing takes these at its cycle start now.
+            let right = accs[i].inputs;
             open[i] = begin_beat(s, &acts[i], design, cfg, &mut accs[i]);
+            for k in [0, 2, 4] {
+                accs[i].inputs[k] = right[k];
+            }
         }
     }
 }
