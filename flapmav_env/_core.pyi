@@ -170,9 +170,15 @@ class Batch:
         """Advance every vehicle by ``num_beats`` cycles of its *right* wing (GIL released).
 
         A vehicle's beat lasts 2π/(ω0(1 + uRW)), so with different phase rates the
-        vehicles' times differ afterwards; :meth:`advance` stops all at one time."""
+        vehicles' times differ afterwards; :meth:`advance` stops all at one time.
+        A long call runs in pieces of ~1e7 vehicle-steps (the same bits as one call)
+        and stops at Ctrl-C with ``KeyboardInterrupt`` between pieces."""
     def advance(self, duration_s: float) -> None:
-        """Advance every vehicle by ``duration_s`` seconds (GIL released)."""
+        """Advance every vehicle by ``duration_s`` seconds (GIL released).
+
+        Like :meth:`step`, a long call runs in pieces (the same bits as one call) and
+        stops at Ctrl-C with ``KeyboardInterrupt``, leaving the vehicles where they
+        stand (each at a right-wing cycle end)."""
     def step_recorded(self, num_beats: int, samples_per_beat: int = 32) -> tuple[_F64, _F64]:
         """:meth:`step`, sampling ``samples_per_beat`` equally spaced right-wing phases per cycle:
         (times (N, M), states (N, M, 12)), M = num_beats·samples_per_beat; NaN where diverged."""
@@ -250,7 +256,7 @@ class EnvCore:
         control: Literal["direct", "residual"] = "residual",
         duration_s: float = 10.0,
         wingbeats_per_step: int = 1,
-        residual_scale: Sequence[float] = ...,
+        residual_scale: float | Sequence[float] = ...,
         prefilter: Literal["gentle", "thesis"] = "gentle",
         measurement: Literal["lag_compensated", "beat_mean", "instantaneous"] = "lag_compensated",
         timing: Literal["right_wing", "per_wing"] = "right_wing",

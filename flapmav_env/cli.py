@@ -80,20 +80,74 @@ def _flight_options(args: argparse.Namespace) -> dict[str, object]:
     }
 
 
+SCHEDULE_HELP = (
+    "JSON file of the commanded waypoints, replacing the thesis mission table: a list of "
+    "[time_s, [x_d, y_d, z_d, phi_d]] points (s; m, m, m with x up; rad), the first at "
+    "time 0 and times increasing, each command held from its time on, e.g. "
+    "[[0, [0, 0, 0, 0]], [2, [0.1, 0, 0, 0]], [6, [0.1, 0.2, 0, 0]]]; the flight still "
+    "lasts --duration"
+)
+
+
+def _load_schedule(path: str) -> list[object]:
+    """`--schedule FILE`: the JSON list of points (their values are checked by the flight)."""
+    try:
+        loaded = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InvalidConfigError(f"--schedule {path!r} is not a readable JSON file: {e}") from None
+    if not isinstance(loaded, list) or not loaded:
+        got = "an empty list" if loaded == [] else f"a {type(loaded).__name__}"
+        raise InvalidConfigError(
+            f"--schedule {path!r} must hold a non-empty list of [time_s, [x_d, y_d, z_d, phi_d]] "
+            f"points, got {got}"
+        )
+    for i, point in enumerate(loaded):
+        ok = (
+            isinstance(point, list)
+            and len(point) == 2
+            and _is_number(point[0])
+            and isinstance(point[1], list)
+            and len(point[1]) == 4
+            and all(_is_number(v) for v in point[1])
+        )
+        if not ok:
+            raise InvalidConfigError(
+                f"--schedule {path!r}: point {i} must be [time_s, [x_d, y_d, z_d, phi_d]] (numbers), "
+                f"got {json.dumps(point)}"
+            )
+    return loaded
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
 def _mission(args: argparse.Namespace) -> int:
+    from flapmav_env.errors import FlapMAVError
     from flapmav_env.mission import fly_missions, format_table, jsonable, summary
 
     cases = ["nominal", "perturbed"] if args.case == "both" else [args.case]
     opts = _flight_options(args)
+    if args.schedule is not None:
+        opts["schedule"] = _load_schedule(args.schedule)
     t0 = time.perf_counter()
-    results = fly_missions([{**opts, "case": c, "record": False} for c in cases])
+    try:
+        results = fly_missions([{**opts, "case": c, "record": False} for c in cases])
+    except FlapMAVError as e:
+        # The schedule's own checks (first point at 0, increasing times, ranges): name
+        # the file rather than the flight list the CLI built.
+        message = str(e).split(": ", 1)[-1] if str(e).startswith("flights[") else str(e)
+        if args.schedule is None or "schedule" not in message:
+            raise
+        raise InvalidConfigError(f"--schedule {args.schedule!r}: {message}") from None
     elapsed = time.perf_counter() - t0
     if args.json:
         out = {c: summary(r) for c, r in zip(cases, results, strict=True)}
         print(json.dumps(jsonable(out), indent=2, allow_nan=False))
         return 0
+    what = "thesis mission" if args.schedule is None else f"schedule {args.schedule}"
     print(
-        f"thesis mission, {args.duration:g} s: fidelity={args.fidelity}, eps={args.eps:g}, "
+        f"{what}, {args.duration:g} s: fidelity={args.fidelity}, eps={args.eps:g}, "
         f"prefilter={args.prefilter}, measurement={args.measurement}, "
         f"timing={args.timing}, y_law={args.y_law}"
     )
@@ -116,24 +170,26 @@ def _mission(args: argparse.Namespace) -> int:
     return 0
 
 
-def _writable_dir(out: str) -> None:
+def writable_dir(out: str | Path) -> None:
     """Create the output directory `out`, or say clearly why it cannot be."""
     try:
         Path(out).mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise InvalidConfigError(
-            f"--out {out!r}: cannot create the output directory ({e.strerror})"
+            f"--out {str(out)!r}: cannot create the output directory ({e.strerror})"
         ) from None
     if not os.access(out, os.W_OK):
-        raise InvalidConfigError(f"--out {out!r}: the output directory is not writable")
+        raise InvalidConfigError(f"--out {str(out)!r}: the output directory is not writable")
 
 
 def _figures(args: argparse.Namespace) -> int:
-    from flapmav_env.figures import thesis_figures
+    from flapmav_env.figures import fly_figure_flights, write_figures
 
     opts = _flight_options(args)
-    _writable_dir(args.out)
-    for path in thesis_figures(args.out, **opts):
+    # Flown first: options the flights refuse leave no --out directory behind.
+    nominal, perturbed = fly_figure_flights(**opts)
+    writable_dir(args.out)
+    for path in write_figures(args.out, nominal, perturbed, **opts):
         print(path)
     return 0
 
@@ -224,7 +280,7 @@ def _train(args: argparse.Namespace) -> int:
         if v is not None:
             overrides[key] = v
     cfg = TrainConfig.from_dict(overrides)
-    _writable_dir(args.out)
+    # (train() makes --out itself, once the algorithm and the envs have accepted the config.)
     what = f"{cfg.algo} ({cfg.control}, {cfg.task} task, randomisation {cfg.randomize}, {cfg.num_envs} envs)"
     if args.resume is None:
         print(f"training {what} for {cfg.total_timesteps:,} steps -> {args.out}")
@@ -294,6 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
     mission = sub.add_parser("mission", help="fly the chapter-7 mission with the thesis LQI controller")
     mission.add_argument("--case", choices=["nominal", "perturbed", "both"], default="both")
+    mission.add_argument("--schedule", metavar="FILE", help=SCHEDULE_HELP)
     _add_flight_options(mission)
     mission.add_argument("--json", action="store_true", help="machine-readable output")
     mission.set_defaults(func=_mission)

@@ -219,7 +219,11 @@ class Driver:
                 raise DTypeError(
                     f"`duration_s` must be a real number of seconds, got {type(duration_s).__name__} {duration_s!r}"
                 )
-            self.task = Task(self.task.name, float(duration_s), self.task.start_offsets)
+            try:
+                seconds = float(duration_s)
+            except OverflowError:  # an int beyond the float range
+                seconds = float("inf")
+            self.task = Task(self.task.name, seconds, self.task.start_offsets)
         self.randomization = resolve(randomize)
         self.control = control
         self.prefilter = prefilter
@@ -227,9 +231,12 @@ class Driver:
         self.timing = timing
         self.wingbeats_per_step = wingbeats_per_step
         self.num_envs = int(num_envs)
+        if self.randomization.design == "true" and self.num_envs > 1:
+            raise InvalidConfigError("randomization `design='true'` needs one env per design (num_envs=1)")
+        # With design "true" the controller is designed anew on each episode's drawn
+        # vehicle (at reset); until then on the nominal one.
         self.design = self.randomization.design_params() if self.randomization.design != "true" else None
-        self.core = EnvCore(
-            self.num_envs,
+        self._core_options: dict[str, Any] = dict(
             control=control,
             duration_s=self.task.duration_s,
             wingbeats_per_step=wingbeats_per_step,
@@ -237,7 +244,6 @@ class Driver:
             prefilter=prefilter,
             measurement=measurement,
             timing=timing,
-            design=self.design,
             fidelity=fidelity,
             steps_per_beat=steps_per_beat,
             integrator=integrator,
@@ -245,8 +251,7 @@ class Driver:
             reward=reward,
             num_threads=num_threads,
         )
-        if self.randomization.design == "true" and self.num_envs > 1:
-            raise InvalidConfigError("randomization `design='true'` needs one env per design (num_envs=1)")
+        self.core = EnvCore(self.num_envs, design=self.design, **self._core_options)
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         # Each stream's seed (Gymnasium's `np_random_seed`): -1 until seeded.
         self.seeds: list[int] = [-1] * self.num_envs
@@ -274,6 +279,9 @@ class Driver:
             schedules.append(sched)
             self.draws[i] = {"params": p.to_dict(), "initial_offset": offset.copy()}
             self.first_commands[i] = sched[0][1]
+        if self.randomization.design == "true" and indices:
+            # One env (checked at construction): its controller is designed on this draw.
+            self.core = EnvCore(self.num_envs, design=params[0], **self._core_options)
         rep = self.core.reset(list(indices), params, np.asarray(x0s, dtype=np.float64), schedules)
         return rep
 
@@ -444,7 +452,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
 
     - ``tracking`` = exp(−(|p − p_ref| / 0.01 m)²) ∈ (0, 1]
     - ``heading`` = 0.2·exp(−((φ − φ_ref) / 0.05 rad)²)
-    - ``attitude`` = −0.1·(θ² + ψ²) / (0.1 rad)²
+    - ``attitude`` = −0.1·(θ² + ψ²) / (0.1 rad)², each angle counted up to the tilt
+      limit (1 rad), which only a terminating beat exceeds; so a step's reward is at
+      least −30.1 with the default weights
     - ``effort`` = −0.02·mean(a²), ``smoothness`` = −0.02·mean((a − a_prev)²)
     - ``crash`` = −10 on termination
 

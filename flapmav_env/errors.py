@@ -61,13 +61,14 @@ _PROCESSING = re.compile(r"while processing '(\w+)'")
 
 def named_argument_types(f: Callable[_P, _R]) -> Callable[_P, _R]:
     """`f` (a native function) with pyo3's argument-conversion ``TypeError`` re-raised as
-    :class:`DTypeError` naming the argument (pyo3 names it only in the exception's note)."""
+    :class:`DTypeError` naming the argument (pyo3 names it only in the exception's note),
+    and its ``OverflowError`` (an int too large for a float) as :class:`InvalidInputError`."""
 
     @functools.wraps(f)
     def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         try:
             return f(*args, **kwargs)
-        except TypeError as e:
+        except (TypeError, OverflowError) as e:
             if isinstance(e, FlapMAVError):
                 raise
             arg = next(
@@ -75,6 +76,9 @@ def named_argument_types(f: Callable[_P, _R]) -> Callable[_P, _R]:
             )
             if arg is None:
                 raise
+            if isinstance(e, OverflowError):
+                # An int beyond the float range (10**400) for a float argument.
+                raise InvalidInputError(f"`{arg}` of {f.__name__}() is out of range: {e}") from e
             raise DTypeError(
                 f"`{arg}` of {f.__name__}() has the wrong type: {e} (see help({f.__name__}))"
             ) from e

@@ -19,6 +19,9 @@ from typing import Any
 import numpy as np
 
 from flapmav_env._core import ControllerBank
+from flapmav_env.errors import DTypeError, InvalidConfigError, InvalidInputError, ShapeError
+
+_INFO_KEYS = ("episode_start", "first_command", "measured_state", "command", "time_s")
 
 
 class LQIPolicy:
@@ -30,14 +33,15 @@ class LQIPolicy:
     def __init__(self, env: Any) -> None:
         driver = getattr(env, "driver", None) or getattr(getattr(env, "unwrapped", None), "driver", None)
         if driver is None:
-            raise TypeError(
-                "LQIPolicy needs a FlapMAV env: a single env, the native vector env "
+            raise DTypeError(
+                f"`env` must be a FlapMAV env, got {type(env).__name__}: a single env, the native vector env "
                 "(gym.make_vec(..., vectorization_mode='vector_entry_point')) or "
                 "flapmav_env.sb3.FlapMAVVecEnv; Gymnasium's sync/async vector envs hide it"
             )
         if driver.control != "direct":
-            raise ValueError(
-                "LQIPolicy acts on control='direct' envs (in residual mode the base is built in)"
+            raise InvalidConfigError(
+                f"`env` must have control='direct' for LQIPolicy, got control={driver.control!r} "
+                "(in residual mode the thesis controller is the env's base: use the zero action)"
             )
         if driver.timing != "right_wing":
             warnings.warn(
@@ -61,30 +65,66 @@ class LQIPolicy:
         center, half = driver.core.direct_map
         self.center, self.half = center, half
 
-    def _rows(self, info: dict[str, Any], key: str, width: int) -> np.ndarray:
-        return np.asarray(info[key], dtype=np.float64).reshape(self.num_envs, width)
+    def _rows(self, info: dict[str, Any], key: str, width: int | None) -> np.ndarray:
+        """`info[key]` as float64 rows (N, width), or (N,) for width None; one env's
+        unbatched value ((width,) or a scalar) is accepted when N = 1."""
+        if key not in info:
+            raise InvalidInputError(
+                f"`info` has no key {key!r}: LQIPolicy needs the env's info (keys {', '.join(_INFO_KEYS)})"
+            )
+        try:
+            a = np.asarray(info[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise DTypeError(f"`info[{key!r}]` must be numeric, got {type(info[key]).__name__}") from None
+        n = self.num_envs
+        shape = (n,) if width is None else (n, width)
+        if a.shape != shape and not (n == 1 and a.shape == shape[1:]):
+            want = f"{shape}" + (f" or {shape[1:]}" if n == 1 else "")
+            raise ShapeError(f"`info[{key!r}]` must have shape {want}, got {a.shape}")
+        return a.reshape(shape)
 
     def _merged(self, infos: Sequence[dict[str, Any]]) -> dict[str, Any]:
         """SB3's per-env infos as one dict of rows (a finished env's row is the new episode's)."""
         if len(infos) != self.num_envs:
-            raise ValueError(f"expected {self.num_envs} infos, got {len(infos)}")
-        rows = [d.get("reset_info", d) for d in infos]
-        keys = ("episode_start", "first_command", "measured_state", "command", "time_s")
-        return {k: np.array([r[k] for r in rows]) for k in keys}
+            # (tests/test_envs.py matches this message exactly.)
+            raise ShapeError(f"expected {self.num_envs} infos, got {len(infos)}")
+        rows = []
+        for i, d in enumerate(infos):
+            if not isinstance(d, dict):
+                raise DTypeError(f"`info[{i}]` must be a dict (the env's info), got {type(d).__name__}")
+            d = d.get("reset_info", d)
+            missing = [k for k in _INFO_KEYS if k not in d]
+            if missing:
+                raise InvalidInputError(
+                    f"`info[{i}]` has no key {missing[0]!r}: LQIPolicy needs the env's info "
+                    f"(keys {', '.join(_INFO_KEYS)})"
+                )
+            rows.append(d)
+        merged = {}
+        for k in _INFO_KEYS:
+            try:
+                merged[k] = np.array([r[k] for r in rows])
+            except ValueError:  # ragged rows
+                raise ShapeError(f"`info[i][{k!r}]` must have the same shape in every env") from None
+        return merged
 
     def inputs(self, info: dict[str, Any] | Sequence[dict[str, Any]]) -> np.ndarray:
         """Physical inputs (N, 6) of the thesis controller for this info."""
+        if isinstance(info, str | bytes) or not isinstance(info, dict | Sequence):
+            raise DTypeError(
+                f"`info` must be the env's info dict (or the SB3 adapter's list of them), "
+                f"got {type(info).__name__}"
+            )
         if not isinstance(info, dict):
             info = self._merged(info)
-        start = np.asarray(info["episode_start"], dtype=bool).reshape(self.num_envs)
+        start = self._rows(info, "episode_start", None).astype(bool)
         first = self._rows(info, "first_command", 4)
+        measured = self._rows(info, "measured_state", 12)
+        command = self._rows(info, "command", 4)
+        times = self._rows(info, "time_s", None)
         for i in np.flatnonzero(start):
             self.bank.reset(int(i), [float(v) for v in first[i]])
-        return self.bank.act(
-            self._rows(info, "measured_state", 12),
-            self._rows(info, "command", 4),
-            np.asarray(info["time_s"], dtype=np.float64).reshape(self.num_envs),
-        )
+        return self.bank.act(measured, command, times)
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any] | Sequence[dict[str, Any]]) -> np.ndarray:
         """Direct-mode action (float64, in [-1, 1]) for the current step."""

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
+from flapmav_env._core import VehicleParams
 from flapmav_env.envs import _OBS_BOUND, Driver, FlapMAVEnv, _check_kwargs, _spaces
 from flapmav_env.errors import DTypeError, InvalidConfigError, ShapeError
 
@@ -71,9 +72,19 @@ def _check_no_options(options: list[dict[str, Any]], offset: int = 0) -> None:
             )
 
 
-# Per-env attributes of the adapter's envs; every other attribute belongs to the one
-# native driver that all envs share.
-_ENV_ATTRS = {"render_mode": None, "spec": None, "metadata": FlapMAVEnv.metadata}
+# Per-env attributes of the adapter's envs (get_attr answers them per env, set_attr
+# refuses them); every other attribute belongs to the one native driver that all
+# envs share.
+_ENV_ATTRS = frozenset(
+    {"render_mode", "spec", "metadata", "observation_space", "action_space", "np_random_seed"}
+)
+
+
+def _no_pending_step() -> RuntimeError:
+    return RuntimeError(
+        "step_wait() has no pending actions: call step_async(actions) first, or step(actions), "
+        "which does both (a step_async whose actions were refused leaves none pending)"
+    )
 
 
 class FlapMAVVecEnv(VecEnv):
@@ -98,6 +109,8 @@ class FlapMAVVecEnv(VecEnv):
         self._driver_fixed = (
             frozenset(vars(self.driver)) | frozenset(dir(type(self.driver))) | frozenset(options)
         )
+        # Each env's own space objects, as DummyVecEnv's envs have (get_attr).
+        self._env_spaces = [_spaces() for _ in range(num_envs)]
         self._actions: np.ndarray | None = None
         self._closed = False
         self._episode_returns = np.zeros(num_envs)
@@ -144,7 +157,7 @@ class FlapMAVVecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
-            raise RuntimeError("step_async must be called before step_wait")
+            raise _no_pending_step()
         # Taken before stepping: rejected actions are not retried by the next call.
         actions, self._actions = self._actions, None
         rep = self.driver.step(actions)
@@ -179,12 +192,36 @@ class FlapMAVVecEnv(VecEnv):
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         return _index_list(indices, self.num_envs)
 
+    def _metadata(self) -> dict[str, Any]:
+        """A fresh copy of the envs' metadata: no render modes (the adapter does not
+        render) and FlapMAVEnv's frame rate, one frame per step."""
+        beats = int(self.driver.wingbeats_per_step)
+        fps = max(1, round(VehicleParams.nominal().omega_star_hz() / beats))
+        return {**FlapMAVEnv.metadata, "render_modes": [], "render_fps": fps}
+
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         idx = self._indices(indices)
         if attr_name == "np_random":
             return [self.driver.rngs[i] for i in idx]
-        if attr_name in _ENV_ATTRS:
-            return [_ENV_ATTRS[attr_name] for _ in idx]
+        if attr_name == "metadata":
+            return [self._metadata() for _ in idx]  # each its own copy: callers may edit it
+        if attr_name in ("action_space", "observation_space"):
+            k = 0 if attr_name == "action_space" else 1
+            return [self._env_spaces[i][k] for i in idx]
+        if attr_name == "np_random_seed":
+            return [self.driver.seeds[i] for i in idx]
+        if attr_name in _ENV_ATTRS:  # render_mode, spec
+            return [None for _ in idx]
+        # The driver's methods (seed, reset, step, ...) take its own arguments, not an
+        # env's: handing them out as env attributes would mislead.
+        member = getattr(type(self.driver), attr_name, None)
+        if callable(member) or not hasattr(self.driver, attr_name):
+            hint = (
+                "Gymnasium 1.x envs have none either; seed with VecEnv.seed()"
+                if attr_name == "seed"
+                else "they are rows of one native driver, `.driver`"
+            )
+            raise AttributeError(f"the envs of FlapMAVVecEnv have no attribute `{attr_name}` ({hint})")
         value = getattr(self.driver, attr_name)
         return [value for _ in idx]
 
@@ -194,6 +231,8 @@ class FlapMAVVecEnv(VecEnv):
         if attr_name == "np_random":
             for i in idx:
                 self.driver.rngs[i] = value  # each env's own stream, as get_attr reads it
+                # (As Gymnasium's env: a generator set directly has no known seed.)
+                self.driver.seeds[i] = -1
         elif idx:
             setattr(self.driver, attr_name, value)
 
@@ -241,8 +280,19 @@ class ConcatVecEnv(VecEnv):
     FlapMAVVecEnv."""
 
     def __init__(self, parts: Sequence[FlapMAVVecEnv]) -> None:
+        if isinstance(parts, str | bytes) or not isinstance(parts, Sequence):
+            raise DTypeError(f"`parts` must be a list of FlapMAVVecEnv, got {type(parts).__name__}")
         if not parts:
-            raise ValueError("ConcatVecEnv needs at least one part")
+            raise InvalidConfigError("`parts` must hold at least one FlapMAVVecEnv, got an empty list")
+        for k, p in enumerate(parts):
+            if not isinstance(p, FlapMAVVecEnv):
+                raise DTypeError(f"`parts[{k}]` must be a FlapMAVVecEnv, got {type(p).__name__}")
+            # One VecEnv twice would be stepped twice per step (its second actions win).
+            first = next(j for j, q in enumerate(parts) if q is p)
+            if first != k:
+                raise InvalidConfigError(
+                    f"`parts[{k}]` is `parts[{first}]` again; each part must be its own VecEnv"
+                )
         self.parts = list(parts)
         self._bounds = np.cumsum([0] + [p.num_envs for p in self.parts])
         self.render_mode = None
@@ -266,10 +316,17 @@ class ConcatVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = _actions(actions, self.num_envs)
+        # Every part checked first: no part takes actions if another would refuse them.
+        for p in self.parts:
+            p._check_open()
+            if not hasattr(p, "_seeded"):
+                raise gym.error.ResetNeeded("call reset() before step()")
         for k, p in enumerate(self.parts):
             p.step_async(actions[self._bounds[k] : self._bounds[k + 1]])
 
     def step_wait(self) -> VecEnvStepReturn:
+        if any(p._actions is None for p in self.parts):
+            raise _no_pending_step()
         out = [p.step_wait() for p in self.parts]
         obs = np.concatenate([o[0] for o in out])
         reward = np.concatenate([o[1] for o in out])

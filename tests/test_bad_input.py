@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import flapmav_env  # noqa: F401  (registers the ids)
+import flapmav_env
 from flapmav_env import (
     Batch,
     ControllerBank,
@@ -521,7 +521,7 @@ def test_public_fly_missions_names_the_flight() -> None:
             fly_missions(flights)  # type: ignore[arg-type]
     with pytest.raises(errors.InvalidConfigError, match=r"^flights\[1\]: `case`"):
         fly_missions([{"fidelity": "averaged"}, {"case": "windy"}])
-    with pytest.raises(errors.InvalidConfigError, match=r"^`case`: must be 'nominal' or 'perturbed'"):
+    with pytest.raises(errors.InvalidConfigError, match=r"^`case` must be 'nominal' or 'perturbed'"):
         fly_mission(case="windy")  # one flight: no list index
     from flapmav_env import _core
 
@@ -694,3 +694,182 @@ def test_native_functions_name_an_argument_of_the_wrong_type() -> None:
     # A correct call is untouched, and the wrapper keeps the native docstring.
     assert fe.climb_stability([0.1, 0.2], p) == fe._core.climb_stability([0.1, 0.2], p)
     assert fe.climb_stability.__doc__ == fe._core.climb_stability.__doc__
+
+
+def test_class_options_of_the_wrong_type_name_the_argument() -> None:
+    """The native classes' str and float options raise DTypeError naming the
+    argument and its choices (PyO3's own conversion named it only in a note);
+    huge ints a range error; a number for `residual_scale` is 6 equal scales."""
+    p = VehicleParams.nominal()
+    cases = [
+        (
+            lambda: Batch(p, integrator=None),
+            "`integrator` must be a str, 'impulse_rk4', 'rk4' or 'frame_split'",
+        ),
+        (lambda: Batch(p, stroke_rule=1), "`stroke_rule` must be a str"),
+        (lambda: Batch(p, fidelity=3.0), "`fidelity` must be a str"),
+        (lambda: Batch(p).advance("1"), "`duration_s` must be a real number"),
+        (lambda: Batch(p).advance(True), "`duration_s` must be a real number"),
+        (lambda: EnvCore(1, control=None), "`control` must be a str, 'direct' or 'residual'"),
+        (lambda: EnvCore(1, timing=None), "`timing` must be a str"),
+        (lambda: EnvCore(1, measurement=1), "`measurement` must be a str"),
+        (lambda: EnvCore(1, duration_s="1"), "`duration_s` must be a real number"),
+        (lambda: EnvCore(1, max_position_error_m="1"), "`max_position_error_m` must be a real number"),
+        (lambda: EnvCore(1, residual_scale="ab"), r"`residual_scale\[0\]` must be a real number"),
+        (lambda: EnvCore(1, reward={1: 1.0}), "`reward` keys must be str"),
+        (lambda: EnvCore(1, reward=[("a", 1.0)]), "`reward` must be a dict"),
+        (
+            lambda: EnvCore(1, reward={"effort_weight": "1"}),
+            r"`reward\[\"effort_weight\"\]` must be a real number",
+        ),
+        (lambda: ControllerBank(1, prefilter=None), "`prefilter` must be a str, 'thesis' or 'gentle'"),
+        (lambda: wing_loads(p, None, 0.1, 0.5, 0.5, 0.0, 1500.0), "`wing` must be a str"),
+    ]
+    for call, message in cases:
+        with pytest.raises(errors.DTypeError, match=message):
+            call()
+    with pytest.raises(
+        errors.InvalidConfigError,
+        match="`integrator` must be 'impulse_rk4', 'rk4' or 'frame_split', got \"x\"",
+    ):
+        Batch(p, integrator="x")
+    with pytest.raises(errors.InvalidConfigError, match="`duration_s` is out of range"):
+        Batch(p).advance(10**400)
+    with pytest.raises(errors.InvalidInputError, match="`a1` of wing_loads\\(\\) is out of range"):
+        wing_loads(p, "right", 0.1, 10**400, 0.5, 0.0, 1500.0)
+    with pytest.raises(errors.InvalidConfigError, match="duration_s"):
+        gym.make("FlapMAV-Hover-v0", duration_s=10**400)
+    # One number is six equal scales, as the Python env's `residual_scale` allows.
+    one, six = EnvCore(1, residual_scale=0.5), EnvCore(1, residual_scale=[0.5] * 6)
+    x0 = hover_limit_cycle(p)[None, :]
+    sched = [[(0.0, [0.0, 0.0, 0.0, 0.0])]]
+    for e in (one, six):
+        e.reset([0], [p], x0, sched)
+        e.step(np.full((1, 6), 0.7))
+    np.testing.assert_array_equal(one.reports()["state"], six.reports()["state"])
+
+
+def test_env_core_reset_checks_every_row_before_any_slot_moves() -> None:
+    p = VehicleParams.nominal()
+    e = EnvCore(2)
+    x0 = np.tile(hover_limit_cycle(p), (2, 1))
+    sched = [[(0.0, [0.0, 0.0, 0.0, 0.0])]] * 2
+    e.reset([0, 1], [p, p], x0, sched)
+    for _ in range(5):
+        e.step(np.zeros((2, 6)))
+    before = e.reports()
+    bad = x0.copy()
+    bad[1, 0] = np.nan
+    with pytest.raises(errors.InvalidInputError, match="state"):
+        e.reset([0, 1], [p, p], bad, sched)
+    after = e.reports()
+    np.testing.assert_array_equal(after["time_s"], before["time_s"])
+    np.testing.assert_array_equal(after["state"], before["state"])
+
+
+def test_controller_bank_refuses_states_and_commands_beyond_the_simulator_ranges() -> None:
+    """A measured 1.7e308 once pinned the controller at its input limits for good;
+    states are limited to 1e9 and commands to a schedule's ranges, as elsewhere."""
+    bank = ControllerBank(1)
+    bank.reset(0, [0.0, 0.0, 0.0, 0.0])
+    x = hover_limit_cycle(VehicleParams.nominal())[None, :]
+    good = bank.act(x, np.zeros((1, 4)), np.array([0.0]))
+    with pytest.raises(errors.InvalidInputError, match=r"measured.*1e9"):
+        bank.act(np.full((1, 12), 1.7e308), np.zeros((1, 4)), np.array([0.0041]))
+    with pytest.raises(errors.InvalidInputError, match=r"commands.*1\.5 rad"):
+        bank.act(x, np.array([[0.0, 0.0, 0.0, 5.0]]), np.array([0.0041]))
+    with pytest.raises(errors.InvalidInputError, match=r"first_command.*1e6 m"):
+        bank.reset(0, [1e300, 0.0, 0.0, 0.0])
+    # The refused calls changed nothing: the same update as a fresh bank's.
+    fresh = ControllerBank(1)
+    fresh.reset(0, [0.0, 0.0, 0.0, 0.0])
+    fresh.act(x, np.zeros((1, 4)), np.array([0.0]))
+    np.testing.assert_array_equal(
+        bank.act(x, np.zeros((1, 4)), np.array([0.0041])), fresh.act(x, np.zeros((1, 4)), np.array([0.0041]))
+    )
+    assert np.isfinite(good).all()
+
+
+def test_a_design_without_normal_form_is_refused_where_a_controller_is_built() -> None:
+    no_drag = VehicleParams(cd_scale=1e-300)
+    for call in (
+        lambda: EnvCore(1, design=no_drag),
+        lambda: ControllerBank(1, design=no_drag),
+    ):
+        with pytest.raises(errors.InvalidConfigError, match="`design`: these parameters give no normal form"):
+            call()
+    with pytest.raises(errors.InvalidConfigError, match="`params`: these parameters give no normal form"):
+        flapmav_env.lqi_gains(no_drag)
+    with pytest.raises(errors.FlapMAVError, match="no normal form"):
+        flapmav_env.fly_missions([{"design": no_drag, "duration_s": 0.01}])
+
+
+def test_ctrl_c_interrupts_a_long_batch_step_and_advance() -> None:
+    """A call of hours (65 536 steps per beat for 1e6 beats) stops at Ctrl-C with
+    KeyboardInterrupt within a piece (~1e7 vehicle-steps) instead of running on."""
+    code = (
+        "import sys, time, flapmav_env as f\n"
+        "p = f.VehicleParams()\n"
+        "b = f.Batch(p, integrator='rk4', steps_per_beat=65536)\n"
+        "print('ready', flush=True)\n"
+        "t = time.perf_counter()\n"
+        "try:\n"
+        "    b.step(1_000_000) if sys.argv[1] == 'step' else b.advance(1e4)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted after', b.time_s[0], 's of flight', flush=True)\n"
+    )
+    import signal
+    import time
+
+    for how in ("step", "advance"):
+        proc = subprocess.Popen(
+            [sys.executable, "-c", code, how], stdout=subprocess.PIPE, text=True, env={**os.environ}
+        )
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise AssertionError(f"{how}: Ctrl-C did not stop the call") from None
+        assert "interrupted after" in out, (how, out)
+        flown = float(out.split()[2])
+        assert 0.0 < flown < 1e3, (how, out)
+
+
+def test_a_pitch_through_the_singularity_is_gimbal_lock_in_a_lockstep_batch_too() -> None:
+    """θ = 1.4075 rad, q = 400 rad/s, r = 40 rad/s crosses θ = π/2 within the first
+    interval and winds φ, ψ round (the wrong attitude `tests/truth_model.rs` explains):
+    in a batch of 9 (a lockstep group and one more) that vehicle is flagged
+    `gimbal_lock` with its state before the crossing, and the others fly as they do
+    alone. A pure pitch-over (no r) flies on through θ = π/2."""
+    p = VehicleParams.nominal()
+    x0 = np.tile(hover_limit_cycle(p), (9, 1))
+    x0[4] = 0.0
+    x0[4, 4], x0[4, 10], x0[4, 11] = 1.4075, 400.0, 40.0
+    b = Batch(p, num_vehicles=9)
+    b.reset(x0)
+    b.set_inputs(np.tile(TRIM, (9, 1)))
+    b.step(2)
+    assert b.divergence_reasons == [None] * 4 + ["gimbal_lock"] + [None] * 4
+    np.testing.assert_array_equal(b.states[4], x0[4])
+    alone = Batch(p)
+    alone.reset(x0[:1])
+    alone.set_inputs(TRIM)
+    alone.step(2)
+    np.testing.assert_array_equal(b.states[0], alone.states[0])
+    # The frame split integrates the rotation and flies through.
+    f = Batch(p, integrator="frame_split")
+    f.reset(x0[4:5])
+    f.set_inputs(TRIM)
+    f.step(1)
+    assert not f.diverged[0] and np.isfinite(f.states).all()
+    pure = np.zeros((1, 12))
+    pure[0, 4], pure[0, 10] = 1.4, 400.0
+    b1 = Batch(p)
+    b1.reset(pure)
+    b1.set_inputs(TRIM)
+    b1.step(1)
+    assert not b1.diverged[0] and b1.states[0, 4] > np.pi / 2

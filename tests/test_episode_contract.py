@@ -295,3 +295,62 @@ def test_resume_refuses_a_timing_an_older_run_did_not_have(tmp_path) -> None:  #
     per_wing = TrainConfig(normalize_obs=False, normalize_reward=False, timing="per_wing")
     with pytest.raises(InvalidConfigError, match="timing: 'right_wing' -> 'per_wing'"):
         _check_run_dir(per_wing, tmp_path, ckpt)
+
+
+def test_crash_step_rewards_are_bounded_and_a_pitch_through_the_singularity_is_diverged() -> None:
+    """Random residuals on randomised vehicles: every crash step's reward is at least
+    the docstring's −30.1 (the pitch and yaw terms count up to the tilt limit). A
+    review found −4e9 there: a pitch driven through θ = π/2 within one wingbeat
+    left Euler angles of hundreds of radians, reported as a plain tilt."""
+    env = FlapMAVVectorEnv(64, task="hover", randomize="default")
+    env.reset(seed=164)
+    rng = np.random.default_rng(164)
+    worst, crashes = 0.0, 0
+    for _ in range(60):
+        a = np.clip(rng.normal(0.0, 1.0, (64, 6)), -1, 1).astype(np.float32)
+        _, r, term, _, info = env.step(a)
+        worst = min(worst, float(r.min()))
+        crashes += int(term.sum())
+        # A reported pitch never lies past the singularity it cannot be integrated through.
+        assert np.abs(info["state"][:, 4]).max() < np.pi / 2
+    assert crashes >= 20, crashes
+    assert worst >= -30.1, worst
+    env.close()
+    # The reviewer's episode: seed 164, default randomisation, N(0, 1) actions.
+    single = gym.make("FlapMAV-Hover-v0", randomize="default")
+    single.reset(seed=164)
+    rng = np.random.default_rng(164)
+    for _ in range(27):
+        _, r, term, _, info = single.step(np.clip(rng.normal(0, 1, 6), -1, 1).astype(np.float32))
+        if term:
+            break
+    assert term and info["diverged"] and info["termination_reason"] == "diverged", info["termination_reason"]
+    assert -30.1 <= r < -9.0 and abs(info["state"][4]) < np.pi / 2
+
+
+def test_design_true_designs_the_controller_on_each_drawn_vehicle() -> None:
+    """`Randomization(design="true")` was accepted and ignored (the controller was
+    designed on the nominal vehicle): its carrier is now the drawn vehicle's ω*."""
+    from flapmav_env import Randomization
+
+    heavy = Randomization(mass_scale=1.3, design="true")
+    nominal_design = Randomization(mass_scale=1.3, design="nominal")
+    env_true = gym.make("FlapMAV-Hover-v0", randomize=heavy)
+    env_nom = gym.make("FlapMAV-Hover-v0", randomize=nominal_design)
+    _, i_true = env_true.reset(seed=3)
+    _, i_nom = env_nom.reset(seed=3)
+    drawn = VehicleParams(**i_true["draw"]["params"])
+    core_true = env_true.unwrapped.driver.core
+    assert core_true.carrier_rad_s == pytest.approx(drawn.omega_star_rad_s(), rel=1e-12)
+    assert env_nom.unwrapped.driver.core.carrier_rad_s == pytest.approx(
+        VehicleParams.nominal().omega_star_rad_s(), rel=1e-12
+    )
+    assert drawn.omega_star_rad_s() / VehicleParams.nominal().omega_star_rad_s() > 1.1
+    # Designed on the true vehicle, the base holds hover at its own trim (phase
+    # rates near 0); the nominal design's integrators make up the missing lift.
+    for _ in range(200):
+        _, _, t1, _, i_true = env_true.step(np.zeros(6, np.float32))
+        _, _, t2, _, i_nom = env_nom.step(np.zeros(6, np.float32))
+    assert not (t1 or t2)
+    assert abs(i_true["lqi_inputs"][0]) < 0.01
+    assert i_nom["lqi_inputs"][0] > 0.03, i_nom["lqi_inputs"]

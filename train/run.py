@@ -232,6 +232,10 @@ class TrainConfig:
             v = getattr(self, name)
             if not (isinstance(v, dict) and all(isinstance(k, str) for k in v)):
                 raise InvalidConfigError(f"`{name}` must be an object of named options, got {v!r}")
+        for key, w in self.reward.items():
+            # (Names and ranges are the env's to check; train() builds it before the run directory.)
+            if not real(w):
+                raise InvalidConfigError(f"`reward[{key!r}]` must be a finite number, got {w!r}")
         m = self.mission_envs
         if not (isinstance(m, int) and not isinstance(m, bool) and 0 <= m < self.num_envs):
             raise InvalidConfigError(
@@ -494,6 +498,13 @@ def _check_extra(cfg: TrainConfig, algo: Any) -> None:
             )
 
 
+def make_run_dir(out: Path) -> None:
+    """Create the run directory `out`, or say clearly why it cannot be."""
+    from flapmav_env.cli import writable_dir
+
+    writable_dir(out)
+
+
 def train(
     cfg: TrainConfig,
     out_dir: str | Path,
@@ -526,7 +537,9 @@ def train(
     _check_run_dir(cfg, out, None if resume is None else Path(resume))
     _check_extra(cfg, PPO if cfg.algo == "ppo" else SAC)
     torch.set_num_threads(cfg.torch_threads)
-    out.mkdir(parents=True, exist_ok=True)
+    # The run directory is made only once everything that can refuse the config has
+    # (the envs check the reward weights, SB3 the `extra` values): a refused config
+    # leaves no directory behind.
     env_kwargs = {
         "control": cfg.control,
         "randomize": cfg.randomize,
@@ -619,22 +632,13 @@ def train(
             f"`ensemble_steps` {list(cfg.ensemble_steps)} must lie in ({start}, {end}], the steps "
             "this run saves checkpoints in (a resumed run saves only its own)"
         )
-    # (Written only now: a config refused above must not leave a "run" in `out`.)
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    # SB3 resets the envs when learning starts, and a VecNormalize in training mode
-    # folds that reset into its statistics: the resumed run's first validation uses
-    # the checkpoint's statistics as saved, so it repeats the checkpoint's own row.
-    resume_stats = _obs_stats(venv) if resume is not None and hasattr(venv, "obs_rms") else None
-    ckpt_dir = out / "checkpoints"
-    ckpt_dir.mkdir(exist_ok=True)
     eval_csv = out / "eval.csv"
     checked = cfg.selection == "no_new_crashes"
     columns = eval_columns(cfg)
     best_so_far = np.inf
-    if not eval_csv.exists():
-        eval_csv.write_text(",".join(columns) + "\n")
-    else:
-        # Resuming into a run: same validation, and the kept model stays unless beaten.
+    if eval_csv.exists():
+        # Resuming into a run: same validation, and the kept model stays unless beaten
+        # (checked before config.json is rewritten).
         lines = eval_csv.read_text().splitlines()
         if lines[0].split(",") != columns:
             raise InvalidConfigError(
@@ -645,6 +649,17 @@ def train(
         for line in lines[1:]:
             values = dict(zip(columns, map(float, line.split(",")), strict=True))
             best_so_far = min(best_so_far, selection_score(cfg, values))
+    # (Made and written only now: a config refused above must not leave a "run" in `out`.)
+    make_run_dir(out)
+    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    # SB3 resets the envs when learning starts, and a VecNormalize in training mode
+    # folds that reset into its statistics: the resumed run's first validation uses
+    # the checkpoint's statistics as saved, so it repeats the checkpoint's own row.
+    resume_stats = _obs_stats(venv) if resume is not None and hasattr(venv, "obs_rms") else None
+    ckpt_dir = out / "checkpoints"
+    ckpt_dir.mkdir(exist_ok=True)
+    if not eval_csv.exists():
+        eval_csv.write_text(",".join(columns) + "\n")
     hover_sets = [(cfg.eval_seed, cfg.eval_episodes), *cfg.extra_eval_sets]
 
     def hover(policy: str | Policy, seed: int, n: int) -> Any:

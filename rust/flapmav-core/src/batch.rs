@@ -157,17 +157,56 @@ impl Batch {
     /// of up to [`crate::lockstep::LANES`] (each a lockstep group where the
     /// integrator allows).
     fn advance_all<U: Fn(&Vehicle) -> Until + Sync + Send>(&mut self, until: U) {
+        self.advance_each(|_, v| until(v));
+    }
+
+    /// As [`Batch::advance_all`], `until(i, vehicle)` with the vehicle's index.
+    fn advance_each<U: Fn(usize, &Vehicle) -> Until + Sync + Send>(&mut self, until: U) {
         let cfg = self.cfg;
         let vehicles = &mut self.vehicles;
         // A few vehicles' work is not worth waking a pool for (same arithmetic).
         if vehicles.len() < MIN_GROUP {
-            advance_vehicles(vehicles, &cfg, |_, v| until(v));
+            advance_vehicles(vehicles, &cfg, until);
             return;
         }
         let size = task_size(vehicles.len());
-        self.workers.for_each_chunk(vehicles, size, |_, group| {
-            advance_vehicles(group, &cfg, |_, v| until(v));
+        self.workers.for_each_chunk(vehicles, size, |k, group| {
+            advance_vehicles(group, &cfg, |i, v| until(k * size + i, v));
         });
+    }
+
+    /// One piece of an advance to per-vehicle end times `t_end_s` (s): a vehicle
+    /// more than `cycles` + 1 right-wing cycles from its end time flies `cycles`
+    /// of them, the others fly to their end time. Returns true once every
+    /// vehicle has been sent to its end time, i.e. the advance is complete.
+    /// Pieces repeated until then give bit for bit the flight of one
+    /// `Until::Time` advance, since a piece ends at a right-wing cycle end, which
+    /// that flight passes as an interval end too (tested). Lets a caller check
+    /// for interrupts between pieces of a long advance.
+    pub fn advance_time_piece(&mut self, t_end_s: &[f64], cycles: u64) -> CoreResult<bool> {
+        if t_end_s.len() != self.vehicles.len() {
+            return Err(CoreError::config(
+                "t_end_s",
+                format!(
+                    "expected {} end times (one per vehicle), got {}",
+                    self.vehicles.len(),
+                    t_end_s.len()
+                ),
+            ));
+        }
+        let far = |i: usize, v: &Vehicle| {
+            v.divergence().is_none()
+                && t_end_s[i] - v.time_s() > v.right_cycles_time_bound_s(cycles)
+        };
+        let done = !self.vehicles.iter().enumerate().any(|(i, v)| far(i, v));
+        self.advance_each(|i, v| {
+            if far(i, v) {
+                Until::RightCycles(cycles)
+            } else {
+                Until::Time(t_end_s[i])
+            }
+        });
+        Ok(done)
     }
 
     /// Advance every vehicle by `k` cycles of its right wing.
@@ -177,14 +216,27 @@ impl Batch {
 
     /// Advance every vehicle by `duration_s` seconds of flight.
     pub fn advance_time(&mut self, duration_s: f64) -> CoreResult<()> {
+        let t_end = self.end_times(duration_s)?;
+        self.advance_each(|i, _| Until::Time(t_end[i]));
+        Ok(())
+    }
+
+    /// Each vehicle's time (s) after an advance by `duration_s` seconds.
+    pub fn end_times(&self, duration_s: f64) -> CoreResult<Vec<f64>> {
         if !(duration_s.is_finite() && (0.0..=crate::sim::MAX_FLIGHT_S).contains(&duration_s)) {
             return Err(CoreError::config(
                 "duration_s",
-                format!("must be finite and in [0, 1e4] s, got {duration_s}"),
+                format!(
+                    "must be finite and in [0, 1e4] s, got {}",
+                    crate::error::show(duration_s)
+                ),
             ));
         }
-        self.advance_all(|v| Until::Time(v.time_s() + duration_s));
-        Ok(())
+        Ok(self
+            .vehicles
+            .iter()
+            .map(|v| v.time_s() + duration_s)
+            .collect())
     }
 
     /// Advance every vehicle by `k` right-wing cycles, sampling the state at

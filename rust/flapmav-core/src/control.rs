@@ -121,7 +121,10 @@ impl InputLimits {
         if !(self.phase_rate_max > 0.0 && self.phase_rate_max < 1.0) {
             return Err(CoreError::config(
                 "phase_rate_max",
-                format!("must be in (0, 1), got {}", self.phase_rate_max),
+                format!(
+                    "must be in (0, 1), got {}",
+                    crate::error::show(self.phase_rate_max)
+                ),
             ));
         }
         if !(0.0 <= self.amplitude_min
@@ -282,9 +285,11 @@ impl ControllerDesign {
         config.limits.validate()?;
         let w_gain = gain_model.omega_star_rad_s();
         let nf_gain = normal_form(gain_model, w_gain);
+        nf_gain.check("gain_model")?;
         let gains = LqiGains::design(gain_model.gravity_m_s2, nf_gain.b5)?;
         let carrier = design.omega_star_rad_s();
         let nf = normal_form(design, carrier);
+        nf.check("design")?;
         let g1_pinv = std::array::from_fn(|i| std::array::from_fn(|j| nf.g1_pinv[(i, j)]));
         let g2 = std::array::from_fn(|i| std::array::from_fn(|j| nf.g2[(i, j)]));
         Ok(Self {

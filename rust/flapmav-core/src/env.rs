@@ -17,7 +17,7 @@ use crate::control::{
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult, try_vec};
 use crate::lockstep::{LANES, advance_vehicles, task_size};
-use crate::mission::{Schedule, measure};
+use crate::mission::{COMMAND_MAX, Schedule, measure};
 use crate::params::VehicleParams;
 use crate::sim::{SimConfig, Until, Vehicle};
 use crate::wingbeat::Wing;
@@ -226,7 +226,10 @@ impl EnvConfig {
         {
             return Err(CoreError::config(
                 "duration_s",
-                format!("must be finite and in (0, 1e4] s, got {}", self.duration_s),
+                format!(
+                    "must be finite and in (0, 1e4] s, got {}",
+                    crate::error::show(self.duration_s)
+                ),
             ));
         }
         Ok(())
@@ -662,9 +665,13 @@ fn end_beat(s: &mut Slot, design: &ControllerDesign, cfg: &EnvConfig, acc: &mut 
     let terms = &mut acc.terms;
     terms[0] += (-(e_pos / w.position_scale_m).powi(2)).exp();
     terms[1] += w.heading_weight * (-(e_phi / w.heading_scale_rad).powi(2)).exp();
-    terms[2] -= w.attitude_weight * (x[4] * x[4] + x[5] * x[5])
-        / (w.attitude_scale_rad * w.attitude_scale_rad);
+    // Each angle counts up to the tilt limit only: beyond it the beat ends the
+    // episode, and a tumble's angles would otherwise make one step's reward
+    // unbounded (the crash penalty is what prices it).
     let lim = &cfg.limits;
+    let tilt2 = lim.max_tilt_rad * lim.max_tilt_rad;
+    terms[2] -= w.attitude_weight * ((x[4] * x[4]).min(tilt2) + (x[5] * x[5]).min(tilt2))
+        / (w.attitude_scale_rad * w.attitude_scale_rad);
     acc.termination = if !x.iter().all(|v| v.is_finite()) {
         Some(Termination::Diverged)
     } else if e_pos > lim.max_position_error_m {
@@ -726,6 +733,26 @@ fn finish_step(s: &mut Slot, a: &[f64; 6], cfg: &EnvConfig, acc: &StepAcc) {
     };
 }
 
+/// A command [x_d, y_d, z_d, φ_d] within a schedule's ranges ([`Schedule::new`]).
+fn check_command(field: &str, i: usize, c: &[f64; 4]) -> CoreResult<()> {
+    let bad = |value: f64, allowed: &'static str| CoreError::InvalidInput {
+        field: field.to_string(),
+        vehicle: i,
+        value,
+        allowed,
+    };
+    if let Some(&v) = c[..3]
+        .iter()
+        .find(|v| !crate::sim::within(**v, COMMAND_MAX))
+    {
+        return Err(bad(v, "finite, |x_d|, |y_d|, |z_d| <= 1e6 m"));
+    }
+    if !crate::sim::within(c[3], 1.5) {
+        return Err(bad(c[3], "finite, |phi_d| <= 1.5 rad"));
+    }
+    Ok(())
+}
+
 /// N independent thesis controllers (prefilters, integrators) for use as a
 /// policy outside the env: fed with the same measurement, command and time as
 /// the env's residual base, they compute bit-identical inputs.
@@ -757,14 +784,7 @@ impl ControllerBank {
     /// Restart controller `i` at rest at the first command of its episode.
     pub fn reset(&mut self, i: usize, first_command: &[f64; 4]) -> CoreResult<()> {
         let n = self.states.len();
-        if let Some(&v) = first_command.iter().find(|v| !v.is_finite()) {
-            return Err(CoreError::InvalidInput {
-                field: "first_command".to_string(),
-                vehicle: i,
-                value: v,
-                allowed: "finite values",
-            });
-        }
+        check_command("first_command", i, first_command)?;
         let st = self.states.get_mut(i).ok_or_else(|| {
             CoreError::config("index", format!("index {i} out of range [0, {n})"))
         })?;
@@ -799,19 +819,28 @@ impl ControllerBank {
             }
         }
         for (i, ((x, c), t)) in measured.iter().zip(commands).zip(times).enumerate() {
-            for (field, values) in [
-                ("measured", &x[..]),
-                ("commands", &c[..]),
-                ("times", std::slice::from_ref(t)),
-            ] {
-                if let Some(&v) = values.iter().find(|v| !v.is_finite()) {
-                    return Err(CoreError::InvalidInput {
-                        field: field.to_string(),
-                        vehicle: i,
-                        value: v,
-                        allowed: "finite values",
-                    });
-                }
+            // The simulator's own ranges: a state beyond them (or a NaN) would enter
+            // the prefilter and integrator states and pin that controller's inputs
+            // at their limits until its next reset.
+            if let Some(&v) = x
+                .iter()
+                .find(|v| !crate::sim::within(**v, crate::sim::STATE_MAX))
+            {
+                return Err(CoreError::InvalidInput {
+                    field: "measured".to_string(),
+                    vehicle: i,
+                    value: v,
+                    allowed: "finite, |value| <= 1e9 (m, rad, m/s, rad/s)",
+                });
+            }
+            check_command("commands", i, c)?;
+            if !t.is_finite() {
+                return Err(CoreError::InvalidInput {
+                    field: "times".to_string(),
+                    vehicle: i,
+                    value: *t,
+                    allowed: "finite values",
+                });
             }
             // The prefilters integrate across the gap in <= 10 ms steps: a gap that
             // runs backwards, or one of years, is a caller's mistake, not a wait.

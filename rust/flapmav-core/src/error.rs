@@ -49,7 +49,7 @@ pub enum CoreError {
 
 /// A rejected value for a message: plain when short, in exponent form when it
 /// would print many digits (1e300 instead of 301 of them).
-pub(crate) fn show(v: f64) -> String {
+pub fn show(v: f64) -> String {
     if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
         format!("{v:e}")
     } else {

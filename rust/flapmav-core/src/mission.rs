@@ -217,7 +217,10 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
     {
         return Err(CoreError::config(
             "duration_s",
-            format!("must be finite and in (0, 1e4] s, got {}", spec.duration_s),
+            format!(
+                "must be finite and in (0, 1e4] s, got {}",
+                crate::error::show(spec.duration_s)
+            ),
         ));
     }
     let x0 = match spec.initial_state {

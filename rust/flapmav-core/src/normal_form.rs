@@ -4,6 +4,7 @@ use nalgebra::{Matrix2, SMatrix};
 
 use crate::cdm::{Matrix12, Matrix12x6, linear_cdm};
 use crate::dynamics::STATE_NAMES;
+use crate::error::{CoreError, CoreResult};
 use crate::params::VehicleParams;
 
 /// Relative degrees, decoupling matrix and internal dynamics of four outputs
@@ -157,6 +158,31 @@ pub fn normal_form(p: &VehicleParams, carrier_rad_s: f64) -> NormalForm {
         b5_b3_pinv,
         a_zero,
         zero_eigenvalues,
+    }
+}
+
+impl NormalForm {
+    /// Whether the normal form exists: parameters valid one by one can still leave
+    /// G1 (Eq. 6.10) without rank 4 (no drag at all: `cd_scale` = 1e-300), or its
+    /// pseudo-inverse can overflow. `what` names the model in the error.
+    pub fn check(&self, what: &str) -> CoreResult<()> {
+        let finite = self
+            .g1_pinv
+            .iter()
+            .chain(&self.products)
+            .all(|v| v.is_finite())
+            && self.b5_b3_pinv.is_finite();
+        if finite && self.g1_pinv.amax() > 0.0 {
+            return Ok(());
+        }
+        Err(CoreError::config(
+            what,
+            format!(
+                "these parameters give no normal form: G1 (Eq. 6.10) is singular or its \
+                 pseudo-inverse overflows (B5 B3+ = {}); check the lift and drag scales",
+                crate::error::show(self.b5_b3_pinv)
+            ),
+        ))
     }
 }
 

@@ -116,7 +116,9 @@ pub enum Divergence {
     /// A state component grew beyond ±[`STATE_MAX`] (a runaway that would
     /// overflow next).
     Runaway,
-    /// |cos θ| fell below 1e-6: the Euler-angle kinematics (Eq. 5.3) are singular.
+    /// The pitch reached the Euler-angle singularity of Eq. 5.3: |cos θ| < 1e-6
+    /// at an interval end, or cos θ changed sign inside an interval while φ or ψ
+    /// turned by more than [`CROSSING_TURN_MAX_RAD`] (docs/model.md, "Frames").
     GimbalLock,
 }
 
@@ -401,6 +403,15 @@ impl Vehicle {
         Ok(())
     }
 
+    /// An upper bound (s) on the time the right wing takes to complete `k` more
+    /// cycles: the rest of its current cycle and `k` cycles at the slower of its
+    /// active and pending phase rates.
+    pub fn right_cycles_time_bound_s(&self, k: u64) -> f64 {
+        let ws = &self.wings[0];
+        let pending_s = TAU / (self.carrier_rad_s * (1.0 + ws.pending.u));
+        ws.period_s.max(pending_s) * (k as f64 + 1.0)
+    }
+
     /// Overwrite the flight state (time and wing phases unchanged).
     pub fn set_state(&mut self, state: State) -> CoreResult<()> {
         check_state(0, &state)?;
@@ -583,6 +594,7 @@ impl Vehicle {
             dt,
             hits_end,
             n,
+            frame_split: cfg.integrator == Integrator::FrameSplit,
         })
     }
 
@@ -622,7 +634,15 @@ impl Vehicle {
     ) -> bool {
         // A diverged vehicle keeps its state from before the interval, so the
         // test comes first (no copy of the old state to restore).
-        let why = diverged(&x_end);
+        // The frame split integrates the rotation itself and reads the angles back
+        // on the continuing branch; the others integrate the Euler angles (Eq. 5.3),
+        // which a crossing of the singularity can leave meaningless.
+        let cos_start = if iv.frame_split {
+            sc_end[1].1
+        } else {
+            self.attitude_sc[1].1
+        };
+        let why = diverged(&x_end, &self.state, cos_start, sc_end[1].1);
         if why.is_none() {
             self.state = x_end;
             self.attitude_sc = sc_end;
@@ -992,6 +1012,8 @@ pub(crate) struct Interval {
     hits_end: bool,
     /// Steps.
     pub(crate) n: u32,
+    /// Whether the frame split integrates it (the rotation, not the Euler angles).
+    frame_split: bool,
 }
 
 impl Interval {
@@ -1281,30 +1303,45 @@ fn hermite(x0: &State, f0: &State, x1: &State, f1: &State, h: f64, s: f64) -> St
     std::array::from_fn(|j| h00 * x0[j] + h10 * h * f0[j] + h01 * x1[j] + h11 * h * f1[j])
 }
 
+/// Whether the interval from `x0` (pitch cosine `cos_start`) to `x` (`cos_end`) diverged.
 #[inline(always)]
-fn diverged(x: &State) -> Option<Divergence> {
+fn diverged(x: &State, x0: &State, cos_start: f64, cos_end: f64) -> Option<Divergence> {
     // The common case first, branch-free (one vector compare for all twelve
-    // components; NaN fails it too): every component in range and |θ| < 1.5.
+    // components; NaN fails it too): every component in range, |θ| < 1.5 and
+    // no change of sign of cos θ.
     let in_range = x.iter().fold(true, |ok, &v| ok & within(v, STATE_MAX));
-    if in_range && x[4].abs() < 1.5 {
+    if in_range & (x[4].abs() < 1.5) & (cos_start * cos_end > 0.0) {
         None
     } else {
-        diverged_why(x)
+        diverged_why(x, x0, cos_start, cos_end)
     }
 }
+
+/// Largest turn (rad) of φ or ψ in an interval that crosses θ = π/2 + kπ. A
+/// crossing carries the attitude onto the continuing branch θ > π/2 with φ, ψ
+/// nearly unchanged; one that also wound φ and ψ round (a step near the
+/// singularity, where φ̇, ψ̇ ∝ 1/cos θ) has counted the flip twice: a wrong
+/// attitude, [`Divergence::GimbalLock`].
+pub const CROSSING_TURN_MAX_RAD: f64 = 0.5;
 
 /// Why `x` counts as diverged, if it does ([`diverged`] outside its fast path).
 #[cold]
 #[inline(never)]
-fn diverged_why(x: &State) -> Option<Divergence> {
+fn diverged_why(x: &State, x0: &State, cos_start: f64, cos_end: f64) -> Option<Divergence> {
+    let crossed = (cos_start * cos_end).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater);
     if x.iter().any(|&v| !within(v, STATE_MAX)) {
         Some(if x.iter().all(|v| v.is_finite()) {
             Divergence::Runaway
         } else {
             Divergence::NonFinite
         })
-    } else if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
-        // (|θ| < 1.5 has |cos θ| > 0.07: the library cosine only near the singularity.)
+    } else if x[4].cos().abs() < 1e-6
+        || (crossed
+            && ((x[3] - x0[3]).abs() > CROSSING_TURN_MAX_RAD
+                || (x[5] - x0[5]).abs() > CROSSING_TURN_MAX_RAD))
+    {
+        // At the singularity, or across it with φ, ψ wound round as well (see
+        // CROSSING_TURN_MAX_RAD): the angles are not the attitude any more.
         Some(Divergence::GimbalLock)
     } else {
         None

@@ -222,12 +222,14 @@ fn perturbed_design_flies_the_thesis_prefilters_at_eps_0_1_and_0_2_not_0_05() {
     }
     let t = results[2].metrics.lost_at_s.expect("lost at eps 0.05");
     assert!((55.0..65.0).contains(&t), "lost at {t}");
-    // docs/model.md's table row: lost at 60.13 s, max θ 1.91 rad.
+    // docs/model.md's table row: lost at 60.13 s, the pitch driven through the Euler
+    // singularity (gimbal lock) from max θ 0.58 rad.
     let theta = results[2].metrics.max_abs_pitch_rad;
     assert!(
-        (t - 60.13).abs() <= 0.006 && (theta - 1.91).abs() <= 0.006,
+        (t - 60.13).abs() <= 0.006 && (theta - 0.58).abs() <= 0.006,
         "{t} s, {theta} rad"
     );
+    assert_eq!(results[2].metrics.lost_reason, Some("diverged"));
 }
 
 #[test]
@@ -323,11 +325,12 @@ fn mitigations_across_patch_widths_and_each_alone() {
         assert!(r.metrics.lost_at_s.is_none());
     }
     // Gentle prefilters alone, with the thesis-like instantaneous sample, do not suffice:
-    // docs/model.md's table row, lost at 40.85 s with max θ 7.97 rad.
+    // docs/model.md's table row, lost at 40.83 s (gimbal lock) from max θ 0.81 rad.
     let m = &results[6].metrics;
     let t = m.lost_at_s.expect("lost");
+    assert_eq!(m.lost_reason, Some("diverged"));
     assert!(
-        (t - 40.85).abs() <= 0.006 && (m.max_abs_pitch_rad - 7.97).abs() <= 0.006,
+        (t - 40.83).abs() <= 0.006 && (m.max_abs_pitch_rad - 0.81).abs() <= 0.006,
         "{t} s, {} rad",
         m.max_abs_pitch_rad
     );

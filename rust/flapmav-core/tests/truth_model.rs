@@ -604,3 +604,83 @@ fn impulse_split_loses_its_accuracy_near_the_euler_singularity() {
         );
     }
 }
+
+/// A pitch driven through θ = π/2 within an interval (q = 400 rad/s, with a yaw rate)
+/// is carried one of two ways by the Euler-angle integrators: onto the continuing
+/// branch θ > π/2 with φ, ψ nearly unchanged (the same attitude as the flipped
+/// representation (φ ± π, π − θ, ψ ± π) the frame split reads back), or, when a step
+/// lands near the singularity, with φ and ψ also wound round by φ̇, ψ̇ ∝ 1/cos θ:
+/// both at once is a wrong attitude (it ran off to hundreds of radians unflagged),
+/// flagged `GimbalLock` with the state from before the crossing interval kept.
+#[test]
+fn a_pitch_through_the_euler_singularity_is_carried_or_flagged_as_gimbal_lock() {
+    let fly = |theta0: f64, r: f64, integrator: Integrator, steps_per_beat: u32| {
+        let mut x0 = [0.0; 12];
+        x0[4] = theta0;
+        x0[10] = 400.0;
+        x0[11] = r;
+        let cfg = SimConfig {
+            steps_per_beat,
+            integrator,
+            ..SimConfig::default()
+        };
+        let mut v = Vehicle::new(VehicleParams::nominal(), x0).expect("vehicle");
+        v.set_inputs(&TRIM).expect("inputs");
+        v.advance(&cfg, Until::RightCycles(1), None);
+        (*v.state(), v.divergence())
+    };
+    // Carried: the continuing branch, within 0.02 rad of the frame split's attitude.
+    let (x, why) = fly(1.4, 20.0, Integrator::ImpulseRk4, 20);
+    let (f, f_why) = fly(1.4, 20.0, Integrator::FrameSplit, 4096);
+    assert_eq!((why, f_why), (None, None));
+    let pi = std::f64::consts::PI;
+    let flipped = [x[3] - pi, pi - x[4], x[5] + pi];
+    eprintln!("carried {:?}, frame split {:?}", &x[3..6], &f[3..6]);
+    assert!(x[4] > std::f64::consts::FRAC_PI_2);
+    for k in 0..3 {
+        assert!(
+            (flipped[k] - f[3 + k]).abs() < 0.02,
+            "angle {k}: {flipped:?} vs {f:?}"
+        );
+    }
+    // Wound and crossed: flagged, the state before the crossing interval kept (here
+    // the initial state: θ reaches π/2 within the first interval).
+    let (x, why) = fly(1.4075, 40.0, Integrator::ImpulseRk4, 20);
+    assert_eq!(why, Some(flapmav_core::Divergence::GimbalLock));
+    assert_eq!((x[3], x[4], x[5]), (0.0, 1.4075, 0.0));
+    // The frame split integrates the rotation itself and flies on.
+    let (f, f_why) = fly(1.4075, 40.0, Integrator::FrameSplit, FRAME_STEPS_PER_BEAT);
+    assert_eq!(f_why, None);
+    assert!(f.iter().all(|c| c.is_finite()), "{f:?}");
+}
+
+/// `advance_time_piece` repeated (what `Batch.advance` does between checks for
+/// Ctrl-C) flies bit for bit the flight of one `advance_time`, with wings at
+/// unequal rates, vehicles starting mid-cycle, and pieces of 1 and 3 cycles.
+#[test]
+fn an_advance_in_pieces_equals_one_advance_bit_for_bit() {
+    for cycles in [1, 3] {
+        let mut one = mixed_batch(13, Some(2));
+        let mut pieces = mixed_batch(13, Some(2));
+        for b in [&mut one, &mut pieces] {
+            b.step(2);
+            b.advance_time(0.0017).expect("advance");
+        }
+        one.advance_time(0.031).expect("advance");
+        let t_end = pieces.end_times(0.031).expect("end times");
+        let mut calls = 0;
+        while !pieces.advance_time_piece(&t_end, cycles).expect("piece") {
+            calls += 1;
+        }
+        assert!(calls >= 7 / cycles as usize, "{calls} pieces of {cycles}");
+        let (a, b) = (states_of(&one), states_of(&pieces));
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        for i in 0..13 {
+            let (ta, tb) = (
+                one.vehicle(i).expect("v").time_s(),
+                pieces.vehicle(i).expect("v").time_s(),
+            );
+            assert_eq!(ta.to_bits(), tb.to_bits(), "vehicle {i}");
+        }
+    }
+}

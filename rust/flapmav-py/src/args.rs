@@ -272,3 +272,85 @@ pub fn params_items(seq: &Bound<'_, pyo3::types::PySequence>) -> PyResult<Vec<Py
         .map(|(i, item)| vehicle_params(&item?, &format!("params[{i}]")))
         .collect()
 }
+
+/// `obj` as a real number (a Python or NumPy float or int, not a bool); the
+/// range is checked where the value is used.
+fn real(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
+    let wrong_type = || {
+        error(
+            Kind::DType,
+            format!("`{field}` must be a real number, got {}", type_name(obj)),
+        )
+    };
+    if obj.is_instance_of::<PyBool>() {
+        return Err(wrong_type());
+    }
+    obj.extract::<f64>().map_err(|e| {
+        if e.is_instance_of::<PyOverflowError>(obj.py()) {
+            // An int beyond the float range (10**400).
+            error(
+                Kind::InvalidConfig,
+                format!("`{field}` is out of range: an integer too large for a float"),
+            )
+        } else {
+            wrong_type()
+        }
+    })
+}
+
+/// `duration_s` (s), a real number.
+pub fn duration_s(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    real(obj, "duration_s")
+}
+
+/// `max_position_error_m` (m), a real number.
+pub fn max_position_error_m(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    real(obj, "max_position_error_m")
+}
+
+/// `residual_scale`: one number or a sequence of 6 (counts are checked where it is used).
+pub fn residual_scale(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    if let Ok(v) = real(obj, "residual_scale") {
+        return Ok(vec![v]);
+    }
+    let items = obj.try_iter().map_err(|_| {
+        error(
+            Kind::DType,
+            format!(
+                "`residual_scale` must be a number or 6 numbers, got {}",
+                type_name(obj)
+            ),
+        )
+    })?;
+    items
+        .enumerate()
+        .map(|(k, item)| real(&item?, &format!("residual_scale[{k}]")))
+        .collect()
+}
+
+/// `reward`: a dict of reward-weight names to numbers, or None.
+pub fn reward(obj: &Bound<'_, PyAny>) -> PyResult<Option<std::collections::BTreeMap<String, f64>>> {
+    optional(obj, |o| {
+        let d = o.cast::<pyo3::types::PyDict>().map_err(|_| {
+            error(
+                Kind::DType,
+                format!(
+                    "`reward` must be a dict of weight names to numbers, got {}",
+                    type_name(o)
+                ),
+            )
+        })?;
+        d.iter()
+            .map(|(k, v)| {
+                let name: String = k.extract().map_err(|_| {
+                    error(
+                        Kind::DType,
+                        format!("`reward` keys must be str, got {}", type_name(&k)),
+                    )
+                })?;
+                let value = real(&v, &format!("reward[{name:?}]"))?;
+                Ok((name, value))
+            })
+            .collect()
+    })
+}

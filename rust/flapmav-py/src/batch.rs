@@ -4,7 +4,7 @@
 use flapmav_core::error::try_vec;
 use flapmav_core::limit_cycle::checked_hover_limit_cycle;
 use flapmav_core::sim::{FRAME_STEPS_PER_BEAT, IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
-use flapmav_core::{Batch, Divergence, Fidelity, Integrator, SimConfig, State, StrokeRule};
+use flapmav_core::{Batch, Divergence, Integrator, SimConfig, State, StrokeRule};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::PyMemoryError;
@@ -13,19 +13,13 @@ use pyo3::types::PySequence;
 
 use crate::args;
 use crate::arrays;
+use crate::choices;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::params::PyVehicleParams;
 
 /// Parse a stroke-rule name.
 pub fn stroke_rule(name: &str) -> PyResult<StrokeRule> {
-    match name {
-        "physical" => Ok(StrokeRule::Physical),
-        "thesis" => Ok(StrokeRule::Thesis),
-        other => Err(error(
-            Kind::InvalidConfig,
-            format!("`stroke_rule` must be 'physical' or 'thesis', got {other:?}"),
-        )),
-    }
+    choices::STROKE_RULE.parse(name)
 }
 
 /// The simulator options shared by `Batch`, `EnvCore` and `fly_missions`:
@@ -37,19 +31,7 @@ pub fn sim_config(
     stroke_rule: &str,
     fidelity: &str,
 ) -> PyResult<SimConfig> {
-    let integrator = match integrator {
-        "impulse_rk4" => Integrator::ImpulseRk4,
-        "rk4" => Integrator::Rk4,
-        "frame_split" => Integrator::FrameSplit,
-        other => {
-            return Err(error(
-                Kind::InvalidConfig,
-                format!(
-                    "`integrator` must be 'impulse_rk4', 'rk4' or 'frame_split', got {other:?}"
-                ),
-            ));
-        }
-    };
+    let integrator = choices::INTEGRATOR.parse(integrator)?;
     let default_steps = match integrator {
         Integrator::ImpulseRk4 => IMPULSE_STEPS_PER_BEAT,
         Integrator::Rk4 => RK4_STEPS_PER_BEAT,
@@ -68,7 +50,7 @@ pub fn sim_config(
         steps_per_beat: steps,
         integrator,
         stroke_rule: self::stroke_rule(stroke_rule)?,
-        fidelity: self::fidelity(fidelity)?,
+        fidelity: choices::FIDELITY.parse(fidelity)?,
     };
     cfg.validate().map_err(core_err)?;
     Ok(cfg)
@@ -76,36 +58,7 @@ pub fn sim_config(
 
 /// Name of an integrator.
 pub fn integrator_name(i: Integrator) -> &'static str {
-    match i {
-        Integrator::ImpulseRk4 => "impulse_rk4",
-        Integrator::Rk4 => "rk4",
-        Integrator::FrameSplit => "frame_split",
-    }
-}
-
-fn fidelity(name: &str) -> PyResult<Fidelity> {
-    match name {
-        "blade_element" => Ok(Fidelity::BladeElement),
-        "averaged" => Ok(Fidelity::Averaged),
-        other => Err(error(
-            Kind::InvalidConfig,
-            format!("`fidelity` must be 'blade_element' or 'averaged', got {other:?}"),
-        )),
-    }
-}
-
-fn fidelity_name(f: Fidelity) -> &'static str {
-    match f {
-        Fidelity::BladeElement => "blade_element",
-        Fidelity::Averaged => "averaged",
-    }
-}
-
-fn stroke_rule_name(r: StrokeRule) -> &'static str {
-    match r {
-        StrokeRule::Physical => "physical",
-        StrokeRule::Thesis => "thesis",
-    }
+    choices::INTEGRATOR.name(i)
 }
 
 fn divergence_name(d: Divergence) -> &'static str {
@@ -164,6 +117,16 @@ pub struct PyBatch {
     inner: Batch,
 }
 
+impl PyBatch {
+    /// Wingbeats per uninterrupted piece of a long call: ~1e7 vehicle-steps
+    /// (a fraction of a second), so that Ctrl-C is seen soon.
+    fn piece_beats(&self) -> u64 {
+        let per_beat =
+            (self.inner.len() as u64).saturating_mul(u64::from(self.inner.config().steps_per_beat));
+        (10_000_000 / per_beat.max(1)).max(1)
+    }
+}
+
 #[pymethods]
 impl PyBatch {
     #[new]
@@ -174,9 +137,9 @@ impl PyBatch {
         #[pyo3(from_py_with = args::num_vehicles)] num_vehicles: Option<usize>,
         initial_state: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = args::steps_per_beat)] steps_per_beat: Option<i64>,
-        integrator: &str,
-        stroke_rule: &str,
-        fidelity: &str,
+        #[pyo3(from_py_with = choices::integrator)] integrator: &str,
+        #[pyo3(from_py_with = choices::stroke_rule)] stroke_rule: &str,
+        #[pyo3(from_py_with = choices::fidelity)] fidelity: &str,
         #[pyo3(from_py_with = args::num_threads)] num_threads: Option<usize>,
     ) -> PyResult<Self> {
         let params = param_list(params, num_vehicles)?;
@@ -217,13 +180,13 @@ impl PyBatch {
     /// Load model: 'blade_element' or 'averaged'.
     #[getter]
     fn fidelity(&self) -> &'static str {
-        fidelity_name(self.inner.config().fidelity)
+        choices::FIDELITY.name(self.inner.config().fidelity)
     }
 
     /// Stroke-form rule: 'physical' or 'thesis'.
     #[getter]
     fn stroke_rule(&self) -> &'static str {
-        stroke_rule_name(self.inner.config().stroke_rule)
+        choices::STROKE_RULE.name(self.inner.config().stroke_rule)
     }
 
     /// Parameters of every vehicle.
@@ -325,22 +288,48 @@ impl PyBatch {
             .map_err(core_err)
     }
 
-    /// Advance every vehicle by `num_beats` cycles of its right wing (GIL released).
+    /// Advance every vehicle by `num_beats` cycles of its right wing (GIL released;
+    /// a long call checks for Ctrl-C between pieces of ~1e7 vehicle-steps).
     #[pyo3(signature = (num_beats=1))]
     fn step(
         &mut self,
         py: Python<'_>,
         #[pyo3(from_py_with = args::num_beats)] num_beats: u64,
     ) -> PyResult<()> {
-        let inner = &mut self.inner;
-        py.detach(|| guarded(|| inner.step(num_beats)))
+        let piece = self.piece_beats();
+        let mut left = num_beats;
+        loop {
+            let k = left.min(piece);
+            let inner = &mut self.inner;
+            py.detach(|| guarded(|| inner.step(k)))?;
+            left -= k;
+            if left == 0 {
+                return Ok(());
+            }
+            // (Pieces ending at right-wing cycle ends fly the same bits as one call.)
+            py.check_signals()?;
+        }
     }
 
-    /// Advance every vehicle by `duration_s` seconds (GIL released).
-    fn advance(&mut self, py: Python<'_>, duration_s: f64) -> PyResult<()> {
-        let inner = &mut self.inner;
-        py.detach(|| guarded(|| inner.advance_time(duration_s)))?
-            .map_err(core_err)
+    /// Advance every vehicle by `duration_s` seconds (GIL released; a long call
+    /// checks for Ctrl-C between pieces, as `step`).
+    fn advance(
+        &mut self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = args::duration_s)] duration_s: f64,
+    ) -> PyResult<()> {
+        let t_end = self.inner.end_times(duration_s).map_err(core_err)?;
+        let piece = self.piece_beats();
+        loop {
+            let inner = &mut self.inner;
+            let done = py
+                .detach(|| guarded(|| inner.advance_time_piece(&t_end, piece)))?
+                .map_err(core_err)?;
+            if done {
+                return Ok(());
+            }
+            py.check_signals()?;
+        }
     }
 
     /// Advance by `num_beats` right-wing cycles, sampling `samples_per_beat`
@@ -460,7 +449,7 @@ pub fn py_hover_limit_cycle<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     carrier_rad_s: Option<f64>,
-    stroke_rule: &str,
+    #[pyo3(from_py_with = choices::stroke_rule)] stroke_rule: &str,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let rule = self::stroke_rule(stroke_rule)?;
     let w = carrier_rad_s.unwrap_or_else(|| params.0.omega_star_rad_s());

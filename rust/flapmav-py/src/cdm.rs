@@ -4,7 +4,7 @@ use flapmav_core::cdm;
 use flapmav_core::dynamics::STATE_NAMES;
 use flapmav_core::normal_form::{self as nform, THESIS_CASES};
 use flapmav_core::sim::{check_carrier, check_state, validate_inputs};
-use flapmav_core::{State, averaging};
+use flapmav_core::{CoreError, State, averaging};
 use nalgebra::{Dim, Matrix, RawStorage};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray2};
@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 
 use crate::args;
 use crate::arrays;
-use crate::errors::{Kind, core_err, error};
+use crate::errors::{Kind, core_err, error, single_input_err};
 use crate::params::PyVehicleParams;
 
 fn to_numpy<'py, R: Dim, C: Dim, S: RawStorage<f64, R, C>>(
@@ -33,7 +33,7 @@ fn carrier(params: &PyVehicleParams, carrier_rad_s: Option<f64>) -> PyResult<f64
 fn inputs6(obj: &Bound<'_, PyAny>) -> PyResult<[f64; 6]> {
     let v = arrays::vector(obj, "inputs", 6)?;
     let u: [f64; 6] = v.try_into().unwrap_or([0.0; 6]);
-    validate_inputs(0, &u).map_err(core_err)?;
+    validate_inputs(0, &u).map_err(|e| single_input_err(e, |f| format!("inputs ({f})")))?;
     Ok(u)
 }
 
@@ -204,20 +204,10 @@ pub fn normal_form<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let w = carrier(&params, carrier_rad_s)?;
     let nf = nform::normal_form(&params.0, w);
-    // Parameters valid one by one can still leave G1 without rank 4 (no drag at all:
-    // cd_scale = 1e-300): there is no normal form to return, rather than inf or zeros.
-    let finite =
-        nf.g1_pinv.iter().chain(&nf.products).all(|v| v.is_finite()) && nf.b5_b3_pinv.is_finite();
-    if !finite || nf.g1_pinv.amax() == 0.0 {
-        return Err(error(
-            Kind::InvalidParameter,
-            format!(
-                "these parameters give no normal form: G1 (Eq. 6.10) is singular or its \
-                 pseudo-inverse overflows (B5 B3+ = {}); check the lift and drag scales",
-                nf.b5_b3_pinv
-            ),
-        ));
-    }
+    nf.check("params").map_err(|e| match e {
+        CoreError::InvalidConfig { message, .. } => error(Kind::InvalidParameter, message),
+        e => core_err(e),
+    })?;
     let d = PyDict::new(py);
     d.set_item("G1", to_numpy(py, &nf.g1))?;
     d.set_item("G1_pinv", to_numpy(py, &nf.g1_pinv))?;

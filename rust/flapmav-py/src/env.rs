@@ -2,7 +2,7 @@
 //! policy, batched, with NumPy in and out and the GIL released while stepping.
 
 use flapmav_core::control::{ControllerConfig, ControllerDesign, InputLimits};
-use flapmav_core::env::{ControlMode, ControllerBank, EnvConfig, EnvCore, OBS_DIM, SlotReport};
+use flapmav_core::env::{ControllerBank, EnvConfig, EnvCore, OBS_DIM, SlotReport};
 use flapmav_core::mission::Schedule;
 use flapmav_core::{State, VehicleParams};
 use numpy::ndarray::{Array1, Array2};
@@ -14,6 +14,7 @@ use pyo3::types::PyDict;
 
 use crate::args::{self, command, index_list, usize_in};
 use crate::arrays;
+use crate::choices;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::mission::{measurement, prefilter, timing, y_law};
 use crate::params::PyVehicleParams;
@@ -154,33 +155,26 @@ impl PyEnvCore {
     #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
-        control: &str,
-        duration_s: f64,
+        #[pyo3(from_py_with = choices::control)] control: &str,
+        #[pyo3(from_py_with = args::duration_s)] duration_s: f64,
         #[pyo3(from_py_with = args::wingbeats_per_step)] wingbeats_per_step: i64,
-        residual_scale: Vec<f64>,
-        prefilter: &str,
-        measurement: &str,
-        timing: &str,
-        y_law: &str,
+        #[pyo3(from_py_with = args::residual_scale)] residual_scale: Vec<f64>,
+        #[pyo3(from_py_with = choices::prefilter)] prefilter: &str,
+        #[pyo3(from_py_with = choices::measurement)] measurement: &str,
+        #[pyo3(from_py_with = choices::timing)] timing: &str,
+        #[pyo3(from_py_with = choices::y_law)] y_law: &str,
         #[pyo3(from_py_with = args::design_or_none)] design: Option<PyVehicleParams>,
-        fidelity: &str,
+        #[pyo3(from_py_with = choices::fidelity)] fidelity: &str,
         #[pyo3(from_py_with = args::steps_per_beat)] steps_per_beat: Option<i64>,
-        integrator: &str,
-        stroke_rule: &str,
-        max_position_error_m: f64,
-        reward: Option<std::collections::BTreeMap<String, f64>>,
+        #[pyo3(from_py_with = choices::integrator)] integrator: &str,
+        #[pyo3(from_py_with = choices::stroke_rule)] stroke_rule: &str,
+        #[pyo3(from_py_with = args::max_position_error_m)] max_position_error_m: f64,
+        #[pyo3(from_py_with = args::reward)] reward: Option<
+            std::collections::BTreeMap<String, f64>,
+        >,
         #[pyo3(from_py_with = args::num_threads)] num_threads: Option<usize>,
     ) -> PyResult<Self> {
-        let mode = match control {
-            "direct" => ControlMode::Direct,
-            "residual" => ControlMode::Residual,
-            o => {
-                return Err(error(
-                    Kind::InvalidConfig,
-                    format!("`control` must be 'direct' or 'residual', got {o:?}"),
-                ));
-            }
-        };
+        let mode = choices::CONTROL.parse(control)?;
         let sim = crate::batch::sim_config(steps_per_beat, integrator, stroke_rule, fidelity)?;
         let design = design_from(design, prefilter, measurement, y_law)?;
         let mut cfg = EnvConfig::new(mode, duration_s);
@@ -287,9 +281,12 @@ impl PyEnvCore {
             .into_iter()
             .map(|s| Schedule::new(s).map_err(core_err))
             .collect::<PyResult<_>>()?;
+        // Every row is checked before any slot is reset: a bad row leaves all as they were.
+        for (&i, x) in indices.iter().zip(&x0) {
+            flapmav_core::sim::check_state(i, x).map_err(core_err)?;
+        }
         let mut reps = Vec::with_capacity(m);
         for (k, ((i, p), s)) in indices.into_iter().zip(params).zip(scheds).enumerate() {
-            flapmav_core::sim::check_state(i, &x0[k]).map_err(core_err)?;
             let inner = &mut self.inner;
             let x: State = x0[k];
             reps.push(guarded(|| inner.reset_slot(i, p.0, x, s))?.map_err(core_err)?);
@@ -336,9 +333,9 @@ impl PyControllerBank {
     #[pyo3(signature = (num_envs, *, prefilter="gentle", measurement="lag_compensated", y_law="printed", design=None))]
     fn new(
         #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
-        prefilter: &str,
-        measurement: &str,
-        y_law: &str,
+        #[pyo3(from_py_with = choices::prefilter)] prefilter: &str,
+        #[pyo3(from_py_with = choices::measurement)] measurement: &str,
+        #[pyo3(from_py_with = choices::y_law)] y_law: &str,
         #[pyo3(from_py_with = args::design_or_none)] design: Option<PyVehicleParams>,
     ) -> PyResult<Self> {
         let d = design_from(design, prefilter, measurement, y_law)?;

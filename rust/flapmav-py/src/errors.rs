@@ -78,6 +78,27 @@ pub fn core_err(e: CoreError) -> PyErr {
     error(kind, e.to_string())
 }
 
+/// A core input error of a function of one set of inputs (no batch): named
+/// `rename(field)`, without the core's "of vehicle 0".
+pub fn single_input_err(e: CoreError, rename: impl Fn(&str) -> String) -> PyErr {
+    match e {
+        CoreError::InvalidInput {
+            field,
+            value,
+            allowed,
+            ..
+        } => error(
+            Kind::InvalidInput,
+            format!(
+                "invalid input `{}` = {}: allowed {allowed}",
+                rename(&field),
+                flapmav_core::error::show(value)
+            ),
+        ),
+        e => core_err(e),
+    }
+}
+
 /// Run pure-Rust work, turning a panic (a bug) into `SimulationError` so that no
 /// `PanicException` can reach Python.
 pub fn guarded<T>(f: impl FnOnce() -> T) -> PyResult<T> {

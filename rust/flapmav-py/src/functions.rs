@@ -11,23 +11,28 @@ use pyo3::prelude::*;
 
 use crate::args;
 use crate::batch::stroke_rule;
-use crate::errors::{Kind, core_err, error};
+use crate::choices;
+use crate::errors::{Kind, core_err, error, single_input_err};
 use crate::params::PyVehicleParams;
 
 fn wing(name: &str) -> PyResult<Wing> {
-    match name {
-        "right" | "R" => Ok(Wing::Right),
-        "left" | "L" => Ok(Wing::Left),
-        other => Err(error(
-            Kind::InvalidConfig,
-            format!("`wing` must be 'right' or 'left', got {other:?}"),
-        )),
-    }
+    choices::WING.parse(name)
 }
 
 fn checked_inputs(a1: f64, a2: f64, u: f64) -> PyResult<WingInputs> {
     // Reuse the batch validation (right-wing slots) so ranges and messages agree.
-    validate_inputs(0, &[u, 0.0, a1, 0.5, a2, 0.5]).map_err(core_err)?;
+    // (Checked as a right wing's slots; named as this function's arguments.)
+    validate_inputs(0, &[u, 0.0, a1, 0.5, a2, 0.5]).map_err(|e| {
+        single_input_err(e, |f| {
+            match f {
+                "uRW" => "u",
+                "aRW1" => "a1",
+                "aRW2" => "a2",
+                other => other,
+            }
+            .to_string()
+        })
+    })?;
     Ok(WingInputs { a1, a2, u })
 }
 
@@ -40,13 +45,13 @@ fn checked_inputs(a1: f64, a2: f64, u: f64) -> PyResult<WingInputs> {
 pub fn wing_loads<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
-    wing: &str,
+    #[pyo3(from_py_with = choices::wing)] wing: &str,
     lambda_rad: f64,
     a1: f64,
     a2: f64,
     u: f64,
     carrier_rad_s: f64,
-    stroke_rule: &str,
+    #[pyo3(from_py_with = choices::stroke_rule)] stroke_rule: &str,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, f64, usize)> {
     let w = self::wing(wing)?;
     let rule = self::stroke_rule(stroke_rule)?;
@@ -81,13 +86,13 @@ pub fn wing_loads<'py>(
 pub fn cycle_average<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
-    wing: &str,
+    #[pyo3(from_py_with = choices::wing)] wing: &str,
     a1: f64,
     a2: f64,
     u: f64,
     carrier_rad_s: f64,
     method: &str,
-    stroke_rule: &str,
+    #[pyo3(from_py_with = choices::stroke_rule)] stroke_rule: &str,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let w = self::wing(wing)?;
     let rule = self::stroke_rule(stroke_rule)?;

@@ -6,6 +6,7 @@ mod args;
 mod arrays;
 mod batch;
 mod cdm;
+mod choices;
 mod env;
 mod errors;
 mod functions;

@@ -1,7 +1,6 @@
 //! The thesis controller and closed-loop missions: options parsed from Python
 //! keyword dicts, flights run in parallel with the GIL released.
 
-use flapmav_core::VehicleParams;
 use flapmav_core::control::{
     ControllerConfig, ControllerDesign, InputLimits, LqiGains, Measurement, PrefilterParams,
     Timing, YLaw, climb_spectral_abscissa, critical_climb_speed,
@@ -10,12 +9,14 @@ use flapmav_core::mission::{
     FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_each,
 };
 use flapmav_core::normal_form::normal_form;
+use flapmav_core::{CoreError, VehicleParams};
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence, PyString};
 
 use crate::args;
+use crate::choices;
 use crate::errors::{Kind, core_err, error, guarded};
 use crate::params::PyVehicleParams;
 
@@ -45,51 +46,22 @@ fn bad(field: &str, msg: impl Into<String>) -> PyErr {
 
 /// Parse a prefilter name.
 pub fn prefilter(name: &str) -> PyResult<PrefilterParams> {
-    match name {
-        "thesis" => Ok(PrefilterParams::THESIS),
-        "gentle" => Ok(PrefilterParams::GENTLE),
-        o => Err(bad(
-            "prefilter",
-            format!("must be 'thesis' or 'gentle', got {o:?}"),
-        )),
-    }
+    choices::PREFILTER.parse(name)
 }
 
 /// Parse a measurement name.
 pub fn measurement(name: &str) -> PyResult<Measurement> {
-    match name {
-        "instantaneous" => Ok(Measurement::Instantaneous),
-        "beat_mean" => Ok(Measurement::BeatMean),
-        "lag_compensated" => Ok(Measurement::LagCompensated),
-        o => Err(bad(
-            "measurement",
-            format!("must be 'instantaneous', 'beat_mean' or 'lag_compensated', got {o:?}"),
-        )),
-    }
+    choices::MEASUREMENT.parse(name)
 }
 
 /// Parse a timing name.
 pub fn timing(name: &str) -> PyResult<Timing> {
-    match name {
-        "right_wing" => Ok(Timing::RightWing),
-        "per_wing" => Ok(Timing::PerWing),
-        o => Err(bad(
-            "timing",
-            format!("must be 'right_wing' or 'per_wing', got {o:?}"),
-        )),
-    }
+    choices::TIMING.parse(name)
 }
 
 /// Parse a y-law name.
 pub fn y_law(name: &str) -> PyResult<YLaw> {
-    match name {
-        "printed" => Ok(YLaw::Printed),
-        "lqr" => Ok(YLaw::LqrConsistent),
-        o => Err(bad(
-            "y_law",
-            format!("must be 'printed' or 'lqr', got {o:?}"),
-        )),
-    }
+    choices::Y_LAW.parse(name)
 }
 
 /// Plant and design model of a named case: 'nominal' (both nominal) or
@@ -98,9 +70,9 @@ pub fn case_models(name: &str) -> PyResult<(VehicleParams, VehicleParams)> {
     match name {
         "nominal" => Ok((VehicleParams::nominal(), VehicleParams::nominal())),
         "perturbed" => Ok((VehicleParams::nominal(), VehicleParams::perturbed())),
-        o => Err(bad(
-            "case",
-            format!("must be 'nominal' or 'perturbed', got {o:?}"),
+        o => Err(error(
+            Kind::InvalidConfig,
+            format!("`case` must be 'nominal' or 'perturbed', got {o:?}"),
         )),
     }
 }
@@ -341,6 +313,25 @@ fn in_flight(py: Python<'_>, i: usize, e: PyErr) -> PyErr {
     PyErr::from_type(e.get_type(py), format!("flights[{i}]: {message}"))
 }
 
+/// The LQI gains, b5 and g of `params` (nominal if None), with a failure naming them.
+fn gains_of(params: Option<PyVehicleParams>) -> PyResult<(LqiGains, f64, f64)> {
+    let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
+    let nf = normal_form(&p, p.omega_star_rad_s());
+    nf.check("params").map_err(core_err)?;
+    let (b5, g) = (nf.b5, p.gravity_m_s2);
+    let k = LqiGains::design(g, b5).map_err(|e| match e {
+        // The Riccati solve fails only for a b5 or g it cannot stabilise: name them.
+        CoreError::InvalidConfig { message, .. } => error(
+            Kind::InvalidParameter,
+            format!(
+                "no LQI gains for these parameters (b5 = {b5:e} 1/m, g = {g} m/s^2): {message}"
+            ),
+        ),
+        e => core_err(e),
+    })?;
+    Ok((k, b5, g))
+}
+
 /// The LQI gains (Eq. 6.36, 6.49, 6.60, 6.71) for a model (default nominal):
 /// dict with Kx, Ky, Kz, Kphi, b5, g and the closed-loop eigenvalues of each loop.
 #[pyfunction]
@@ -349,10 +340,7 @@ pub fn lqi_gains(
     py: Python<'_>,
     #[pyo3(from_py_with = args::params_or_none)] params: Option<PyVehicleParams>,
 ) -> PyResult<Bound<'_, PyDict>> {
-    let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
-    let b5 = normal_form(&p, p.omega_star_rad_s()).b5;
-    let g = p.gravity_m_s2;
-    let k = LqiGains::design(g, b5).map_err(core_err)?;
+    let (k, b5, g) = gains_of(params)?;
     let d = PyDict::new(py);
     d.set_item("Kx", k.kx.to_vec())?;
     d.set_item("Ky", k.ky.to_vec())?;
@@ -391,10 +379,7 @@ pub fn climb_stability(
             ),
         ));
     }
-    let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
-    let b5 = normal_form(&p, p.omega_star_rad_s()).b5;
-    let g = p.gravity_m_s2;
-    let k = LqiGains::design(g, b5).map_err(core_err)?;
+    let (k, b5, g) = gains_of(params)?;
     Ok((
         critical_climb_speed(&k.kz, b5, g),
         speeds
