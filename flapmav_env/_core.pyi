@@ -177,8 +177,8 @@ class Batch:
         """Advance every vehicle by ``duration_s`` seconds (GIL released).
 
         Like :meth:`step`, a long call runs in pieces (the same bits as one call) and
-        stops at Ctrl-C with ``KeyboardInterrupt``, leaving the vehicles where they
-        stand (each at a right-wing cycle end)."""
+        stops at Ctrl-C with ``KeyboardInterrupt``, leaving each vehicle where it
+        stands: at its end time or at a right-wing cycle end before it."""
     def step_recorded(self, num_beats: int, samples_per_beat: int = 32) -> tuple[_F64, _F64]:
         """:meth:`step`, sampling ``samples_per_beat`` equally spaced right-wing phases per cycle:
         (times (N, M), states (N, M, 12)), M = num_beats·samples_per_beat; NaN where diverged."""

@@ -140,7 +140,8 @@ def pitch_within_beats(
     """
     log = result["log"]
     t, x, u = log["time_s"], log["state"], log["inputs"]
-    if options.get("timing", "per_wing") != "per_wing":
+    # (None means the flight's default, as fly_missions reads it.)
+    if (options.get("timing") or "per_wing") != "per_wing":
         return "timing='right_wing' logs no left-wing cycle starts, so the wings' phase offset is unknown"
     w0 = 2.0 * np.pi * result["carrier_hz"]
     beat = 2.0 * np.pi / w0
@@ -162,9 +163,9 @@ def pitch_within_beats(
         plant,
         num_vehicles=1,
         steps_per_beat=options.get("steps_per_beat"),
-        integrator=options.get("integrator", "impulse_rk4"),
-        stroke_rule=options.get("stroke_rule", "physical"),
-        fidelity=options.get("fidelity", "blade_element"),
+        integrator=options.get("integrator") or "impulse_rk4",
+        stroke_rule=options.get("stroke_rule") or "physical",
+        fidelity=options.get("fidelity") or "blade_element",
     )
     batch.set_carriers(np.array([w0]))
     x0 = x[starts[k0]]

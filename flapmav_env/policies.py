@@ -43,6 +43,13 @@ class LQIPolicy:
                 f"`env` must have control='direct' for LQIPolicy, got control={driver.control!r} "
                 "(in residual mode the thesis controller is the env's base: use the zero action)"
             )
+        if driver.randomization.design == "true":
+            # (The env designs each episode's controller on the drawn vehicle; this
+            # policy's bank is designed once.)
+            raise InvalidConfigError(
+                "LQIPolicy cannot follow randomization design='true' (a controller designed on "
+                "each episode's drawn vehicle): use the residual env's zero action"
+            )
         if driver.timing != "right_wing":
             warnings.warn(
                 f"LQIPolicy acts once per step; with timing={driver.timing!r} the env's controller "

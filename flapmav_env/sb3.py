@@ -3,7 +3,9 @@ SubprocVecEnv around single envs): all N envs step in one Rust call.
 
 SB3 semantics: ``step_wait`` resets finished envs in the same step and puts the
 last observation in ``infos[i]["terminal_observation"]``;
-``infos[i]["TimeLimit.truncated"]`` marks time-limit ends, and
+``infos[i]["TimeLimit.truncated"]`` marks time-limit ends (False on every other
+step, as in ``DummyVecEnv``), ``infos[i]["episode"]`` = ``{"r": return, "l": length}``
+closes each episode (``VecMonitor`` adds its own with ``"t"``), and
 ``infos[i]["reset_info"]`` is the info of the episode that starts in its place
 (what :class:`flapmav_env.LQIPolicy` needs to act on the new episode). Env ``i`` of
 seed ``s`` uses seed ``s + i`` (as the Gymnasium vector env).
@@ -167,12 +169,14 @@ class FlapMAVVecEnv(VecEnv):
         truncated = rep["time_up"] & ~terminated
         dones = terminated | truncated
         infos = self._infos(rep, np.zeros(self.num_envs, dtype=bool))
+        for i, info in enumerate(infos):
+            # (On every step, as DummyVecEnv sets it.)
+            info["TimeLimit.truncated"] = bool(truncated[i])
         self._episode_returns += rep["reward"]
         self._episode_lengths += 1
         done_idx = [int(i) for i in np.flatnonzero(dones)]
         for i in done_idx:
             infos[i]["terminal_observation"] = obs[i].copy()
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
             infos[i]["episode"] = {"r": float(self._episode_returns[i]), "l": int(self._episode_lengths[i])}
         if done_idx:
             r2 = self.driver.reset(done_idx)

@@ -725,6 +725,12 @@ def test_class_options_of_the_wrong_type_name_the_argument() -> None:
         (lambda: ControllerBank(1, prefilter=None), "`prefilter` must be a str, 'thesis' or 'gentle'"),
         (lambda: wing_loads(p, None, 0.1, 0.5, 0.5, 0.0, 1500.0), "`wing` must be a str"),
     ]
+    # NumPy's booleans as Python's: refused where a number or count is due.
+    cases += [
+        (lambda: VehicleParams(mass_kg=np.True_), "parameter `mass_kg` must be a real number, got bool"),
+        (lambda: Batch(p).step(np.True_), "`num_beats` must be an integer"),
+        (lambda: Batch(p).advance(np.False_), "`duration_s` must be a real number"),
+    ]
     for call, message in cases:
         with pytest.raises(errors.DTypeError, match=message):
             call()

@@ -662,10 +662,11 @@ def test_sb3_adapter_episode_returns_and_terminal_observation() -> None:
         assert got == pytest.approx(want, rel=1e-6)
 
 
-def test_sb3_adapter_marks_time_limit_ends_only() -> None:
+def test_sb3_adapter_marks_time_limit_ends_as_dummy_vec_env() -> None:
     """SB3 bootstraps the value of a truncated episode from `terminal_observation` and
     of no terminated one: `TimeLimit.truncated` must be True exactly for an end at the
-    time limit without termination (also when both happen on the same step)."""
+    time limit without termination (also when both happen on the same step), and is
+    set (False) on every other step, as DummyVecEnv sets it."""
     from flapmav_env.sb3 import FlapMAVVecEnv
 
     # A real time-limit end: 0.02 s is 4 steps of hover at zero residual.
@@ -673,7 +674,7 @@ def test_sb3_adapter_marks_time_limit_ends_only() -> None:
     venv.reset()
     for k in range(4):
         obs, _, done, infos = venv.step(np.zeros((1, 6), np.float32))
-        assert bool(done[0]) == (k == 3) and ("TimeLimit.truncated" in infos[0]) == (k == 3)
+        assert bool(done[0]) == (k == 3) and infos[0]["TimeLimit.truncated"] == (k == 3)
     assert infos[0]["TimeLimit.truncated"] is True and infos[0]["termination_reason"] is None
     assert infos[0]["terminal_observation"].shape == obs[0].shape
 
@@ -694,7 +695,7 @@ def test_sb3_adapter_marks_time_limit_ends_only() -> None:
     assert done.tolist() == [True, True, True, False]
     assert [infos[i]["TimeLimit.truncated"] for i in range(3)] == [True, False, False]
     assert all("terminal_observation" in infos[i] and "reset_info" in infos[i] for i in range(3))
-    assert "TimeLimit.truncated" not in infos[3] and "terminal_observation" not in infos[3]
+    assert infos[3]["TimeLimit.truncated"] is False and "terminal_observation" not in infos[3]
 
 
 def test_render_body_axes_follow_the_documented_frames() -> None:

@@ -311,7 +311,7 @@ def test_crash_step_rewards_are_bounded_and_a_pitch_through_the_singularity_is_d
         _, r, term, _, info = env.step(a)
         worst = min(worst, float(r.min()))
         crashes += int(term.sum())
-        # A reported pitch never lies past the singularity it cannot be integrated through.
+        # (No pitch of these tumbles ends past θ = π/2: a pure pitch-over could.)
         assert np.abs(info["state"][:, 4]).max() < np.pi / 2
     assert crashes >= 20, crashes
     assert worst >= -30.1, worst
@@ -354,3 +354,7 @@ def test_design_true_designs_the_controller_on_each_drawn_vehicle() -> None:
     assert not (t1 or t2)
     assert abs(i_true["lqi_inputs"][0]) < 0.01
     assert i_nom["lqi_inputs"][0] > 0.03, i_nom["lqi_inputs"]
+    # LQIPolicy designs its bank once, so it refuses to stand in for this env's base.
+    direct = gym.make("FlapMAV-Hover-v0", control="direct", randomize=heavy)
+    with pytest.raises(InvalidConfigError, match="design='true'"):
+        LQIPolicy(direct)

@@ -1371,8 +1371,8 @@ pub fn check_state(vehicle: usize, x: &State) -> CoreResult<()> {
             });
         }
     }
-    // The divergence test's own limit, so that any state the simulator flies on can
-    // be set again (it flags gimbal lock only where |cos θ| < 1e-6).
+    // The divergence test's own limit at a state, so that any state the simulator
+    // flies on can be set again (its other gimbal-lock test needs an interval).
     if x[4].abs() >= 1.5 && x[4].cos().abs() < 1e-6 {
         return Err(CoreError::InvalidInput {
             field: "state[4] (theta)".to_string(),

@@ -5,9 +5,8 @@
 
 use pyo3::exceptions::PyOverflowError;
 use pyo3::prelude::*;
-use pyo3::types::PyBool;
 
-use crate::errors::{Kind, error, type_name};
+use crate::errors::{Kind, error, is_bool, type_name};
 use crate::params::PyVehicleParams;
 
 /// `obj` as an integer in `[lo, hi]`; `field` names it in the error.
@@ -22,7 +21,7 @@ pub fn int_in(obj: &Bound<'_, PyAny>, field: &str, lo: i64, hi: i64) -> PyResult
         )
     };
     // `True` would convert to 1: almost certainly a mistake for a count.
-    if obj.is_instance_of::<PyBool>() {
+    if is_bool(obj) {
         return Err(wrong_type());
     }
     let out_of_range = |shown: String| {
@@ -282,7 +281,7 @@ fn real(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
             format!("`{field}` must be a real number, got {}", type_name(obj)),
         )
     };
-    if obj.is_instance_of::<PyBool>() {
+    if is_bool(obj) {
         return Err(wrong_type());
     }
     obj.extract::<f64>().map_err(|e| {

@@ -67,6 +67,13 @@ pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
         .unwrap_or_else(|_| "?".into())
 }
 
+/// Whether `obj` is a boolean (Python's or NumPy's), which a number argument refuses:
+/// it would convert to 0 or 1, almost certainly a mistake.
+pub fn is_bool(obj: &Bound<'_, PyAny>) -> bool {
+    obj.is_instance_of::<pyo3::types::PyBool>()
+        || (type_name(obj) == "bool" && obj.get_type().module().is_ok_and(|m| m == "numpy"))
+}
+
 /// Convert a core error into the matching Python exception.
 pub fn core_err(e: CoreError) -> PyErr {
     let kind = match &e {

@@ -23,7 +23,7 @@ fn apply_kwargs(mut p: CoreParams, kwargs: Option<&Bound<'_, PyDict>>) -> PyResu
         for (k, v) in kw.iter() {
             let name: String = k.extract()?;
             // (A bool would extract as 0 or 1: refused like any other non-number.)
-            let number = if v.is_instance_of::<pyo3::types::PyBool>() {
+            let number = if crate::errors::is_bool(&v) {
                 Err(())
             } else {
                 v.extract::<f64>().map_err(|_| ())
