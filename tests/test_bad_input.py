@@ -600,7 +600,7 @@ def test_session22_review_findings_stay_fixed(tmp_path) -> None:  # type: ignore
         fly_mission(schedule=[(0.0, [0, 0, 0])], duration_s=0.02)
     with pytest.raises(errors.DTypeError, match=r"`schedule\[1\]` must be a pair"):
         fly_mission(schedule=[(0.0, [0, 0, 0, 0]), 5.0], duration_s=0.02)
-    with pytest.raises(errors.DTypeError, match=r"`schedule\[0\]` time must be a number"):
+    with pytest.raises(errors.DTypeError, match=r"`schedule\[0\] time_s` must be a real number, got str"):
         fly_mission(schedule=[("a", [0, 0, 0, 0])], duration_s=0.02)
     # An orbit no simulation may start from is blamed on the parameters.
     tiny = VehicleParams(inertia_xx_kg_m2=1e-20, inertia_yy_kg_m2=1e-20, inertia_zz_kg_m2=1e-20)
@@ -683,13 +683,14 @@ def test_native_functions_name_an_argument_of_the_wrong_type() -> None:
 
     p = fe.VehicleParams.nominal()
     cases = [
-        (lambda: fe.climb_stability(p, [0.1]), "speeds"),  # type: ignore[arg-type]
-        (lambda: fe.climb_stability("abc"), "speeds"),  # type: ignore[arg-type]
-        (lambda: fe.bessel_integrals(object()), "a"),  # type: ignore[arg-type]
-        (lambda: fe.output_selection(p, 5), "outputs"),  # type: ignore[arg-type]
+        (lambda: fe.output_selection(p, 5), "`outputs` of "),  # type: ignore[arg-type]
+        # Named by the native extractors themselves (session 25).
+        (lambda: fe.climb_stability(p, [0.1]), "`speeds` must be a sequence"),  # type: ignore[arg-type]
+        (lambda: fe.climb_stability("abc"), "`speeds` must be a sequence"),  # type: ignore[arg-type]
+        (lambda: fe.bessel_integrals(object()), "`a` must be a real number"),  # type: ignore[arg-type]
     ]
-    for call, name in cases:
-        with pytest.raises(fe.errors.DTypeError, match=f"`{name}` of "):
+    for call, message in cases:
+        with pytest.raises(fe.errors.DTypeError, match=message):
             call()
     # A correct call is untouched, and the wrapper keeps the native docstring.
     assert fe.climb_stability([0.1, 0.2], p) == fe._core.climb_stability([0.1, 0.2], p)
@@ -741,7 +742,7 @@ def test_class_options_of_the_wrong_type_name_the_argument() -> None:
         Batch(p, integrator="x")
     with pytest.raises(errors.InvalidConfigError, match="`duration_s` is out of range"):
         Batch(p).advance(10**400)
-    with pytest.raises(errors.InvalidInputError, match="`a1` of wing_loads\\(\\) is out of range"):
+    with pytest.raises(errors.InvalidInputError, match="`a1` is out of range: an integer too large"):
         wing_loads(p, "right", 0.1, 10**400, 0.5, 0.0, 1500.0)
     with pytest.raises(errors.InvalidConfigError, match="duration_s"):
         gym.make("FlapMAV-Hover-v0", duration_s=10**400)
@@ -753,6 +754,43 @@ def test_class_options_of_the_wrong_type_name_the_argument() -> None:
         e.reset([0], [p], x0, sched)
         e.step(np.full((1, 6), 0.7))
     np.testing.assert_array_equal(one.reports()["state"], six.reports()["state"])
+
+
+def test_module_functions_refuse_booleans_for_numbers() -> None:
+    """`True` is an int to Python, so PyO3 read it as 1.0: the module functions'
+    float arguments (and a mission's numbers) now refuse it, naming the argument."""
+    from flapmav_env import _core
+
+    p = VehicleParams.nominal()
+    cases = [
+        (lambda: wing_loads(p, "right", True, 0.5, 0.5, 0.0, 1500.0), "`lambda_rad`"),
+        (lambda: wing_loads(p, "right", 0.1, 0.5, 0.5, 0.0, "1500"), "`carrier_rad_s`"),
+        (lambda: cycle_average(p, "right", 0.5, np.True_, 0.0, 1500.0), "`a2`"),
+        (lambda: _core.bessel_integrals(True), "`a`"),
+        (lambda: _core.control_effectiveness(p, carrier_rad_s=True), "`carrier_rad_s`"),
+        (lambda: hover_limit_cycle(p, carrier_rad_s=True), "`carrier_rad_s`"),
+        (lambda: _core.climb_stability([0.1, True]), r"`speeds\[1\]`"),
+        (lambda: _core.fly_missions([{"eps": True}]), "`eps`"),
+        (lambda: _core.fly_missions([{"duration_s": np.True_}]), "`duration_s`"),
+        (lambda: _core.fly_missions([{"schedule": [(True, [0, 0, 0, 0])]}]), r"`schedule\[0\] time_s`"),
+        (
+            lambda: _core.fly_missions([{"schedule": [(0.0, [0, 0, True, 0])]}]),
+            r"`schedule\[0\] command\[2\]`",
+        ),
+        (lambda: _core.fly_missions([{"initial_state": [0.0] * 11 + [True]}]), r"`initial_state\[11\]`"),
+    ]
+    for call, field in cases:
+        with pytest.raises(errors.DTypeError, match=field + " must be a real number, got (bool|str)"):
+            call()
+    with pytest.raises(errors.DTypeError, match="`speeds` must be a sequence of real numbers, got str"):
+        _core.climb_stability("0.1")
+    # Numbers of every kind still pass, and None still means the vehicle's ω*.
+    w = p.omega_star_rad_s()
+    np.testing.assert_array_equal(
+        _core.control_effectiveness(p, carrier_rad_s=None), _core.control_effectiveness(p, carrier_rad_s=w)
+    )
+    assert _core.bessel_integrals(np.float64(0.5))["I5"] == _core.bessel_integrals(0.5)["I5"]
+    assert _core.climb_stability([0, np.float32(0.1)])[0] == pytest.approx(0.266, abs=1e-3)
 
 
 def test_env_core_reset_checks_every_row_before_any_slot_moves() -> None:

@@ -104,14 +104,30 @@ pub fn index_list(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec
         .collect()
 }
 
+/// A sequence of real numbers (each as [`real`], named `field[k]`).
+pub fn reals(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Vec<f64>> {
+    // A str is iterable but never meant as numbers.
+    let items = (!obj.is_instance_of::<pyo3::types::PyString>())
+        .then(|| obj.try_iter().ok())
+        .flatten()
+        .ok_or_else(|| {
+            error(
+                Kind::DType,
+                format!(
+                    "`{field}` must be a sequence of real numbers, got {}",
+                    type_name(obj)
+                ),
+            )
+        })?;
+    items
+        .enumerate()
+        .map(|(k, item)| real_or(&item?, &format!("{field}[{k}]"), Kind::InvalidInput))
+        .collect()
+}
+
 /// A command [x_d, y_d, z_d, φ_d] (m, m, m, rad) from any sequence of 4 numbers.
 pub fn command(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<[f64; 4]> {
-    let v: Vec<f64> = obj.extract().map_err(|_| {
-        error(
-            Kind::DType,
-            format!("`{field}` must be 4 numbers [x_d, y_d, z_d, phi_d]"),
-        )
-    })?;
+    let v = reals(obj, field)?;
     let len = v.len();
     v.try_into().map_err(|_| {
         error(
@@ -154,15 +170,7 @@ pub fn schedule(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Points> {
                         ),
                     )
                 })?;
-            let t: f64 = pair[0].extract().map_err(|_| {
-                error(
-                    Kind::DType,
-                    format!(
-                        "`{at}` time must be a number of seconds, got {}",
-                        crate::errors::type_name(&pair[0])
-                    ),
-                )
-            })?;
+            let t = real(&pair[0], &format!("{at} time_s"))?;
             Ok((t, command(&pair[1], &format!("{at} command"))?))
         })
         .collect()
@@ -274,7 +282,12 @@ pub fn params_items(seq: &Bound<'_, pyo3::types::PySequence>) -> PyResult<Vec<Py
 
 /// `obj` as a real number (a Python or NumPy float or int, not a bool); the
 /// range is checked where the value is used.
-fn real(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
+pub fn real(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
+    real_or(obj, field, Kind::InvalidConfig)
+}
+
+/// As [`real`], with `too_large` the error kind of an int beyond the float range.
+fn real_or(obj: &Bound<'_, PyAny>, field: &str, too_large: Kind) -> PyResult<f64> {
     let wrong_type = || {
         error(
             Kind::DType,
@@ -288,7 +301,7 @@ fn real(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
         if e.is_instance_of::<PyOverflowError>(obj.py()) {
             // An int beyond the float range (10**400).
             error(
-                Kind::InvalidConfig,
+                too_large,
                 format!("`{field}` is out of range: an integer too large for a float"),
             )
         } else {
@@ -352,4 +365,32 @@ pub fn reward(obj: &Bound<'_, PyAny>) -> PyResult<Option<std::collections::BTree
             })
             .collect()
     })
+}
+
+/// Named extractors of plain real-number arguments (`True` refused, the
+/// argument named), for `#[pyo3(from_py_with = ...)]`.
+pub mod named {
+    use super::{optional, real_or, reals};
+    use crate::errors::Kind;
+    use pyo3::prelude::*;
+
+    macro_rules! real_args {
+        ($($name:ident),* $(,)?) => {$(
+            #[doc = concat!("`", stringify!($name), "`, a real number (an input: a huge int is an input error).")]
+            pub fn $name(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+                real_or(obj, stringify!($name), Kind::InvalidInput)
+            }
+        )*};
+    }
+    real_args!(lambda_rad, a1, a2, u, a, carrier_rad_s);
+
+    /// `carrier_rad_s`, a real number or None (the vehicle's ω*).
+    pub fn carrier_rad_s_or_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
+        optional(obj, carrier_rad_s)
+    }
+
+    /// `speeds`, a sequence of real numbers (m/s).
+    pub fn speeds(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        reals(obj, "speeds")
+    }
 }

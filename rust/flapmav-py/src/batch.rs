@@ -448,7 +448,7 @@ impl PyBatch {
 pub fn py_hover_limit_cycle<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
     #[pyo3(from_py_with = choices::stroke_rule)] stroke_rule: &str,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let rule = self::stroke_rule(stroke_rule)?;

@@ -51,7 +51,10 @@ pub fn averaging_constants(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 /// The averaging integrals at amplitude `a`: I1 (Eq. 3.8, quadrature), I5 = I46
 /// = π J1(a)/a (Eq. 3.15, 3.20) and dI5/da = −π J2(a)/a.
 #[pyfunction]
-pub fn bessel_integrals(py: Python<'_>, a: f64) -> PyResult<Bound<'_, PyDict>> {
+pub fn bessel_integrals(
+    py: Python<'_>,
+    #[pyo3(from_py_with = args::named::a)] a: f64,
+) -> PyResult<Bound<'_, PyDict>> {
     if !(a.is_finite() && (0.0..=1.0).contains(&a)) {
         return Err(error(
             Kind::InvalidInput,
@@ -73,7 +76,7 @@ pub fn bessel_integrals(py: Python<'_>, a: f64) -> PyResult<Bound<'_, PyDict>> {
 pub fn control_effectiveness<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let w = carrier(&params, carrier_rad_s)?;
     Ok(to_numpy(py, &cdm::control_effectiveness(&params.0, w)))
@@ -87,7 +90,7 @@ pub fn control_jacobian<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     inputs: &Bound<'py, PyAny>,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let w = carrier(&params, carrier_rad_s)?;
     let u = inputs6(inputs)?;
@@ -104,7 +107,7 @@ type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 pub fn linear_cdm<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<MatrixPair<'py>> {
     let w = carrier(&params, carrier_rad_s)?;
     let (a, b) = cdm::linear_cdm(&params.0, w);
@@ -119,7 +122,7 @@ pub fn nonlinear_cdm<'py>(
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     state: &Bound<'py, PyAny>,
     inputs: &Bound<'py, PyAny>,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
     let w = carrier(&params, carrier_rad_s)?;
     let x: State = arrays::vector(state, "state", 12)?
@@ -150,7 +153,7 @@ pub fn output_selection<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     outputs: Vec<String>,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if outputs.len() != 4 {
         return Err(error(
@@ -200,7 +203,7 @@ pub fn thesis_output_cases() -> Vec<Vec<&'static str>> {
 pub fn normal_form<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
-    carrier_rad_s: Option<f64>,
+    #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let w = carrier(&params, carrier_rad_s)?;
     let nf = nform::normal_form(&params.0, w);

@@ -96,6 +96,14 @@ fn get<'py, T: pyo3::conversion::FromPyObjectOwned<'py>>(
     }
 }
 
+/// `d[key]` as a real number (`True` refused), None when absent or None.
+fn get_real(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Option<f64>> {
+    match d.get_item(key)? {
+        Some(v) if !v.is_none() => args::real(&v, key).map(Some),
+        _ => Ok(None),
+    }
+}
+
 /// Build a flight from an option dict (see `flapmav_env.mission.fly_mission`).
 fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
     for (k, _) in d.iter() {
@@ -115,7 +123,7 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
     if let Some(p) = get::<PyVehicleParams>(d, "design")? {
         design = p.0;
     }
-    if let Some(eps) = get::<f64>(d, "eps")? {
+    if let Some(eps) = get_real(d, "eps")? {
         plant = VehicleParams {
             patch_width_rad: eps,
             ..plant
@@ -123,7 +131,7 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
         plant.validate().map_err(core_err)?;
     }
     let limits = InputLimits {
-        phase_rate_max: get::<f64>(d, "phase_rate_max")?
+        phase_rate_max: get_real(d, "phase_rate_max")?
             .unwrap_or(InputLimits::default().phase_rate_max),
         ..InputLimits::default()
     };
@@ -165,19 +173,19 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
         }
         _ => Schedule::thesis_mission(),
     };
-    let initial_state = match get::<Vec<f64>>(d, "initial_state")? {
-        None => None,
-        Some(v) => Some(
-            <[f64; 12]>::try_from(v)
+    let initial_state = match d.get_item("initial_state")? {
+        Some(v) if !v.is_none() => Some(
+            <[f64; 12]>::try_from(args::reals(&v, "initial_state")?)
                 .map_err(|_| error(Kind::Shape, "`initial_state` must have 12 components"))?,
         ),
+        _ => None,
     };
     Ok(FlightSpec {
         plant,
         controller,
         sim,
         schedule,
-        duration_s: get::<f64>(d, "duration_s")?.unwrap_or(THESIS_MISSION_DURATION_S),
+        duration_s: get_real(d, "duration_s")?.unwrap_or(THESIS_MISSION_DURATION_S),
         initial_state,
         loss: LossCriteria::default(),
         record: get::<bool>(d, "record")?.unwrap_or(true),
@@ -363,7 +371,7 @@ const CLIMB_SPEED_MAX_M_S: f64 = 100.0;
 #[pyfunction]
 #[pyo3(signature = (speeds, params=None))]
 pub fn climb_stability(
-    speeds: Vec<f64>,
+    #[pyo3(from_py_with = args::named::speeds)] speeds: Vec<f64>,
     #[pyo3(from_py_with = args::params_or_none)] params: Option<PyVehicleParams>,
 ) -> PyResult<(Option<f64>, Vec<f64>)> {
     // (A non-finite entry would stall the eigenvalue iteration.)
