@@ -79,7 +79,7 @@ def test_closed_forms_equal_numerical_average_at_eps_zero() -> None:
             cf = cycle_average(p, wing, a1, a2, u, 1514.0, method="closed_form")
             scale = np.abs(num).copy()
             scale[1] = abs(num[0])  # Fy is exactly 0 in closed form
-            assert np.all(np.abs(num - cf) <= 1e-9 * scale)
+            assert np.all(np.abs(num - cf) <= 1e-12 * scale)  # measured ≤ 1.1e-13
 
 
 def test_b_a_rank_finite_differences_and_reference(vectors: dict[str, Any]) -> None:
@@ -103,7 +103,7 @@ def test_b_a_rank_finite_differences_and_reference(vectors: dict[str, Any]) -> N
     h = 1e-6
     fd = np.column_stack([(loads(u0 + h * e) - loads(u0 - h * e)) / (2 * h) for e in np.eye(6)])
     scale = np.abs(jac).max(axis=1, keepdims=True) + 1e-300
-    assert np.all(np.abs(fd - jac) <= 1e-6 * scale)
+    assert np.all(np.abs(fd - jac) <= 1e-8 * scale)  # central differences: measured 1.2e-10
 
 
 def test_phase_rate_makes_fz_mx_my_only_with_an_amplitude_split() -> None:
@@ -112,8 +112,15 @@ def test_phase_rate_makes_fz_mx_my_only_with_an_amplitude_split() -> None:
     p = VehicleParams.nominal()
     even = control_jacobian(p, np.array([0.1, 0.0, 0.5, 0.5, 0.5, 0.5]))
     assert np.all(np.abs(even[2:5, 0]) <= 1e-12 * np.abs(even[:, 0]).max())
-    split = control_jacobian(p, np.array([0.0, 0.0, 0.55, 0.5, 0.45, 0.5]))
-    np.testing.assert_allclose(split[3:5, 0], [2.1377e-6, 1.0061e-6], rtol=1e-3)  # N m per unit uRW
+    # With a split, every load of a wing scales as (1 + u)^2 (Eq. 3.24-3.47), so its
+    # u-derivative is 2 L(u) / (1 + u): nonzero Fz, Mx, My, for any u.
+    w = p.omega_star_rad_s()
+    for u in (-0.05, 0.0, 0.1, 0.3):
+        split = control_jacobian(p, np.array([u, 0.0, 0.55, 0.5, 0.45, 0.5]))
+        right = cycle_average(p, "right", 0.55, 0.45, u, w, method="closed_form")
+        tol = 1e-12 * np.abs(right).max()
+        np.testing.assert_allclose(split[:, 0], 2 * right / (1 + u), rtol=1e-12, atol=tol)
+        assert np.all(np.abs(split[2:5, 0]) > 1e-3 * np.abs(split[:, 0]).max())
 
 
 def test_linear_cdm_is_jacobian_of_nonlinear_cdm() -> None:
@@ -131,9 +138,9 @@ def test_linear_cdm_is_jacobian_of_nonlinear_cdm() -> None:
             for e in np.eye(6)
         ]
     )
-    np.testing.assert_allclose(ja, a, atol=1e-7)
+    np.testing.assert_allclose(ja, a, atol=1e-9)  # measured 1.6e-12
     scale = np.abs(b).max(axis=1, keepdims=True) + 1e-300
-    assert np.all(np.abs(jb - b) <= 1e-6 * scale)
+    assert np.all(np.abs(jb - b) <= 1e-8 * scale)  # measured 1.1e-10
 
 
 def test_output_selection_table() -> None:
@@ -154,9 +161,9 @@ def test_output_selection_table() -> None:
         output_selection(p, ["x", "y", "z", "alpha"])
 
 
-def test_normal_form_numbers() -> None:
+def test_normal_form_numbers(vectors: dict[str, Any]) -> None:
     nf = normal_form(VehicleParams.nominal())
-    assert nf["b5"] == pytest.approx(77.3034, rel=1e-4)
+    assert nf["b5"] == pytest.approx(vectors["constants"]["b5"], rel=1e-12)  # 77.3034 (Eq. 6.14)
     np.testing.assert_allclose(nf["products"][:4], np.eye(4), atol=1e-10)
     np.testing.assert_allclose(nf["products"][4], [0, 0, nf["b5"], 0], atol=1e-9 * nf["b5"])
     assert np.abs(nf["G1"] @ nf["G2"]).max() < 1e-12 * np.abs(nf["G1"]).max()

@@ -13,12 +13,25 @@ import pytest
 from flapmav_env import Batch, VehicleParams, cycle_average, hover_limit_cycle, wing_loads
 
 
-def test_thesis_constants() -> None:
+def test_thesis_constants(vectors: dict[str, Any]) -> None:
     p = VehicleParams.nominal()
     q = VehicleParams.perturbed()
-    # Eq. 3.1/5.8 against the thesis's printed trim frequencies, within 0.01 %.
-    assert p.omega_star_hz() == pytest.approx(240.9937, rel=1e-4)
-    assert q.omega_star_hz() == pytest.approx(207.4485, rel=1e-4)
+    # Eq. 3.1/5.8 against the thesis's printed trim frequencies: both 1.05e-5 below them,
+    # the same ratio (rounding elsewhere in the thesis, docs/model-notes.md).
+    for ours, printed in ((p.omega_star_hz(), 240.9937), (q.omega_star_hz(), 207.4485)):
+        assert ours / printed - 1 == pytest.approx(-1.05e-5, abs=1e-6)
+    # ... and against the reference implementation's, to its 1e-12.
+    c = vectors["constants"]
+    for ours, key in (
+        (p.omega_star_hz(), "omega_star_hz_nominal"),
+        (p.omega_star_rad_s(), "omega_star_rad_s_nominal"),
+        (q.omega_star_hz(), "omega_star_hz_perturbed"),
+        (q.omega_star_rad_s(), "omega_star_rad_s_perturbed"),
+    ):
+        assert ours == pytest.approx(c[key], rel=1e-12)
+    inertia = (p.inertia_xx_kg_m2, p.inertia_yy_kg_m2, p.inertia_zz_kg_m2)
+    np.testing.assert_allclose(inertia, np.diag(c["J"]), rtol=1e-12)
+    assert np.count_nonzero(np.array(c["J"]) - np.diag(np.diag(c["J"]))) == 0  # principal axes
     # Table 7.1 planform: I_A = 1395 mm^4; centres of pressure from the planform integrals.
     assert p.area_moment_m4() == pytest.approx(1395e-12, rel=1e-12)
     assert p.y_cp_m() == pytest.approx(9.0581e-3, abs=5e-8)
@@ -96,9 +109,13 @@ def test_hover_trim_balances_weight() -> None:
     w = p.omega_star_rad_s()
     r = cycle_average(p, "right", 0.5, 0.5, 0.0, w)
     left = cycle_average(p, "left", 0.5, 0.5, 0.0, w)
-    assert r[0] + left[0] == pytest.approx(p.weight_n(), rel=1e-9)
+    # ω* is defined by this balance (Eq. 5.8), so it holds to round-off (measured 4.4e-16).
+    assert r[0] + left[0] == pytest.approx(p.weight_n(), rel=1e-13)
     assert abs(r[1]) < 1e-12 * r[0]
+    # At a1 = a2 and ε = 0 the strokes are symmetric: no Fz, pitching, rolling or net yawing.
+    assert abs(r[2] + left[2]) < 1e-12 * r[0]
     assert abs(r[3] + left[3]) < 1e-12 * abs(r[5])
+    assert abs(r[4] + left[4]) < 1e-12 * abs(r[5])
     assert abs(r[5] + left[5]) < 1e-12 * abs(r[5])
 
 
@@ -158,10 +175,11 @@ def test_recording_samples_the_cycle() -> None:
     # Interpolated samples agree with a vehicle stopped exactly there (to the
     # accuracy of cubic Hermite interpolation inside a step of the default split,
     # at most 1/20 of a beat).
-    probe = Batch(p, initial_state=x0)
-    probe.advance(float(times[0, 4]))
     scale = np.abs(states[0]).max(axis=0) + 1e-30
-    assert np.all(np.abs(states[0, 4] - probe.states[0]) <= 1e-6 * scale)
+    for k in range(32):
+        probe = Batch(p, initial_state=x0)
+        probe.advance(float(times[0, k]))
+        assert np.all(np.abs(states[0, k] - probe.states[0]) <= 1e-6 * scale), k  # measured ≤ 2.3e-7
 
 
 def test_gil_is_released_while_stepping() -> None:
@@ -236,3 +254,21 @@ def test_frame_split_records_means_and_threads_consistently() -> None:
         b2.step(3)
         outs.append(b2.states)
     assert np.array_equal(outs[0], outs[1])
+
+
+def test_stroke_rule_option_matters_only_where_the_wing_runs_backwards() -> None:
+    """`stroke_rule="thesis"` picks the stroke form by the segment, "physical" by the sign
+    of μ̇ (docs/model.md): they differ when a1 < a2·cos ε (the wing moves backwards in a
+    continuity patch) and agree bit for bit at a1 = a2."""
+    p = VehicleParams(patch_width_rad=0.1)
+    x0 = hover_limit_cycle(p)
+    flown = {}
+    for rule in ("thesis", "physical"):
+        for a1, a2 in ((0.3, 0.6), (0.5, 0.5)):
+            b = Batch(p, initial_state=x0, stroke_rule=rule)
+            b.set_inputs(np.array([[0.0, 0.0, a1, a1, a2, a2]]))
+            b.step(3)
+            flown[rule, a1] = b.states[0]
+    backwards = flown["thesis", 0.3] - flown["physical", 0.3]
+    assert np.abs(backwards).max() > 1e-3 * np.abs(flown["physical", 0.3]).max()  # measured 2.7x
+    np.testing.assert_array_equal(flown["thesis", 0.5], flown["physical", 0.5])

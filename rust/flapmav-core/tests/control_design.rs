@@ -83,7 +83,7 @@ fn closed_forms_equal_numerical_averages_at_eps_zero() {
                 // compare it against the force scale instead).
                 let scale = if k == 1 { n[0].abs() } else { n[k].abs() };
                 assert!(
-                    (n[k] - f[k]).abs() <= 1e-9 * scale,
+                    (n[k] - f[k]).abs() <= 1e-12 * scale, // measured ~1e-13
                     "{wing:?} {wi:?} component {k}: {} vs {}",
                     n[k],
                     f[k]
@@ -167,7 +167,7 @@ fn assert_matches_finite_differences(
                 continue;
             }
             assert!(
-                (fd - jac[(i, j)]).abs() <= 1e-6 * row_scale,
+                (fd - jac[(i, j)]).abs() <= 1e-8 * row_scale, // central differences: ~1e-10
                 "J[{i}][{j}] {} vs fd {fd}",
                 jac[(i, j)]
             );

@@ -61,6 +61,9 @@ fn constants() {
     let checks = [
         ("omega_star_rad_s_nominal", p.omega_star_rad_s()),
         ("omega_star_rad_s_perturbed", q.omega_star_rad_s()),
+        ("omega_star_hz_nominal", p.omega_star_hz()),
+        ("omega_star_hz_perturbed", q.omega_star_hz()),
+        ("b5", flapmav_core::normal_form::b5_closed_form(&p)),
         ("CL", p.lift_coefficient()),
         ("CD", p.drag_coefficient()),
         ("kL", p.k_lift()),
@@ -72,17 +75,27 @@ fn constants() {
     for (key, got) in checks {
         assert!(rel(got, f(&c[key])) <= 1e-12, "{key}: {got} vs {}", c[key]);
     }
-    // The thesis's printed trim frequencies, within 0.01 %.
-    assert!(
-        rel(p.omega_star_hz(), 240.9937) < 1e-4,
-        "{}",
-        p.omega_star_hz()
-    );
-    assert!(
-        rel(q.omega_star_hz(), 207.4485) < 1e-4,
-        "{}",
-        q.omega_star_hz()
-    );
+    // The inertia (principal axes).
+    let j = &c["J"];
+    for (r, got) in p.inertia_diag().iter().enumerate() {
+        for k in 0..3 {
+            let want = f(&j[r][k]);
+            if r == k {
+                assert!(rel(*got, want) <= 1e-12, "J[{r}][{k}]: {got} vs {want}");
+            } else {
+                assert_eq!(want, 0.0, "J[{r}][{k}]");
+            }
+        }
+    }
+    // The thesis's printed trim frequencies: both 1.05e-5 below them, the same ratio
+    // (rounding elsewhere in the thesis, docs/model-notes.md).
+    for (got, printed) in [(p.omega_star_hz(), 240.9937), (q.omega_star_hz(), 207.4485)] {
+        let ratio = got / printed - 1.0;
+        assert!(
+            (ratio + 1.05e-5).abs() < 1e-6,
+            "{got} vs {printed}: {ratio:e}"
+        );
+    }
     // Table 7.1: I_A = 1395 mm^4.
     assert!(rel(p.area_moment_m4(), 1395e-12) < 1e-12);
 }

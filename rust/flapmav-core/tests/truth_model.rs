@@ -38,7 +38,8 @@ fn hover_trim_balances_weight_at_eps_zero() {
         );
         let fx = r[0] + l[0];
         assert!(
-            (fx - p.weight_n()).abs() <= 1e-9 * p.weight_n(),
+            // ω* is defined by this balance (Eq. 5.8): round-off only.
+            (fx - p.weight_n()).abs() <= 1e-13 * p.weight_n(),
             "Fx {fx} vs mg {}",
             p.weight_n()
         );
@@ -648,10 +649,32 @@ fn a_pitch_through_the_euler_singularity_is_carried_or_flagged_as_gimbal_lock() 
     let (x, why) = fly(1.4075, 40.0, Integrator::ImpulseRk4, 20);
     assert_eq!(why, Some(flapmav_core::Divergence::GimbalLock));
     assert_eq!((x[3], x[4], x[5]), (0.0, 1.4075, 0.0));
-    // The frame split integrates the rotation itself and flies on.
+    // The frame split integrates the rotation itself and flies on, at its default
+    // setting as at 4096 steps per beat (the same attitude, on either Euler branch).
     let (f, f_why) = fly(1.4075, 40.0, Integrator::FrameSplit, FRAME_STEPS_PER_BEAT);
-    assert_eq!(f_why, None);
-    assert!(f.iter().all(|c| c.is_finite()), "{f:?}");
+    let (g, g_why) = fly(1.4075, 40.0, Integrator::FrameSplit, 4096);
+    assert_eq!((f_why, g_why), (None, None));
+    let angles = if f[4].cos() * g[4].cos() < 0.0 {
+        [f[3] + pi, pi - f[4], f[5] + pi]
+    } else {
+        [f[3], f[4], f[5]]
+    };
+    for k in 0..3 {
+        let d = angles[k] - g[3 + k];
+        let wrapped = d - (d / (2.0 * pi)).round() * 2.0 * pi;
+        assert!(wrapped.abs() < 1e-4, "angle {k}: {f:?} vs {g:?}");
+    }
+    for k in 0..3 {
+        assert!((f[k] - g[k]).abs() < 1e-9, "position {k}: {f:?} vs {g:?}");
+        assert!(
+            (f[6 + k] - g[6 + k]).abs() < 1e-5,
+            "velocity {k}: {f:?} vs {g:?}"
+        );
+        assert!(
+            (f[9 + k] - g[9 + k]).abs() < 0.05,
+            "rate {k}: {f:?} vs {g:?}"
+        );
+    }
 }
 
 /// `advance_time_piece` repeated (what `Batch.advance` does between checks for
