@@ -202,8 +202,8 @@ def _grid_figure(grid: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def _training_figure(run_dir: Path, path: Path) -> Path | None:
-    csv = run_dir / "eval.csv"
+def _training_figure(policy_dir: Path, path: Path) -> Path | None:
+    csv = _eval_csv(policy_dir)
     if not csv.exists():
         return None
     data = np.genfromtxt(csv, delimiter=",", names=True)
@@ -255,6 +255,24 @@ def _fmt_ci(v: float, ci: tuple[float, float], scale: float = 1.0, digits: int =
     return f"{v * scale:.{digits}f} [{ci[0] * scale:.{digits}f}, {ci[1] * scale:.{digits}f}]"
 
 
+def _policy_kind(path: Path) -> str:
+    """Which model of a run a (non-ensemble) policy directory holds: "final" (a run
+    directory: its `model.zip` after all its steps), "best" (the run's validated choice),
+    "checkpoint" (an ensemble member `step_N/`) or "model" (origin not recorded)."""
+    if (path / "eval.csv").exists():
+        return "final"
+    if path.name == "best":
+        return "best"
+    return "checkpoint" if path.name.startswith("step_") and path.name[5:].isdigit() else "model"
+
+
+def _eval_csv(policy_dir: Path) -> Path:
+    """The run's validation log: in the policy's directory, or the run's above `best/`,
+    `ensemble/` or a `step_N/` member."""
+    here = policy_dir / "eval.csv"
+    return here if here.exists() else policy_dir.parent / "eval.csv"
+
+
 def build(
     policy_dir: str | Path, cfg: ReportConfig, direct_policy: str | Path | None = None, progress: bool = True
 ) -> dict[str, Any]:
@@ -269,6 +287,8 @@ def build(
     res: dict[str, Any] = {"config": asdict(c), "policy": str(policy_dir)}
     if isinstance(learned, EnsemblePolicy):
         res["ensemble_members"] = [m.path.name for m in learned.members]
+    else:
+        res["policy_kind"] = _policy_kind(Path(policy_dir))
     train_cfg = json.loads((Path(policy_dir) / "config.json").read_text())
     res["training_config"] = train_cfg
     task = train_cfg["task"]
@@ -413,6 +433,13 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         if tc.get("selection") == "no_new_crashes"
         else "the checkpoint that scored best on the validation draws"
     )
+    kind = res.get("policy_kind", "best")
+    if kind == "final":
+        rule = "the run's final model (its `model.zip` after all its steps, not the validated `best/`)"
+    elif kind == "checkpoint":
+        rule = f"the run's checkpoint at {int(Path(res['policy']).name[5:]):,} steps"
+    elif kind == "model":
+        rule = "the model in that directory, whose place in its run is not recorded"
     if "ensemble_members" in res:
         names = res["ensemble_members"]
         if all(m.startswith("step_") and m[5:].isdigit() for m in names):
@@ -422,8 +449,8 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
             rule = f"the mean action of the ensemble {', '.join(names)}"
     lines += [
         f"Policy: `{res['policy']}` ({tc['algo'].upper()}, {tc['control']} on the {tc['task']} task, randomisation "
-        f"`{tc['randomize']}`, a run configured for {tc['total_timesteps']:,} steps (SB3 rounds up to whole rollouts), seed {tc['seed']}; the policy is {rule}, "
-        "see the training curve).",
+        f"`{tc['randomize']}`, a run configured for {tc['total_timesteps']:,} steps (SB3 rounds up to whole rollouts), seed {tc['seed']}; the policy is {rule}"
+        + (", see the training curve)." if "training" in figs else ")."),
         "",
         "## (a) Held-out uncertainty draws",
         "",

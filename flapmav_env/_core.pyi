@@ -256,7 +256,7 @@ class EnvCore:
         control: Literal["direct", "residual"] = "residual",
         duration_s: float = 10.0,
         wingbeats_per_step: int = 1,
-        residual_scale: float | Sequence[float] = ...,
+        residual_scale: float | Sequence[float] | None = None,
         prefilter: Literal["gentle", "thesis"] = "gentle",
         measurement: Literal["lag_compensated", "beat_mean", "instantaneous"] = "lag_compensated",
         timing: Literal["right_wing", "per_wing"] = "right_wing",

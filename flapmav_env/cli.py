@@ -1,8 +1,9 @@
 """The ``flapmav`` command line: one entry point, one subcommand per job.
 
-``flapmav demo`` prints the nominal vehicle's hover trim and a short open-loop
-flight summary. Later subcommands (mission, figures, train, report, bench)
-are added here as they land.
+``demo`` (the hover trim and a short open-loop flight), ``mission`` (the chapter-7
+mission with the thesis controller, a table or ``--json``), ``figures`` (Figs.
+7.1-7.13), ``train`` (stable-baselines3 on the envs), ``report`` (LQI vs learned) and
+``bench`` (throughput). Also ``python -m flapmav_env``.
 """
 
 from __future__ import annotations
@@ -62,7 +63,21 @@ def _demo(args: argparse.Namespace) -> int:
             f"pitch = {x[4]: .4f} rad, q = {x[10]: .3f} rad/s"
         )
     print(f"  ({int(beats.sum())} wingbeats simulated in {elapsed * 1e3:.1f} ms)")
-    print("\nStarted on the limit cycle the vehicle stays near hover; from rest it tumbles.")
+
+    # Say what these flights show: open loop, hover is unstable, so even the limit cycle
+    # drifts off given time (a few seconds), and from rest the pitch grows from the start.
+    def outcome(x: np.ndarray) -> str:
+        tilt_rad, drift_mm = float(abs(x[4])), 1e3 * float(np.linalg.norm(x[:3]))
+        if tilt_rad > 1.0:
+            return f"has tipped over ({tilt_rad:.2f} rad, {drift_mm:.0f} mm off)"
+        if tilt_rad < 0.05 and drift_mm < 10.0:
+            return f"stays near hover (within {drift_mm:.2g} mm)"
+        return f"drifts off and pitches away ({drift_mm:.0f} mm, {tilt_rad:.2f} rad)"
+
+    print(
+        f"\nOpen loop for {args.seconds:g} s: started on the limit cycle the vehicle "
+        f"{outcome(batch.states[0])}; from rest it {outcome(batch.states[1])}."
+    )
     return 0
 
 
@@ -191,6 +206,12 @@ def _figures(args: argparse.Namespace) -> int:
     writable_dir(args.out)
     for path in write_figures(args.out, nominal, perturbed, **opts):
         print(path)
+    for case, r in (("nominal", nominal), ("perturbed", perturbed)):
+        if r["lost"]:
+            print(
+                f"note: the {case} flight was lost at {r['lost_at_s']:.2f} s ({r['lost_reason']}); "
+                "its figures end there"
+            )
     return 0
 
 
@@ -250,7 +271,7 @@ def _ensemble_steps(text: str) -> list[int]:
 def _train(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _need_training_extra("train")
-    from train.run import TrainConfig, train
+    from train.run import TrainConfig, run_config_path, train
 
     overrides: dict[str, object] = {}
     if args.resume is not None and not any(Path(c).is_file() for c in (args.resume, args.resume + ".zip")):
@@ -259,11 +280,11 @@ def _train(args: argparse.Namespace) -> int:
         overrides.update(_json_object(_config_path(args.config), "--config"))
     elif args.resume is not None:
         # A resumed run continues with its own options: the run directory's config.
-        runs = (Path(args.out) / "config.json", Path(args.resume).parent.parent / "config.json")
-        found = next((c for c in runs if c.is_file()), None)
+        found = run_config_path(Path(args.out), Path(args.resume))
         if found is None:
             raise InvalidConfigError(
-                f"--resume without --config: neither {str(runs[0])!r} nor {str(runs[1])!r} exists; "
+                f"--resume without --config: no config.json in --out {str(Path(args.out).resolve())!r} "
+                f"nor in the checkpoint's run directory ({str(Path(args.resume).resolve().parent)!r}); "
                 "pass the run's config with --config"
             )
         overrides.update(_json_object(found, "the run's config"))
@@ -283,12 +304,19 @@ def _train(args: argparse.Namespace) -> int:
     # (train() makes --out itself, once the algorithm and the envs have accepted the config.)
     what = f"{cfg.algo} ({cfg.control}, {cfg.task} task, randomisation {cfg.randomize}, {cfg.num_envs} envs)"
     if args.resume is None:
-        print(f"training {what} for {cfg.total_timesteps:,} steps -> {args.out}")
+        start = f"training {what} for {cfg.total_timesteps:,} steps -> {args.out}"
     else:
-        print(f"resuming {what} from {args.resume} -> {args.out}")
+        start = f"resuming {what} from {args.resume} -> {args.out}"
     t0 = time.perf_counter()
     add = args.total_timesteps if args.resume is not None else None
-    out = train(cfg, args.out, resume=args.resume, progress=not args.no_progress, add_timesteps=add)
+    out = train(
+        cfg,
+        args.out,
+        resume=args.resume,
+        progress=not args.no_progress,
+        add_timesteps=add,
+        announce=lambda: print(start, flush=True),  # only once the run is accepted
+    )
     total = json.loads((out / "config.json").read_text())["total_timesteps"]
     print(
         f"trained {cfg.algo} ({cfg.control}, {cfg.task}), configured for {total:,} steps in all "
@@ -339,6 +367,9 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flapmav", description=__doc__.splitlines()[0])
+    from flapmav_env import __version__
+
+    parser.add_argument("--version", action="version", version=f"flapmav {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="print the hover trim and an open-loop flight summary")
     demo.add_argument("--eps", type=float, default=0.1, help="continuity-patch width (rad), default 0.1")

@@ -474,7 +474,7 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
       ``inputs`` equals the previous step's ``lqi_inputs``); ``saturated``: whether
       clipping changed an input in the step;
     - ``time_s``: the simulated time (s); ``episode_start``: True in a reset's info;
-    - ``reward_<name>``: the reward terms below; ``crashed``, ``diverged`` and
+    - ``reward_<name>``: the reward terms above; ``crashed``, ``diverged`` and
       ``termination_reason`` (None, ``"position_error"``, ``"tilt"``, ``"rate"`` or
       ``"diverged"``): see Episode End; ``draw``: the episode's randomised parameters
       and start offset.
@@ -578,6 +578,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: draw the vehicle, start offset and (Track) commands from the
+        env's generator (seeded by `seed`, a non-negative int; None continues the stream)
+        and return ``(observation, info)``. `options` is refused (none are defined)."""
         if self._closed:
             raise gym.error.ClosedEnvironmentError("the env is closed; make a new one")
         _check_options(options)
@@ -594,6 +597,9 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._obs(rep), self._info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Fly one step (``wingbeats_per_step`` wingbeats) with `action` (6,), float32 or
+        float64, finite (clipped to [-1, 1]); returns ``(observation, reward, terminated,
+        truncated, info)``. After an episode ends, `reset()` must come first."""
         if self._closed:
             raise gym.error.ClosedEnvironmentError("the env is closed; make a new one")
         if self._needs_reset is not None:
@@ -629,6 +635,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
         super().close()
 
     def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: a (360, 480, 3) uint8 frame of the episode's
+        track and attitude; otherwise None."""
         if self.render_mode != "rgb_array":
             return None
         from flapmav_env.render import render_frame
@@ -720,6 +728,10 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start every env's episode; returns ``(observations (N, 35), info of arrays)``.
+        `seed`: an int s seeds env i with s + i (a single env's seed s + i flies the same
+        episode), a list seeds each env (None keeps that env's stream), None continues
+        every stream. `options` is refused (none are defined)."""
         if self.closed:
             raise gym.error.ClosedEnvironmentError("the vector env is closed; make a new one")
         _check_options(options)
@@ -752,6 +764,9 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every env with `actions` (N, 6), float32 or float64; returns
+        ``(observations, rewards, terminations, truncations, info)`` as arrays. Autoreset
+        is NEXT_STEP: an env that ended resets at its next step, whose action it ignores."""
         if self.closed:
             raise gym.error.ClosedEnvironmentError("the vector env is closed; make a new one")
         if not hasattr(self, "_seeded"):
@@ -797,18 +812,40 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         return self._obs(obs), reward, terminated, truncated, self.driver.vector_info(rep, start)
 
 
+ENV_IDS = {"hover": "FlapMAV-Hover-v0", "track": "FlapMAV-Track-v0", "mission": "FlapMAV-Mission-v0"}
+
+
+def _creator(task: str, cls: type[FlapMAVEnv] | type[FlapMAVVectorEnv]) -> Any:
+    """The entry point of ``ENV_IDS[task]``: ``cls`` on that task. ``gym.make`` merges a
+    caller's ``task=`` over the registered one, which built a Track env under the Hover id;
+    a ``task`` other than the id's is refused."""
+
+    def make(**kwargs: Any) -> Any:
+        given = kwargs.pop("task", task)
+        if given != task:
+            other = f"; make {ENV_IDS[given]!r} instead" if given in ENV_IDS else ""
+            raise InvalidConfigError(
+                f"`task` = {given!r} disagrees with {ENV_IDS[task]!r}, whose task is {task!r}{other}"
+            )
+        return cls(task=task, **kwargs)
+
+    make.metadata = cls.metadata  # type: ignore[attr-defined]  # (gym.make reads render modes here)
+    return make
+
+
+_hover_env, _hover_vector_env = _creator("hover", FlapMAVEnv), _creator("hover", FlapMAVVectorEnv)
+_track_env, _track_vector_env = _creator("track", FlapMAVEnv), _creator("track", FlapMAVVectorEnv)
+_mission_env, _mission_vector_env = _creator("mission", FlapMAVEnv), _creator("mission", FlapMAVVectorEnv)
+
+
 def register_envs() -> None:
     """Register the FlapMAV ids with Gymnasium (done on ``import flapmav_env``)."""
-    for task, env_id in (
-        ("hover", "FlapMAV-Hover-v0"),
-        ("track", "FlapMAV-Track-v0"),
-        ("mission", "FlapMAV-Mission-v0"),
-    ):
+    for task, env_id in ENV_IDS.items():
         if env_id in gym.registry:
             continue
         gym.register(
             id=env_id,
-            entry_point="flapmav_env.envs:FlapMAVEnv",
-            vector_entry_point="flapmav_env.envs:FlapMAVVectorEnv",
+            entry_point=f"flapmav_env.envs:_{task}_env",
+            vector_entry_point=f"flapmav_env.envs:_{task}_vector_env",
             kwargs={"task": task},
         )

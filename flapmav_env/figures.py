@@ -258,6 +258,13 @@ def fly_figure_flights(**options: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     return nominal, perturbed
 
 
+def _lost_note(flight: dict[str, Any]) -> str:
+    """The title's note of a lost flight (its plots end there)."""
+    if not flight["lost"]:
+        return ""
+    return f": LOST at {flight['lost_at_s']:.2f} s ({flight['lost_reason']})"
+
+
 def thesis_figures(out_dir: str | Path, **options: Any) -> list[Path]:
     """Fly the nominal and perturbed missions with `options` and write Figs 7.1–7.13
     (the directory is made only once the flights have accepted the options)."""
@@ -275,8 +282,8 @@ def write_figures(
     tag = ", ".join(f"{k}={options[k]}" for k in keys if k in options)
     ln, lp = nominal["log"], perturbed["log"]
     model = "averaged-model" if options.get("fidelity") == "averaged" else "blade-element"
-    nt = f"nominal {model} simulation" + (f" ({tag})" if tag else "")
-    pt = f"perturbed {model} simulation" + (f" ({tag})" if tag else "")
+    nt = f"nominal {model} simulation" + (f" ({tag})" if tag else "") + _lost_note(nominal)
+    pt = f"perturbed {model} simulation" + (f" ({tag})" if tag else "") + _lost_note(perturbed)
 
     cn, cp = magnify_centre(ln["time_s"]), magnify_centre(lp["time_s"])
     # Fig. 7.8 spans 0.2 s as the thesis's (19.9-20.1 s).

@@ -157,11 +157,8 @@ def test_divergence_is_flagged_per_vehicle() -> None:
     b.set_inputs(np.array([TRIM[0], [0.0, 0.0, 0.9, 0.9, 0.1, 0.1]]))
     b.step(200)
     assert b.diverged.tolist() == [False, True]
-    assert b.divergence_reasons[0] is None and b.divergence_reasons[1] in (
-        "non_finite",
-        "runaway",
-        "gimbal_lock",
-    )
+    # (J_yy 1e-16 pitches it up without bound: the rate bound trips first.)
+    assert b.divergence_reasons == [None, "runaway"]
     assert np.all(np.isfinite(b.states))
     alone = Batch([good])
     alone.set_inputs(TRIM.copy())
@@ -349,8 +346,12 @@ def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
         v.step(np.full((2, 6), np.nan))
     with pytest.raises(RuntimeError, match="step_async"):
         v.step_wait()  # the rejected actions are not kept for a retry
-    obs, _, _, _ = v.step(np.full((2, 6), 1e300))  # clipped to the box, as the single env does
-    assert np.isfinite(obs).all()
+    # Clipped to the box, as the single env does: the box's edge, bit for bit.
+    huge, edge = FlapMAVVecEnv(2, seed=3), FlapMAVVecEnv(2, seed=3)
+    huge.reset()
+    edge.reset()
+    obs, *_ = huge.step(np.full((2, 6), 1e300))
+    np.testing.assert_array_equal(obs, edge.step(np.full((2, 6), 1.0))[0])
     with pytest.raises(errors.InvalidConfigError, match=r"indices.*\[-2, 1\], got 5"):
         v.get_attr("task", indices=[5])
     with pytest.raises(errors.InvalidConfigError, match="shared by all 2 envs"):
@@ -639,7 +640,9 @@ def test_a_singular_normal_form_is_refused() -> None:
 
     with pytest.raises(errors.InvalidParameterError, match="no normal form"):
         normal_form(VehicleParams(cd_scale=1e-300))
-    assert np.isfinite(normal_form(VehicleParams())["b5_b3_pinv"])
+    # B5 B3⁺ of η = q − B5 B3⁺ w (Eq. 6.16): B_A's pitch row B5 is a multiple of its Fz
+    # row B3 (Eq. 4.37), so it equals b5 = (B5 G1⁺)_3 = 77.3034 (Eq. 6.14).
+    assert normal_form(VehicleParams())["b5_b3_pinv"] == pytest.approx(77.3034, rel=1e-12)
 
 
 def test_bad_options_are_refused_before_any_output_or_run_directory(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
@@ -905,11 +908,24 @@ def test_a_pitch_through_the_singularity_is_gimbal_lock_in_a_lockstep_batch_too(
     alone.step(2)
     np.testing.assert_array_equal(b.states[0], alone.states[0])
     # The frame split integrates the rotation and flies through.
-    f = Batch(p, integrator="frame_split")
-    f.reset(x0[4:5])
-    f.set_inputs(TRIM)
-    f.step(1)
-    assert not f.diverged[0] and np.isfinite(f.states).all()
+    flown = {}
+    for steps in (None, 4096):  # the default setting and a converged reference
+        f = Batch(p, integrator="frame_split", steps_per_beat=steps)
+        f.reset(x0[4:5])
+        f.set_inputs(TRIM)
+        f.step(1)
+        assert not f.diverged[0]
+        flown[steps] = f.states[0]
+    got, ref = flown[None], flown[4096]
+    # The same attitude, possibly on the other Euler branch (φ ± π, π − θ, ψ ± π).
+    if np.cos(got[4]) * np.cos(ref[4]) < 0:
+        got = got.copy()
+        got[3:6] = got[3] + np.pi, np.pi - got[4], got[5] + np.pi
+    turn = np.angle(np.exp(1j * (got[3:6] - ref[3:6])))  # wrapped to (-π, π]
+    assert np.abs(turn).max() < 1e-4  # measured 3e-5 rad
+    assert np.abs(got[:3] - ref[:3]).max() < 1e-9  # m (measured 5e-11)
+    assert np.abs(got[6:9] - ref[6:9]).max() < 1e-5  # m/s (measured 1e-6)
+    assert np.abs(got[9:] - ref[9:]).max() < 0.05  # rad/s of ~400 (measured 0.013)
     pure = np.zeros((1, 12))
     pure[0, 4], pure[0, 10] = 1.4, 400.0
     b1 = Batch(p)

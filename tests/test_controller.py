@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 
 from flapmav_env import (
     VehicleParams,
@@ -58,9 +59,36 @@ def test_gains_match_scipy_and_print() -> None:
         assert all(re < 0 for re, _ in loop)
 
 
+def _climb_loop(u0: float, kz: np.ndarray, b5: float, g: float) -> np.ndarray:
+    """The closed z-θ loop about a steady climb at body speed u0, built here from its
+    equations (docs/model.md): ż = w − u0·θ, ẇ = Λ3 + u0·q, İ = z, θ̇ = q,
+    q̇ = b5·(Λ3 + g·θ), Λ3 = −Kz·[z, w, I, θ, η] with η = q − b5·w (Eq. 6.53-6.56)."""
+    to_e = np.eye(5)  # (z, w, I, θ, q) -> (e9, e10, e11, θ, η)
+    to_e[4, 1] = -b5
+    lam = -kz @ to_e
+    a = np.zeros((5, 5))
+    a[0, 1], a[0, 3] = 1.0, -u0
+    a[1] = lam
+    a[1, 4] += u0
+    a[2, 0] = 1.0
+    a[3, 4] = 1.0
+    a[4] = b5 * lam
+    a[4, 3] += b5 * g
+    return a
+
+
 def test_climb_speed_limit() -> None:
-    u_crit, abscissa = climb_stability([0.0, 0.18, 1 / np.e])
-    assert u_crit == pytest.approx(0.266, abs=0.005)
+    speeds = [0.0, 0.18, 1 / np.e]
+    u_crit, abscissa = climb_stability(speeds)
+    k = lqi_gains()
+    kz, b5, g = np.array(k["Kz"]), k["b5"], k["g"]
+
+    def sigma(u0: float) -> float:
+        return float(np.linalg.eigvals(_climb_loop(u0, kz, b5, g)).real.max())
+
+    np.testing.assert_allclose(abscissa, [sigma(u) for u in speeds], rtol=1e-9, atol=1e-12)
+    assert u_crit == pytest.approx(scipy.optimize.brentq(sigma, 0.1, 0.4, xtol=1e-15), rel=1e-9)
+    assert u_crit == pytest.approx(0.266, abs=0.0005)  # docs/model.md
     assert abscissa[0] < 0 and abscissa[1] < 0 and abscissa[2] > 0  # gentle peak stable, thesis peak not
 
 
@@ -290,3 +318,66 @@ def test_bench_table_ratios(monkeypatch: pytest.MonkeyPatch, capsys: pytest.Capt
     assert "N=64, 2 threads: 3,800 beats/s (2.00x the default)" in text
     assert "50 beats/s -> Rust is 10x faster with the same scheme, 38x at the default" in text
     assert "64 envs): 12,345 env-steps/s" in text and "single env step(): 678 steps/s" in text
+
+
+def test_y_law_and_beat_mean_options_reach_the_controller() -> None:
+    """The y-law and measurement options fly what docs/model.md records for them."""
+    averaged = {"fidelity": "averaged", "prefilter": "thesis", "measurement": "instantaneous"}
+    averaged["record"] = False
+    printed, lqr, truth_printed, truth_lqr, beat_mean = fly_missions(
+        [
+            {**averaged, "y_law": "printed"},
+            {**averaged, "y_law": "lqr"},
+            {"y_law": "printed", "duration_s": 25.0, "record": False},
+            {"y_law": "lqr", "duration_s": 25.0, "record": False},
+            {"measurement": "beat_mean", "record": False},
+        ]
+    )
+    # Both laws hold the same envelope on the averaged mission (max |e_y| 0.0187 / 0.0186 m).
+    assert printed["max_abs_error"]["y"] == pytest.approx(0.0187, rel=0.01)
+    assert lqr["max_abs_error"]["y"] == pytest.approx(0.0186, rel=0.01)
+    assert lqr["max_abs_error"]["y"] < printed["max_abs_error"]["y"] * (1 - 2e-3)
+    # In the first 25 s of the truth model (hover on the limit cycle) the LQR-consistent law,
+    # whose feedback is g times the printed law's, holds y tighter (measured 6.6x).
+    assert truth_lqr["max_abs_error"]["y"] < truth_printed["max_abs_error"]["y"] / 3
+    # The plain beat mean: the documented mission-table row (gentle, beat mean, per-wing, nominal).
+    assert not beat_mean["lost"]
+    # (to the table's printed digits, ±5e-5)
+    for axis, want in (("x", 0.0008), ("y", 0.0090), ("z", 0.0623), ("phi", 0.0010)):
+        assert beat_mean["max_abs_error"][axis] == pytest.approx(want, abs=5e-5), axis
+    assert beat_mean["max_abs_pitch_rad"] == pytest.approx(0.0065, abs=5e-5)
+
+
+def test_cli_demo_describes_the_flights_it_flew(capsys: pytest.CaptureFixture[str]) -> None:
+    """The demo's closing line was fixed text ("from rest it tumbles") whatever the flight
+    (session-25 review); it now reports each open-loop flight's outcome."""
+    from flapmav_env import cli
+
+    assert cli.main(["demo", "--seconds", "0.1"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.count("stays near hover") == 2, last
+    assert cli.main(["demo", "--seconds", "4"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "limit cycle the vehicle drifts off" in last and "from rest it has tipped over" in last, last
+
+
+def test_cli_figures_say_when_a_flight_was_lost(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The thesis prefilters lose the nominal truth-model flight at ~21.6 s: `figures` says
+    so on the console and in the figures' titles (it was silent: session-25 review)."""
+    from flapmav_env import cli
+    from flapmav_env.figures import _lost_note
+
+    assert _lost_note({"lost": False}) == ""
+    lost = {"lost": True, "lost_at_s": 21.613, "lost_reason": "tilt"}
+    assert _lost_note(lost) == ": LOST at 21.61 s (tilt)"
+    argv = ["figures", "--out", str(tmp_path), "--prefilter", "thesis", "--duration", "23"]
+    assert cli.main(argv) == 0
+    notes = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("note:")]
+    assert len(notes) == 1 and notes[0].startswith("note: the nominal flight was lost at 21.")
+
+
+def test_cli_version_and_python_m() -> None:
+    import flapmav_env
+
+    run = subprocess.run([sys.executable, "-m", "flapmav_env", "--version"], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.strip() == f"flapmav {flapmav_env.__version__}"

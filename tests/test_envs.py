@@ -184,7 +184,8 @@ def test_autoreset_next_step_and_isolation() -> None:
         assert np.array_equal(obs[0], r_obs)
         if term[1]:
             break
-    assert term[1] and info["termination_reason"][1] in ("tilt", "rate", "diverged", "position_error")
+    # (The spin-up of violent yaw flapping trips the rate limit first.)
+    assert term[1] and info["termination_reason"][1] == "rate"
 
 
 def test_residual_zero_is_the_thesis_controller_and_lqi_policy_matches() -> None:
@@ -201,7 +202,7 @@ def test_residual_zero_is_the_thesis_controller_and_lqi_policy_matches() -> None
         obs, _, _, _, di = direct.step(policy(obs, di))
         # Zero residual applies exactly the base the step started from.
         assert np.array_equal(ri["inputs"], base)
-        np.testing.assert_allclose(di["state"], ri["state"], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(di["state"], ri["state"])
         if t1 or u1:
             break
 
@@ -361,10 +362,36 @@ def test_render_and_plot(tmp_path) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_wingbeats_per_step() -> None:
-    env = gym.make("FlapMAV-Hover-v0", wingbeats_per_step=4)
+    # Zero direct action is u = 0: four right-wing cycles at the carrier, the design's ω*.
+    env = gym.make("FlapMAV-Hover-v0", wingbeats_per_step=4, control="direct")
     _, info0 = env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(6, np.float32))
-    assert info["time_s"] - info0["time_s"] == pytest.approx(4 * 2 * np.pi / 1514.19, rel=1e-3)
+    w = flapmav_env.VehicleParams.nominal().omega_star_rad_s()
+    assert info["time_s"] - info0["time_s"] == pytest.approx(4 * 2 * np.pi / w, rel=1e-12)
+
+
+def test_actions_map_to_inputs_as_documented() -> None:
+    """Residual: inputs = the LQI base the step starts from + G1⁺(s_v ⊙ a[0:4]) +
+    G2(s_n ⊙ a[4:6]) (Eq. 6.11 allocation, the design's normal form); direct: u = 0.9·a,
+    amplitude = 0.5 + 0.5·a, exactly."""
+    nf = flapmav_env.normal_form(flapmav_env.VehicleParams.nominal())
+    scale = np.array([0.5, 2.0, 0.5, 2.0, 0.005, 0.005])  # the documented defaults
+    rng = np.random.default_rng(0)
+    env = gym.make("FlapMAV-Hover-v0", control="residual")
+    _, info = env.reset(seed=1)
+    for _ in range(5):
+        a = rng.uniform(-1, 1, 6).astype(np.float32)
+        s_a = scale * a.astype(np.float64)
+        want = info["lqi_inputs"] + nf["G1_pinv"] @ s_a[:4] + nf["G2"] @ s_a[4:]
+        _, _, _, _, info = env.step(a)
+        assert not info["saturated"]
+        np.testing.assert_allclose(info["inputs"], want, rtol=1e-12, atol=0)
+    env = gym.make("FlapMAV-Hover-v0", control="direct")
+    env.reset(seed=1)
+    a = rng.uniform(-1, 1, 6).astype(np.float32)
+    _, _, _, _, info = env.step(a)
+    ad = a.astype(np.float64)
+    np.testing.assert_array_equal(info["inputs"], np.r_[0.9 * ad[:2], 0.5 + 0.5 * ad[2:]])
 
 
 def test_sb3_vecenv_and_ppo_smoke() -> None:
@@ -732,3 +759,17 @@ def test_render_body_axes_follow_the_documented_frames() -> None:
     b = axes(phi, theta, psi)
     np.testing.assert_allclose(b, (rz(psi) @ ry(theta) @ rx(phi)).T, atol=1e-15)
     np.testing.assert_allclose(np.cross(b[:, 0], b[:, 1]), b[:, 2], atol=1e-15)  # right-handed
+
+
+def test_a_task_other_than_the_ids_is_refused() -> None:
+    """gym.make merges a caller's `task=` over the registered one: it built a Track env
+    under the Hover id (session-25 review); now the id's own task passes, another is refused."""
+    assert gym.make("FlapMAV-Hover-v0", task="hover").unwrapped.driver.task.name == "hover"
+    with pytest.raises(InvalidConfigError, match="make 'FlapMAV-Track-v0' instead"):
+        gym.make("FlapMAV-Hover-v0", task="track")
+    with pytest.raises(InvalidConfigError, match="whose task is 'mission'"):
+        gym.make_vec("FlapMAV-Mission-v0", num_envs=2, vectorization_mode="vector_entry_point", task="hover")
+    for env_id, task in (("FlapMAV-Track-v0", "track"), ("FlapMAV-Mission-v0", "mission")):
+        assert gym.make(env_id).unwrapped.driver.task.name == task
+        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+        assert isinstance(venv, FlapMAVVectorEnv) and venv.driver.task.name == task

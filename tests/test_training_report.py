@@ -19,10 +19,18 @@ from baselines.evaluate import (
     load_policy,
     run_scenarios,
 )
-from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, _headline, write_report
+from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, _headline, _markdown, write_report
 from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import Randomization
-from train.run import TrainConfig, ensemble_members, eval_columns, new_crashes, selection_score, train
+from train.run import (
+    TrainConfig,
+    ensemble_members,
+    eval_columns,
+    new_crashes,
+    run_config_path,
+    selection_score,
+    train,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "models" / "residual_ppo_hover"
@@ -215,6 +223,13 @@ def test_runs_are_never_mixed(smoke_run: Path, tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as stop:
         cli.main(["train", "--resume", str(lone / ckpt.name), "--out", str(tmp_path / "r3")])
     assert stop.value.code == 2 and not (tmp_path / "r3").exists()
+    # A run's final model.zip continues that run's config, not one lying beside the run
+    # (the checkpoint's grandparent: a session-25 review found the CLI reading it).
+    (tmp_path / "config.json").write_text(json.dumps({**saved, "algo": "sac"}))
+    assert run_config_path(tmp_path / "new", run / "model.zip") == run / "config.json"
+    assert run_config_path(tmp_path / "new", run / "checkpoints" / "step_2048.zip") == run / "config.json"
+    assert run_config_path(run, lone / ckpt.name) == run / "config.json"  # --out's first
+    assert run_config_path(tmp_path / "new", lone / ckpt.name) is None
 
 
 def test_config_validation() -> None:
@@ -379,8 +394,14 @@ def test_report_smoke(smoke_run: Path, tmp_path: Path) -> None:
     assert "checkpoints at 1,024, 2,048 steps (a checkpoint ensemble)" in md
     # A quick run says so; lost flights' RMS says what it covers.
     assert "**A `--quick` smoke run, not a result**: held-out episodes 1.0 s, mission 2.0 s" in md
-    lost = [ln for ln in md.splitlines() if "**lost at" in ln and ln.startswith("| ")]
-    assert all(ln.count(" until lost |") == 2 for ln in lost)
+    # (A quick run's 2-s thesis flights end before the ~21.6-s loss, so a loss is
+    # written into its results to check the row's wording.)
+    case, by = next(iter(res["thesis_cases"].items()))
+    name = next(iter(by))
+    by[name]["lost_at_s"] = 1.25
+    lost = [ln for ln in _markdown(res, {}).splitlines() if "**lost at" in ln and ln.startswith("| ")]
+    assert len(lost) == 1 and lost[0].startswith(f"| {case} | {name} | **lost at 1.25 s** |")
+    assert lost[0].count(" until lost |") == 2
 
 
 def test_report_refuses_bad_policies_and_counts(smoke_run: Path, tmp_path: Path) -> None:
@@ -853,3 +874,41 @@ def test_shipped_policy_mission_validation_as_docs_envs_md_re_measures_it() -> N
         learned = run_scenarios(pol, "mission", 900_000 + i, 1, "default", duration_s=60.0)
         lqi = run_scenarios("lqi", "mission", 900_000 + i, 1, "default", duration_s=60.0)
         assert learned.crashed.tolist() == [True] and lqi.crashed.tolist() == [False], i
+
+
+def test_report_names_the_model_it_flies(smoke_run: Path, tmp_path: Path) -> None:
+    """A run directory flies its final model.zip, `best/` the validated choice, a member
+    its checkpoint: the report says which (a session-25 review found a run directory
+    described as `best/`), and points to a training curve only when it drew one."""
+    import shutil
+
+    from baselines.report import _policy_kind
+
+    assert _policy_kind(smoke_run) == "final"
+    assert _policy_kind(smoke_run / "best") == "best"
+    assert _policy_kind(smoke_run / "ensemble" / "step_1024") == "checkpoint"
+    assert _policy_kind(tmp_path) == "model"
+    quick = ReportConfig(held_out_draws=2, quick=True)
+    md = write_report(smoke_run, tmp_path / "final", quick)[0].read_text()
+    assert "the policy is the run's final model (its `model.zip` after all its steps" in md
+    assert "see the training curve" in md and "## Training curve" in md
+    md = write_report(smoke_run / "best", tmp_path / "best", quick)[0].read_text()
+    assert "the policy is the checkpoint that scored best" in md and "## Training curve" in md
+    shutil.copytree(smoke_run / "best", tmp_path / "lone")
+    md = write_report(tmp_path / "lone", tmp_path / "lone_report", quick)[0].read_text()
+    assert "the policy is the model in that directory, whose place in its run is not recorded)." in md
+    assert "see the training curve" not in md and "## Training curve" not in md
+
+
+def test_cli_train_says_what_it_runs_only_once_accepted(
+    smoke_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`flapmav train` printed "training ppo ..." before refusing an --out that holds a
+    run (session-25 review): the line now comes once the run is accepted."""
+    from flapmav_env import cli
+
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["train", "--config", str(smoke_run / "config.json"), "--out", str(smoke_run)])
+    out, err = capsys.readouterr()
+    assert stop.value.code == 2 and "already holds a training run" in err
+    assert "training" not in out and "resuming" not in out

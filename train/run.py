@@ -17,6 +17,7 @@ import math
 import os
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -434,6 +435,18 @@ def _norm_beside(resume: Path) -> Path:
     )
 
 
+def run_config_path(out: Path, resume: Path) -> Path | None:
+    """The `config.json` of the run a resumed training continues: `out`'s, else the
+    checkpoint's own directory's (a run's `model.zip`, `best/`, an ensemble member), else
+    its parent's when the checkpoint sits in a run's `checkpoints/`. None if none exists.
+    (Not simply the checkpoint's grandparent: for `RUN/model.zip` that is the directory
+    holding the run, where another run's config may lie.)"""
+    candidates = [out / "config.json", resume.parent / "config.json"]
+    if resume.parent.name == "checkpoints":
+        candidates.append(resume.parent.parent / "config.json")
+    return next((c for c in candidates if c.is_file()), None)
+
+
 def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
     """Refuse to mix runs: a fresh run needs an `out` without a run in it; a resumed run
     must keep the options its checkpoint and validation curve were made with."""
@@ -449,10 +462,8 @@ def _check_run_dir(cfg: TrainConfig, out: Path, resume: Path | None) -> None:
         resume = resume.with_suffix(".zip")
     if cfg.normalize_obs or cfg.normalize_reward:
         _norm_beside(resume)
-    for run_cfg in (out / "config.json", resume.parent.parent / "config.json", resume.parent / "config.json"):
-        if run_cfg.is_file():
-            break
-    else:
+    run_cfg = run_config_path(out, resume)
+    if run_cfg is None:
         return
     try:
         before = json.loads(run_cfg.read_text())
@@ -511,12 +522,14 @@ def train(
     resume: str | Path | None = None,
     progress: bool = True,
     add_timesteps: int | None = None,
+    announce: Callable[[], None] | None = None,
 ) -> Path:
     """Train per `cfg` into `out_dir`; returns the run directory.
 
     With `resume` (a checkpoint), training continues from the checkpoint's step count up
     to ``cfg.total_timesteps`` (e.g. after an interruption), or for `add_timesteps` more
-    steps; ``config.json`` then records the run's new total.
+    steps; ``config.json`` then records the run's new total. `announce` is called once
+    everything that can refuse the config has accepted it (the CLI prints what it runs).
     """
     if add_timesteps is not None and (
         resume is None or not (isinstance(add_timesteps, int) and add_timesteps > 0)
@@ -651,6 +664,8 @@ def train(
             best_so_far = min(best_so_far, selection_score(cfg, values))
     # (Made and written only now: a config refused above must not leave a "run" in `out`.)
     make_run_dir(out)
+    if announce is not None:
+        announce()
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     # SB3 resets the envs when learning starts, and a VecNormalize in training mode
     # folds that reset into its statistics: the resumed run's first validation uses

@@ -340,6 +340,11 @@ pub fn residual_scale(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         .collect()
 }
 
+/// `residual_scale` as [`residual_scale`], or None (the defaults).
+pub fn residual_scale_or_none(obj: &Bound<'_, PyAny>) -> PyResult<Option<Vec<f64>>> {
+    optional(obj, residual_scale)
+}
+
 /// `reward`: a dict of reward-weight names to numbers, or None.
 pub fn reward(obj: &Bound<'_, PyAny>) -> PyResult<Option<std::collections::BTreeMap<String, f64>>> {
     optional(obj, |o| {

@@ -112,6 +112,18 @@ fn param_list(
 type Recording<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>);
 
 /// A batch of vehicles, each with its own parameters, inputs, carrier and state.
+///
+/// `Batch(params, *, num_vehicles=None, initial_state=None, steps_per_beat=None,
+/// integrator="impulse_rk4", stroke_rule="physical", fidelity="blade_element",
+/// num_threads=None)`: `params` is one `VehicleParams` for all (then `num_vehicles`,
+/// default 1) or a sequence of one per vehicle; `initial_state` (12,) float64 starts
+/// every vehicle there (default zeros: at rest; `reset` sets per-vehicle states);
+/// `steps_per_beat` the integrator's accuracy setting (None: its default, 20 / 80 / 6
+/// for impulse_rk4 / rk4 / frame_split); `stroke_rule` "physical" (by the sign of μ̇)
+/// or "thesis" (by segment); `fidelity` "blade_element" (the truth model) or
+/// "averaged" (cycle-averaged loads); `num_threads` None for one per core. Inputs
+/// start at trim [0, 0, 0.5, 0.5, 0.5, 0.5] (`set_inputs`), carriers at each
+/// vehicle's ω* (`set_carriers`).
 #[pyclass(name = "Batch", module = "flapmav_env._core")]
 pub struct PyBatch {
     inner: Batch,

@@ -151,14 +151,14 @@ pub struct PyEnvCore {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec(), prefilter="gentle", measurement="lag_compensated", timing="right_wing", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, reward=None, num_threads=None))]
+    #[pyo3(signature = (num_envs, *, control="residual", duration_s=10.0, wingbeats_per_step=1, residual_scale=None, prefilter="gentle", measurement="lag_compensated", timing="right_wing", y_law="printed", design=None, fidelity="blade_element", steps_per_beat=None, integrator="impulse_rk4", stroke_rule="physical", max_position_error_m=1.0, reward=None, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = args::num_envs)] num_envs: usize,
         #[pyo3(from_py_with = choices::control)] control: &str,
         #[pyo3(from_py_with = args::duration_s)] duration_s: f64,
         #[pyo3(from_py_with = args::wingbeats_per_step)] wingbeats_per_step: i64,
-        #[pyo3(from_py_with = args::residual_scale)] residual_scale: Vec<f64>,
+        #[pyo3(from_py_with = args::residual_scale_or_none)] residual_scale: Option<Vec<f64>>,
         #[pyo3(from_py_with = choices::prefilter)] prefilter: &str,
         #[pyo3(from_py_with = choices::measurement)] measurement: &str,
         #[pyo3(from_py_with = choices::timing)] timing: &str,
@@ -184,6 +184,9 @@ impl PyEnvCore {
                 format!("`wingbeats_per_step` must be in [1, 10000], got {wingbeats_per_step}"),
             )
         })?;
+        // None: the documented defaults (0.5, 2.0, 0.5, 2.0, 0.005, 0.005).
+        let residual_scale =
+            residual_scale.unwrap_or_else(|| flapmav_core::env::DEFAULT_RESIDUAL_SCALE.to_vec());
         let scale: [f64; 6] = match residual_scale.len() {
             1 => [residual_scale[0]; 6],
             6 => std::array::from_fn(|k| residual_scale[k]),
