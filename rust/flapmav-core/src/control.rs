@@ -48,7 +48,8 @@ impl PrefilterParams {
 /// Which form of the y-loop law Λ2 (Sec. 6.3.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum YLaw {
-    /// As printed: Λ2 = (y⁽⁴⁾_ref − Ky e_y)/g, which divides the LQR feedback by g. Default.
+    /// As printed in Eq. (6.45): Λ2 = (y⁽⁴⁾_ref − Ky e_y)/g, which divides the LQR
+    /// feedback by g. Default (the choice; `docs/model.md`, "Deviation 3").
     #[default]
     Printed,
     /// LQR-consistent: Λ2 = y⁽⁴⁾_ref/g − Ky e_y (Ky is optimal for B_y = g, Eq. 6.45).
@@ -325,7 +326,8 @@ pub struct PrefilterState {
     pub rho: [f64; 2],
 }
 
-/// Highest derivatives of the references: [ẍ_ref, y⁽⁴⁾_ref, z̈_ref, φ̈_ref].
+/// Right-hand sides of the prefilters, Eq. (6.28) (x), (6.41) (y), (6.52) (z) and
+/// (6.63) (φ), and the references' highest derivatives [ẍ_ref, y⁽⁴⁾_ref, z̈_ref, φ̈_ref].
 fn prefilter_rates(
     p: &PrefilterParams,
     s: &PrefilterState,
@@ -523,8 +525,10 @@ impl ControllerDesign {
         }
     }
 
-    /// The control law for given error coordinates: Λ1…Λ4 and the allocation
-    /// u = G1⁺(−f(θ) + u1), f(θ) = [0, 0, −gθ, 0], u2 = 0 (Eq. 6.9–6.11), clipped.
+    /// The control law for given error coordinates: Λ1 = ẍ_ref − Kx e_x (Eq. 6.32),
+    /// Λ2 (Eq. 6.45, see [`YLaw`]), Λ3 = z̈_ref − Kz e_z (Eq. 6.56), Λ4 = φ̈_ref − Kφ e_φ
+    /// (Eq. 6.67), and the allocation u = G1⁺(−f(θ) + u1), f(θ) = [0, 0, −gθ, 0],
+    /// u2 = 0 (Eq. 6.9–6.11), clipped.
     pub fn allocate(&self, c: &ErrorCoords) -> ControlOutput {
         let cfg = &self.config;
         let g = self.gravity_m_s2;

@@ -100,7 +100,8 @@ pub struct NormalForm {
     pub g2: SMatrix<f64, 6, 2>,
     /// Rows B1 G1⁺, B6 G1⁺, B3 G1⁺, B4 G1⁺, B5 G1⁺ (Eq. 6.14).
     pub products: SMatrix<f64, 5, 4>,
-    /// b5 = (B5 G1⁺)_3 (Eq. 6.14), in 1/m (q̇ = b5·ẇ); 77.3034 /m for the nominal vehicle.
+    /// b5 = (B5 G1⁺)_3 (Eq. 6.14), in 1/m: q̇ = b5 (ẇ + g θ) in the normal form
+    /// (Eq. 6.15, 6.21); 77.3034 /m for the nominal vehicle.
     pub b5: f64,
     /// B5 B3⁺ of the internal-dynamics coordinate η = q − B5 B3⁺ w (Eq. 6.16).
     pub b5_b3_pinv: f64,

@@ -41,8 +41,8 @@ pub enum Fidelity {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Integrator {
     /// RK4 on the state minus the exactly integrated load impulse
-    /// ([`crate::impulse`]): 6 load evaluations and 4 load-free right-hand
-    /// sides per step. Default, with [`IMPULSE_STEPS_PER_BEAT`] steps.
+    /// ([`crate::impulse`]): each wing's loads at 3 Gauss nodes (6 wing-load
+    /// evaluations) and 4 load-free right-hand sides per step. Default, with [`IMPULSE_STEPS_PER_BEAT`] steps.
     #[default]
     ImpulseRk4,
     /// Classic RK4 on the full flight equations (loads at the stage times):
@@ -216,7 +216,8 @@ pub enum Until {
 }
 
 impl WingState {
-    /// Cache the phase rate ω0 (1 + u) of the active inputs, its inverse and the period.
+    /// Cache the phase rate dλ/dt = ω0 (1 + u) of the active inputs (Eq. 2.18, 2.25),
+    /// its inverse and the period.
     fn set_rate(&mut self, carrier_rad_s: f64) {
         self.omega_rad_s = carrier_rad_s * (1.0 + self.active.u);
         self.inv_omega_s = 1.0 / self.omega_rad_s;
@@ -421,6 +422,10 @@ impl Vehicle {
         Ok(())
     }
 
+    /// Start wing `w`'s cycle: take the pending a1(k), a2(k), u and hold them for the
+    /// cycle (Sec. 2.3), with phase rate ω0 (1 + u) (Eq. 2.18, 2.25–2.26) and the cycle's
+    /// shape and Δa(k) (Eq. 2.33–2.35); at averaged fidelity also its closed-form
+    /// averages (Eq. 3.24–3.47).
     fn latch(&mut self, w: usize, cfg: &SimConfig) {
         let ws = &mut self.wings[w];
         ws.active = ws.pending;

@@ -1,7 +1,7 @@
 //! Trigonometry for the hot loop, reduced where exact identities allow.
 //!
-//! - [`sin_cos_small`]: sin of |x| ≤ 1.25 by its Taylor polynomial to x¹⁹ and
-//!   cos = √(1 − sin²): the wing position μ is always within ±1 rad.
+//! - [`sin_cos_small`]: sin and cos of |x| ≤ 1.25 by their Taylor polynomials (to
+//!   x¹⁹ and x²⁰): the wing position μ is always within ±1 rad.
 //! - [`rotate`]: the phase advances linearly inside an integration interval, so
 //!   sin/cos of λ follow from the angle-addition identity, one rotation per node.
 //! - [`sin_cos_near`]: sin/cos of θ + δ from those of θ and a short series of δ,

@@ -171,7 +171,8 @@ impl PatchTrig {
 }
 
 impl CycleShape {
-    /// Shape of a cycle with amplitudes a1 (up), a2 (down) and patch width ε. Eq. (2.28).
+    /// Shape of a cycle with amplitudes a1 (up), a2 (down) and patch width ε: Eq. (2.28)
+    /// for the first cycle, Eq. (2.34)/(2.35) for cycle k.
     pub fn new(a1: f64, a2: f64, eps: f64) -> Self {
         Self::with_trig(a1, a2, &PatchTrig::geometry(eps))
     }
