@@ -492,7 +492,8 @@ class FlapMAVEnv(gym.Env[np.ndarray, np.ndarray]):
     Terminated when |p − p_ref| > 1 m (0.5 m for hover), |θ| or |ψ| > 1 rad, a body
     rate > 100 rad/s, or the simulation diverges (non-finite state or Euler
     singularity; ``info["diverged"]``); ``info["crashed"]`` and
-    ``info["termination_reason"]`` say which. Truncated at the task's duration
+    ``info["termination_reason"]`` say which (a vehicle lost in the reset's warm-up
+    beat, which only extreme parameters give, terminates at the first step). Truncated at the task's duration
     by the env itself when its simulated time reaches the task duration (``hover`` 3 s,
     ``track`` 20 s, ``mission`` 120 s, or ``duration_s``); a step of several wingbeats
     stops at the wingbeat that reaches it, and ``step()`` after it raises

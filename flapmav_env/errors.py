@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import ParamSpec, TypeVar
 
 __all__ = [
+    "ConcurrentUseError",
     "DTypeError",
     "FlapMAVError",
     "InvalidConfigError",
@@ -48,6 +49,11 @@ class ShapeError(FlapMAVError, ValueError):
 
 class DTypeError(FlapMAVError, TypeError):
     """An argument has the wrong type or dtype."""
+
+
+class ConcurrentUseError(FlapMAVError, RuntimeError):
+    """A native object (a ``Batch``, an env's core) was called from a second thread while
+    another call on it ran with the GIL released: use one object per thread."""
 
 
 class SimulationError(FlapMAVError, RuntimeError):

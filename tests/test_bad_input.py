@@ -933,3 +933,68 @@ def test_a_pitch_through_the_singularity_is_gimbal_lock_in_a_lockstep_batch_too(
     b1.set_inputs(TRIM)
     b1.step(1)
     assert not b1.diverged[0] and b1.states[0, 4] > np.pi / 2
+
+
+def test_extreme_but_valid_inputs_end_cleanly() -> None:
+    """A static audit of the panic and NaN paths (session 25) found valid inputs that hung
+    a call with Ctrl-C ignored, NaN gains returned as a result, NaN observations, and
+    recorded samples dropped at unequal rates; each now ends cleanly."""
+    from flapmav_env import _core
+
+    # A right wing at u -> -1 took 1/(1 + u) beats of work per cycle (forever at
+    # -1 + 1e-16): |u| is limited to 0.999.
+    b = Batch(VehicleParams.nominal())
+    with pytest.raises(errors.InvalidInputError, match=r"`uRW` of vehicle 0 .*allowed \[-0.999, 0.999\]"):
+        b.set_inputs(np.array([[-0.9999999999999999, 0.0, 0.5, 0.5, 0.5, 0.5]]))
+    b.set_inputs(np.array([[-0.999, 0.999, 0.5, 0.5, 0.5, 0.5]]))
+    # Subnormal-scale parameters stalled nalgebra's SVD (GIL held): now a clear refusal.
+    code = (
+        "from flapmav_env import _core as c, errors\n"
+        "p = c.VehicleParams(gravity_m_s2=1e-300, air_density_kg_m3=1e-300, alpha_deg=1e-300,"
+        " cd_scale=9.288171111094693e-14)\n"
+        "try:\n    c.lqi_gains(p)\nexcept errors.FlapMAVError as e:\n    print(type(e).__name__)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.stdout.strip() == "InvalidConfigError", run.stderr
+    # A Riccati solution that overflows was returned as NaN gains: now refused.
+    tiny_b5 = VehicleParams(
+        alpha_deg=1e-300,
+        cd_scale=3.630099941179793e-51,
+        root_dx_right_m=-1.0,
+        root_dz_right_m=1.0,
+        inertia_xx_kg_m2=1.0,
+        inertia_zz_kg_m2=5.2260818900809865e-09,
+        patch_width_rad=0.7853981633974483,
+    )
+    with pytest.raises(errors.InvalidParameterError, match="no finite solution"):
+        _core.lqi_gains(tiny_b5)
+    # A slot lost in its reset's warm-up beat gave NaN observations and then a plain
+    # time-up: its first step now terminates it as diverged, with finite observations.
+    odd = VehicleParams(
+        cl_scale=10.0,
+        cd_scale=8.575321809049326e-130,
+        chord_m=1.0,
+        chord_station_m=0.0149999999,
+        body_width_m=1.0,
+        root_dx_right_m=1.0,
+        root_dx_left_m=1e-300,
+        root_dz_left_m=-1.0,
+        inertia_yy_kg_m2=1.0,
+        patch_width_rad=0.0,
+    )
+    env = EnvCore(1, design=odd, duration_s=0.05)
+    rep = env.reset([0], [odd], np.zeros((1, 12)), [[(0.0, [0.0, 0.0, 0.0, 0.0])]])
+    assert rep["termination_reason"] == ["diverged"] and np.isfinite(rep["obs"]).all()
+    rep = env.step(np.zeros((1, 6)))
+    assert rep["termination_reason"] == ["diverged"] and rep["terminated"][0]
+    assert np.isfinite(rep["obs"]).all() and rep["reward"][0] < 0  # the crash penalty
+    # Wings at unequal rates: a sample at a wing's snapped stop was dropped (a doubled
+    # gap and a NaN at the end on a vehicle that had not diverged).
+    p = VehicleParams.nominal()
+    b = Batch(p, initial_state=hover_limit_cycle(p))
+    b.set_inputs(np.array([[-0.92, 0.85, 0.5, 0.5, 0.5, 0.5]]))
+    b.step(1)
+    times, states = b.step_recorded(2, 8)
+    assert not b.diverged[0] and np.isfinite(states).all()
+    period = 2 * np.pi / (p.omega_star_rad_s() * (1 - 0.92))
+    np.testing.assert_allclose(np.diff(times[0]), period / 8, rtol=1e-9)

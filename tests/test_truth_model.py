@@ -221,6 +221,34 @@ def test_gil_is_released_while_stepping() -> None:
     )
 
 
+def test_a_second_thread_gets_a_clear_error_and_changes_nothing() -> None:
+    """One Batch serves one call at a time: while `step` runs with the GIL released, a
+    call from another thread raises ConcurrentUseError (PyO3's borrow flag said only
+    "Already borrowed"), and the stepping thread's flight is unchanged by it."""
+    from flapmav_env.errors import ConcurrentUseError
+
+    p = VehicleParams.nominal()
+    x0 = hover_limit_cycle(p)
+    b = Batch(p, num_vehicles=64, initial_state=x0, num_threads=1)
+    alone = Batch(p, num_vehicles=64, initial_state=x0, num_threads=1)
+    alone.step(400)
+    trim = b.inputs  # (setting them again before the step takes the batch changes nothing)
+    t = threading.Thread(target=b.step, args=(400,))
+    t.start()
+    refused: list[str] = []
+    while t.is_alive():
+        for call in (lambda: b.set_inputs(trim), lambda: b.states):
+            try:
+                call()
+            except ConcurrentUseError as e:
+                refused.append(str(e))
+        time.sleep(0.0005)
+    t.join()
+    assert refused, "the step ended before this thread could try"
+    assert refused[0].startswith("this Batch is in use by another thread's call")
+    np.testing.assert_array_equal(b.states, alone.states)
+
+
 def test_frame_split_records_means_and_threads_consistently() -> None:
     """The opt-in frame split (6 steps/beat): recording leaves the trajectory
     bit-identical and its samples equal a vehicle stopped there; the beat mean

@@ -119,11 +119,11 @@ impl InputLimits {
     }
 
     fn validate(&self) -> CoreResult<()> {
-        if !(self.phase_rate_max > 0.0 && self.phase_rate_max < 1.0) {
+        if !(self.phase_rate_max > 0.0 && self.phase_rate_max <= crate::sim::PHASE_RATE_MAX) {
             return Err(CoreError::config(
                 "phase_rate_max",
                 format!(
-                    "must be in (0, 1), got {}",
+                    "must be in (0, 0.999], got {}",
                     crate::error::show(self.phase_rate_max)
                 ),
             ));
@@ -637,15 +637,19 @@ const EIGEN_MAX_ITERATIONS: usize = 10_000;
 /// stability, by a scan and bisection; `None` if it stays stable (the
 /// spectral abscissa of [`climb_z_theta_matrix`]; this project's analysis).
 pub fn critical_climb_speed(kz: &[f64; 5], b5: f64, g: f64) -> Option<f64> {
-    let f = |u| climb_spectral_abscissa(kz, b5, g, u);
-    if f(0.0) >= 0.0 {
+    // A NaN abscissa (a failed eigenvalue iteration) is not reported as stable.
+    let unstable = |u| {
+        let sigma = climb_spectral_abscissa(kz, b5, g, u);
+        sigma.is_nan() || sigma >= 0.0
+    };
+    if unstable(0.0) {
         return Some(0.0);
     }
     let mut lo = 0.0;
     let mut hi = None;
     for i in 1..=500 {
         let u = 0.01 * f64::from(i);
-        if f(u) >= 0.0 {
+        if unstable(u) {
             hi = Some(u);
             break;
         }
@@ -654,7 +658,7 @@ pub fn critical_climb_speed(kz: &[f64; 5], b5: f64, g: f64) -> Option<f64> {
     let mut hi = hi?;
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
-        if f(mid) >= 0.0 { hi = mid } else { lo = mid }
+        if unstable(mid) { hi = mid } else { lo = mid }
     }
     Some(0.5 * (lo + hi))
 }

@@ -532,6 +532,9 @@ fn step_group(
     }; LANES];
     for (acc, s) in accs.iter_mut().zip(group.iter()) {
         acc.inputs = s.last_inputs;
+        // A vehicle lost in its reset's warm-up beat ends the episode at its first
+        // step (a reset cannot end it), with the crash penalty.
+        acc.termination = s.vehicle.divergence().map(|_| Termination::Diverged);
     }
     let mut fly = [false; LANES];
     for _ in 0..cfg.wingbeats_per_step {

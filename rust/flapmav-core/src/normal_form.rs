@@ -64,8 +64,11 @@ pub fn output_selection(a: &Matrix12, b: &Matrix12x6, outputs: [usize; 4]) -> Ou
             row *= a;
         }
     }
-    let sv = decoupling.singular_values();
-    let mut singular_values = [sv[0], sv[1], sv[2], sv[3]];
+    let sv = svd(decoupling, false, false).map_or([f64::NAN; 4], |s| {
+        let v = s.singular_values;
+        [v[0], v[1], v[2], v[3]]
+    });
+    let mut singular_values = sv;
     singular_values.sort_by(|x, y| y.total_cmp(x));
     let rank = singular_values
         .iter()
@@ -120,14 +123,16 @@ pub fn normal_form(p: &VehicleParams, carrier_rad_s: f64) -> NormalForm {
     for (i, r) in [&b1, &b6, &b3, &b4].into_iter().enumerate() {
         g1.set_row(i, r);
     }
-    let g1_pinv = g1
-        .pseudo_inverse(1e-14 * g1.amax())
-        .unwrap_or_else(|_| SMatrix::zeros());
+    // (A failed decomposition leaves zeros, which `NormalForm::check` refuses.)
+    let g1_pinv = svd(g1, true, true)
+        .and_then(|s| s.pseudo_inverse(1e-14 * g1.amax()).ok())
+        .unwrap_or_else(SMatrix::zeros);
     // Null space of G1: the range of the projector I − G1⁺ G1 (rank 2).
     let projector = SMatrix::<f64, 6, 6>::identity() - g1_pinv * g1;
-    let svd = projector.svd(true, false);
     let mut g2 = SMatrix::<f64, 6, 2>::zeros();
-    if let Some(u) = svd.u {
+    if let Some(svd) = svd(projector, true, false)
+        && let Some(u) = svd.u
+    {
         let mut order: Vec<usize> = (0..6).collect();
         order.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));
         for (c, &i) in order.iter().take(2).enumerate() {
@@ -194,4 +199,35 @@ pub fn b5_closed_form(p: &VehicleParams) -> f64 {
     let (sa, ca) = p.alpha_rad().sin_cos();
     let ratio = p.lift_coefficient() / p.drag_coefficient();
     -(p.mass_kg / p.inertia_yy_kg_m2) * (p.root_dx_right_m + (ratio * ca + sa) * p.x_cp_m())
+}
+
+/// Most implicit-shift sweeps an SVD of these small matrices may take: nalgebra's
+/// own `svd` iterates without limit, and entries near the subnormal range (which
+/// valid but extreme parameters give) can keep it from converging.
+const SVD_MAX_ITERATIONS: usize = 10_000;
+
+/// `m`'s SVD with nalgebra's default tolerance (as `Matrix::svd`), or None if it
+/// does not converge within [`SVD_MAX_ITERATIONS`].
+pub(crate) fn svd<R: nalgebra::DimMin<C>, C: nalgebra::Dim>(
+    m: nalgebra::OMatrix<f64, R, C>,
+    compute_u: bool,
+    compute_v: bool,
+) -> Option<nalgebra::SVD<f64, R, C>>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<R, C>
+        + nalgebra::allocator::Allocator<C>
+        + nalgebra::allocator::Allocator<R>
+        + nalgebra::allocator::Allocator<nalgebra::DimDiff<nalgebra::DimMinimum<R, C>, nalgebra::U1>>
+        + nalgebra::allocator::Allocator<nalgebra::DimMinimum<R, C>, C>
+        + nalgebra::allocator::Allocator<R, nalgebra::DimMinimum<R, C>>
+        + nalgebra::allocator::Allocator<nalgebra::DimMinimum<R, C>>,
+    nalgebra::DimMinimum<R, C>: nalgebra::DimSub<nalgebra::U1>,
+{
+    nalgebra::SVD::try_new(
+        m,
+        compute_u,
+        compute_v,
+        5.0 * f64::EPSILON,
+        SVD_MAX_ITERATIONS,
+    )
 }

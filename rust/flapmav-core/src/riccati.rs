@@ -79,7 +79,10 @@ pub fn solve_care(
     let mut rhs = DMatrix::<f64>::zeros(2 * n, n);
     rhs.view_mut((0, 0), (n, n)).copy_from(&(-(w11 + &id)));
     rhs.view_mut((n, 0), (n, n)).copy_from(&(-w21));
-    let p = lhs.svd(true, true).solve(&rhs, 1e-14).map_err(fail)?;
+    let p = crate::normal_form::svd(lhs, true, true)
+        .ok_or_else(|| fail("the SVD of the sign function's columns did not converge"))?
+        .solve(&rhs, 1e-14)
+        .map_err(fail)?;
     let mut p = (&p + p.transpose()) * 0.5;
     // Newton–Kleinman refinement: solve the Lyapunov equation of the closed loop.
     for _ in 0..3 {
@@ -87,6 +90,10 @@ pub fn solve_care(
         let acl = a - b * &k;
         let rhs = -(q + k.transpose() * r * &k);
         p = solve_lyapunov(&acl, &rhs)?;
+    }
+    // Extreme but finite inputs (e.g. a pitch constant b5 of 1e-89) can overflow.
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(fail("no finite solution (the system's scales overflow)"));
     }
     Ok(p)
 }

@@ -162,12 +162,18 @@ struct CycleStats {
     last_start_state: State,
 }
 
+/// Largest |u| an input may have. The forcing needs |u| < 1 (the phase rate
+/// ω0 (1 + u) must stay positive); near u = −1 one right-wing cycle takes
+/// 1/(1 + u) beats of work (at u = −1 + 1e-16 a call never returns), so the
+/// slowest allowed wing beats at 1/1000 of the carrier.
+pub const PHASE_RATE_MAX: f64 = 0.999;
+
 /// Validate one vehicle's six inputs [uRW, uLW, aRW1, aLW1, aRW2, aLW2].
 pub fn validate_inputs(vehicle: usize, inputs: &[f64; 6]) -> CoreResult<()> {
     const NAMES: [&str; 6] = ["uRW", "uLW", "aRW1", "aLW1", "aRW2", "aLW2"];
     for (k, (&v, name)) in inputs.iter().zip(NAMES).enumerate() {
         let (ok, allowed) = if k < 2 {
-            (v > -1.0 && v < 1.0, "(-1, 1) (|u| < 1)")
+            (v.abs() <= PHASE_RATE_MAX, "[-0.999, 0.999] (|u| <= 0.999)")
         } else {
             ((0.0..=1.0).contains(&v), "[0, 1] rad")
         };
@@ -609,9 +615,12 @@ impl Vehicle {
         let phase0 = self.wings[0].phase_rad;
         let omega = iv.omega[0];
         let mut j = (phase0 / dphi).floor() + 1.0;
+        // The same tolerance as `finish_interval`'s snap of a wing to its stop: a
+        // sample that close past the end is taken here, or the snap would skip it.
+        let past_end = 1e-12 * iv.period_s[0];
         loop {
             let tau = (j * dphi - phase0) / omega;
-            if tau > iv.dt * (1.0 + 1e-12) {
+            if tau - iv.dt > past_end {
                 break;
             }
             // A sample on the interval start was taken as the previous interval's end.
@@ -625,8 +634,8 @@ impl Vehicle {
 
     /// Take the interval's end state `x_end` and state integral: cycle
     /// bookkeeping, phases, time, divergence check (a diverged vehicle keeps its
-    /// flight state from before the interval; time, phases and cycle statistics
-    /// advance as for any interval). Returns false if it diverged.
+    /// flight state from before the interval and its last cycle statistics; time
+    /// and phases advance as for any interval). Returns false if it diverged.
     #[inline(always)]
     pub(crate) fn finish_interval(
         &mut self,
@@ -653,11 +662,15 @@ impl Vehicle {
             self.attitude_sc = sc_end;
         }
         let dt = iv.dt;
-        for ws in &mut self.wings {
-            for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
-                *r += i;
+        // A diverged interval's integral may hold NaN: the beat means keep the last
+        // finite ones (the vehicle flies no more).
+        if why.is_none() {
+            for ws in &mut self.wings {
+                for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
+                    *r += i;
+                }
+                ws.stats.running_duration_s += dt;
             }
-            ws.stats.running_duration_s += dt;
         }
         // Advance phases; snap a wing that reached its stop to the exact value.
         for w in 0..2 {
@@ -667,17 +680,19 @@ impl Vehicle {
                     ws.phase_rad = 0.0;
                     ws.cycles += 1;
                     self.last_wrapped[w] = true;
-                    let st = &mut ws.stats;
-                    st.last_integral = st.running_integral;
-                    st.last_duration_s = st.running_duration_s;
-                    st.running_integral = [0.0; 12];
-                    st.running_duration_s = 0.0;
-                    st.last_start_state = st.start_state;
-                    st.start_state = x_end;
-                    // Bound the carried trigonometry's round-off drift (a few
-                    // ulp per cycle, as a random walk) to 8 right-wing cycles.
-                    if w == 0 && ws.cycles % 8 == 0 && why.is_none() {
-                        self.attitude_sc = attitude_sin_cos(&self.state);
+                    if why.is_none() {
+                        let st = &mut ws.stats;
+                        st.last_integral = st.running_integral;
+                        st.last_duration_s = st.running_duration_s;
+                        st.running_integral = [0.0; 12];
+                        st.running_duration_s = 0.0;
+                        st.last_start_state = st.start_state;
+                        st.start_state = x_end;
+                        // Bound the carried trigonometry's round-off drift (a few
+                        // ulp per cycle, as a random walk) to 8 right-wing cycles.
+                        if w == 0 && ws.cycles % 8 == 0 {
+                            self.attitude_sc = attitude_sin_cos(&self.state);
+                        }
                     }
                 } else {
                     ws.phase_rad = iv.next[w];

@@ -479,7 +479,7 @@ fn inputs_are_validated_before_any_row_applies() {
         .expect_err("u = 1 is out of range");
     let msg = err.to_string();
     assert!(
-        msg.contains("uLW") && msg.contains("vehicle 1") && msg.contains("(-1, 1)"),
+        msg.contains("uLW") && msg.contains("vehicle 1") && msg.contains("[-0.999, 0.999]"),
         "{msg}"
     );
     let after: Vec<[f64; 6]> = b.vehicles().iter().map(|v| v.pending_inputs()).collect();

@@ -10,11 +10,12 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PySequence;
+use std::sync::{Mutex, MutexGuard};
 
 use crate::args;
 use crate::arrays;
 use crate::choices;
-use crate::errors::{Kind, core_err, error, guarded};
+use crate::errors::{Kind, core_err, error, guarded, lock};
 use crate::params::PyVehicleParams;
 
 /// Parse a stroke-rule name.
@@ -124,19 +125,25 @@ type Recording<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>);
 /// "averaged" (cycle-averaged loads); `num_threads` None for one per core. Inputs
 /// start at trim [0, 0, 0.5, 0.5, 0.5, 0.5] (`set_inputs`), carriers at each
 /// vehicle's ω* (`set_carriers`).
-#[pyclass(name = "Batch", module = "flapmav_env._core")]
+#[pyclass(frozen, name = "Batch", module = "flapmav_env._core")]
 pub struct PyBatch {
-    inner: Batch,
+    // (Behind a lock, not PyO3's borrow flag: a second thread's call while one runs
+    // with the GIL released gets an error that says so, not "Already borrowed".)
+    inner: Mutex<Batch>,
 }
 
 impl PyBatch {
-    /// Wingbeats per uninterrupted piece of a long call: ~1e7 vehicle-steps
-    /// (a fraction of a second), so that Ctrl-C is seen soon.
-    fn piece_beats(&self) -> u64 {
-        let per_beat =
-            (self.inner.len() as u64).saturating_mul(u64::from(self.inner.config().steps_per_beat));
-        (10_000_000 / per_beat.max(1)).max(1)
+    /// The batch, if no other thread's call holds it.
+    fn core(&self) -> PyResult<MutexGuard<'_, Batch>> {
+        lock(&self.inner, "Batch")
     }
+}
+
+/// Wingbeats per uninterrupted piece of a long call: ~1e7 vehicle-steps
+/// (a fraction of a second), so that Ctrl-C is seen soon.
+fn piece_beats(b: &Batch) -> u64 {
+    let per_beat = (b.len() as u64).saturating_mul(u64::from(b.config().steps_per_beat));
+    (10_000_000 / per_beat.max(1)).max(1)
 }
 
 #[pymethods]
@@ -164,116 +171,124 @@ impl PyBatch {
         };
         let cfg = sim_config(steps_per_beat, integrator, stroke_rule, fidelity)?;
         let inner = Batch::new(&params, x0, cfg, num_threads).map_err(core_err)?;
-        Ok(Self { inner })
+        Ok(Self {
+            inner: Mutex::new(inner),
+        })
     }
 
     /// Number of vehicles.
     #[getter]
-    fn num_vehicles(&self) -> usize {
-        self.inner.len()
+    fn num_vehicles(&self) -> PyResult<usize> {
+        let core = self.core()?;
+        Ok(core.len())
     }
 
-    fn __len__(&self) -> usize {
-        self.inner.len()
+    fn __len__(&self) -> PyResult<usize> {
+        let core = self.core()?;
+        Ok(core.len())
     }
 
     /// Minimum integration steps per wingbeat.
     #[getter]
-    fn steps_per_beat(&self) -> u32 {
-        self.inner.config().steps_per_beat
+    fn steps_per_beat(&self) -> PyResult<u32> {
+        let core = self.core()?;
+        Ok(core.config().steps_per_beat)
     }
 
     /// Time-stepping scheme: 'impulse_rk4', 'rk4' or 'frame_split'.
     #[getter]
-    fn integrator(&self) -> &'static str {
-        integrator_name(self.inner.config().integrator)
+    fn integrator(&self) -> PyResult<&'static str> {
+        let core = self.core()?;
+        Ok(integrator_name(core.config().integrator))
     }
 
     /// Load model: 'blade_element' or 'averaged'.
     #[getter]
-    fn fidelity(&self) -> &'static str {
-        choices::FIDELITY.name(self.inner.config().fidelity)
+    fn fidelity(&self) -> PyResult<&'static str> {
+        let core = self.core()?;
+        Ok(choices::FIDELITY.name(core.config().fidelity))
     }
 
     /// Stroke-form rule: 'physical' or 'thesis'.
     #[getter]
-    fn stroke_rule(&self) -> &'static str {
-        choices::STROKE_RULE.name(self.inner.config().stroke_rule)
+    fn stroke_rule(&self) -> PyResult<&'static str> {
+        let core = self.core()?;
+        Ok(choices::STROKE_RULE.name(core.config().stroke_rule))
     }
 
     /// Parameters of every vehicle.
     #[getter]
-    fn params(&self) -> Vec<PyVehicleParams> {
-        self.inner
+    fn params(&self) -> PyResult<Vec<PyVehicleParams>> {
+        let core = self.core()?;
+        Ok(core
             .vehicles()
             .iter()
             .map(|v| PyVehicleParams(*v.params()))
-            .collect()
+            .collect())
     }
 
     /// Set the inputs (N, 6) [uRW, uLW, aRW1, aLW1, aRW2, aLW2]; each wing takes
     /// them at its next cycle start. All rows are validated before any applies.
-    fn set_inputs(&mut self, inputs: &Bound<'_, PyAny>) -> PyResult<()> {
-        let rows = arrays::rows::<6>(inputs, "inputs", self.inner.len())?;
-        self.inner.set_inputs(&rows).map_err(core_err)
+    fn set_inputs(&self, inputs: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut core = self.core()?;
+        let rows = arrays::rows::<6>(inputs, "inputs", core.len())?;
+        core.set_inputs(&rows).map_err(core_err)
     }
 
     /// The latest inputs set (N, 6).
     #[getter]
-    fn inputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        arrays::matrix(self.inner.vehicles().iter().map(|v| v.pending_inputs())).into_pyarray(py)
+    fn inputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let core = self.core()?;
+        Ok(arrays::matrix(core.vehicles().iter().map(|v| v.pending_inputs())).into_pyarray(py))
     }
 
     /// Inputs of each wing's current cycle (N, 6).
     #[getter]
-    fn active_inputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        arrays::matrix(self.inner.vehicles().iter().map(|v| v.active_inputs())).into_pyarray(py)
+    fn active_inputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let core = self.core()?;
+        Ok(arrays::matrix(core.vehicles().iter().map(|v| v.active_inputs())).into_pyarray(py))
     }
 
     /// Set the carrier frequencies ω0 (N,) in rad/s.
-    fn set_carriers(&mut self, carriers_rad_s: &Bound<'_, PyAny>) -> PyResult<()> {
-        let v = arrays::vector(carriers_rad_s, "carriers_rad_s", self.inner.len())?;
-        self.inner.set_carriers(&v).map_err(core_err)
+    fn set_carriers(&self, carriers_rad_s: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut core = self.core()?;
+        let v = arrays::vector(carriers_rad_s, "carriers_rad_s", core.len())?;
+        core.set_carriers(&v).map_err(core_err)
     }
 
     /// Carrier frequencies ω0 (N,) in rad/s.
     #[getter]
-    fn carriers_rad_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        let v: Vec<f64> = self
-            .inner
-            .vehicles()
-            .iter()
-            .map(|v| v.carrier_rad_s())
-            .collect();
-        Array1::from(v).into_pyarray(py)
+    fn carriers_rad_s<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let core = self.core()?;
+        let v: Vec<f64> = core.vehicles().iter().map(|v| v.carrier_rad_s()).collect();
+        Ok(Array1::from(v).into_pyarray(py))
     }
 
     /// States (N, 12) [x y z φ θ ψ u v w p q r] (a copy).
     #[getter]
-    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let mut flat = vec![0.0; 12 * self.inner.len()];
-        self.inner.write_states(&mut flat);
-        let n = self.inner.len();
-        Array2::from_shape_vec((n, 12), flat)
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let core = self.core()?;
+        let mut flat = vec![0.0; 12 * core.len()];
+        core.write_states(&mut flat);
+        let n = core.len();
+        Ok(Array2::from_shape_vec((n, 12), flat)
             .unwrap_or_else(|_| Array2::zeros((n, 12)))
-            .into_pyarray(py)
+            .into_pyarray(py))
     }
 
     /// Overwrite the states (N, 12); time and wing phases are unchanged.
-    fn set_states(&mut self, states: &Bound<'_, PyAny>) -> PyResult<()> {
-        let rows = arrays::rows::<12>(states, "states", self.inner.len())?;
-        self.inner.set_states(&rows).map_err(core_err)
+    fn set_states(&self, states: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut core = self.core()?;
+        let rows = arrays::rows::<12>(states, "states", core.len())?;
+        core.set_states(&rows).map_err(core_err)
     }
 
     /// Reset vehicles to `states` (N, 12) at time 0 with both wings at λ = 0.
     /// `indices` (optional) selects which vehicles; then `states` has one row per index.
     #[pyo3(signature = (states, indices=None))]
-    fn reset(
-        &mut self,
-        states: &Bound<'_, PyAny>,
-        indices: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<()> {
-        let n = self.inner.len();
+    fn reset(&self, states: &Bound<'_, PyAny>, indices: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let mut core = self.core()?;
+        let n = core.len();
         let idx: Vec<usize> = match indices.filter(|i| !i.is_none()) {
             None => (0..n).collect(),
             Some(list) => args::index_list(list, "indices", n)?,
@@ -283,36 +298,36 @@ impl PyBatch {
             flapmav_core::sim::check_state(idx[k], x).map_err(core_err)?;
         }
         for (i, x) in idx.iter().zip(rows) {
-            self.inner.reset_vehicle(*i, x).map_err(core_err)?;
+            core.reset_vehicle(*i, x).map_err(core_err)?;
         }
         Ok(())
     }
 
     /// Replace the parameters of vehicle `index`.
     fn set_vehicle_params(
-        &mut self,
+        &self,
         index: &Bound<'_, PyAny>,
         #[pyo3(from_py_with = args::params)] params: PyVehicleParams,
     ) -> PyResult<()> {
-        let index = args::usize_in(index, "index", 0, self.inner.len().saturating_sub(1))?;
-        self.inner
-            .set_vehicle_params(index, params.0)
-            .map_err(core_err)
+        let mut core = self.core()?;
+        let index = args::usize_in(index, "index", 0, core.len().saturating_sub(1))?;
+        core.set_vehicle_params(index, params.0).map_err(core_err)
     }
 
     /// Advance every vehicle by `num_beats` cycles of its right wing (GIL released;
     /// a long call checks for Ctrl-C between pieces of ~1e7 vehicle-steps).
     #[pyo3(signature = (num_beats=1))]
     fn step(
-        &mut self,
+        &self,
         py: Python<'_>,
         #[pyo3(from_py_with = args::num_beats)] num_beats: u64,
     ) -> PyResult<()> {
-        let piece = self.piece_beats();
+        let mut core = self.core()?;
+        let piece = piece_beats(&core);
         let mut left = num_beats;
         loop {
             let k = left.min(piece);
-            let inner = &mut self.inner;
+            let inner: &mut Batch = &mut core;
             py.detach(|| guarded(|| inner.step(k)))?;
             left -= k;
             if left == 0 {
@@ -326,14 +341,15 @@ impl PyBatch {
     /// Advance every vehicle by `duration_s` seconds (GIL released; a long call
     /// checks for Ctrl-C between pieces, as `step`).
     fn advance(
-        &mut self,
+        &self,
         py: Python<'_>,
         #[pyo3(from_py_with = args::duration_s)] duration_s: f64,
     ) -> PyResult<()> {
-        let t_end = self.inner.end_times(duration_s).map_err(core_err)?;
-        let piece = self.piece_beats();
+        let mut core = self.core()?;
+        let t_end = core.end_times(duration_s).map_err(core_err)?;
+        let piece = piece_beats(&core);
         loop {
-            let inner = &mut self.inner;
+            let inner: &mut Batch = &mut core;
             let done = py
                 .detach(|| guarded(|| inner.advance_time_piece(&t_end, piece)))?
                 .map_err(core_err)?;
@@ -350,15 +366,16 @@ impl PyBatch {
     /// diverged vehicle did not reach are NaN (see `diverged`).
     #[pyo3(signature = (num_beats, samples_per_beat=32))]
     fn step_recorded<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         #[pyo3(from_py_with = args::recorded_beats)] num_beats: u64,
         #[pyo3(from_py_with = args::samples_per_beat)] samples_per_beat: u32,
     ) -> PyResult<Recording<'py>> {
+        let mut core = self.core()?;
         let (k, s) = (num_beats, samples_per_beat);
         // The output arrays are reserved first (as the core reserves its
         // buffers): too large a recording raises MemoryError before any step.
-        let n = self.inner.len();
+        let n = core.len();
         let m = usize::try_from(k).unwrap_or(0) * s as usize;
         let nan_filled = |len: Option<usize>| -> PyResult<Vec<f64>> {
             let len = len.ok_or_else(|| PyMemoryError::new_err("recording size overflows"))?;
@@ -368,7 +385,7 @@ impl PyBatch {
         };
         let mut times = nan_filled(n.checked_mul(m))?;
         let mut states = nan_filled(n.checked_mul(m).and_then(|l| l.checked_mul(12)))?;
-        let inner = &mut self.inner;
+        let inner: &mut Batch = &mut core;
         let rec = py
             .detach(|| guarded(|| inner.step_recorded(k, s)))?
             .map_err(core_err)?;
@@ -386,51 +403,53 @@ impl PyBatch {
 
     /// Time of each vehicle (N,) in seconds.
     #[getter]
-    fn time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        Array1::from_iter(self.inner.vehicles().iter().map(|v| v.time_s())).into_pyarray(py)
+    fn time_s<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let core = self.core()?;
+        Ok(Array1::from_iter(core.vehicles().iter().map(|v| v.time_s())).into_pyarray(py))
     }
 
     /// Wing phases λ (N, 2) [right, left] in rad.
     #[getter]
-    fn wing_phases_rad<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        arrays::matrix(self.inner.vehicles().iter().map(|v| v.wing_phases_rad())).into_pyarray(py)
+    fn wing_phases_rad<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let core = self.core()?;
+        Ok(arrays::matrix(core.vehicles().iter().map(|v| v.wing_phases_rad())).into_pyarray(py))
     }
 
     /// Completed cycles (N, 2) [right, left] since the last reset.
     #[getter]
-    fn wing_cycles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u64>> {
-        arrays::matrix(self.inner.vehicles().iter().map(|v| v.wing_cycles())).into_pyarray(py)
+    fn wing_cycles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u64>>> {
+        let core = self.core()?;
+        Ok(arrays::matrix(core.vehicles().iter().map(|v| v.wing_cycles())).into_pyarray(py))
     }
 
     /// Per vehicle: has it diverged (non-finite state or Euler singularity)?
     /// A diverged vehicle keeps its last finite state and is no longer stepped.
     #[getter]
-    fn diverged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        Array1::from_iter(
-            self.inner
-                .vehicles()
-                .iter()
-                .map(|v| v.divergence().is_some()),
+    fn diverged<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let core = self.core()?;
+        Ok(
+            Array1::from_iter(core.vehicles().iter().map(|v| v.divergence().is_some()))
+                .into_pyarray(py),
         )
-        .into_pyarray(py)
     }
 
     /// Per vehicle: None, 'non_finite', 'runaway' or 'gimbal_lock'.
     #[getter]
-    fn divergence_reasons(&self) -> Vec<Option<&'static str>> {
-        self.inner
+    fn divergence_reasons(&self) -> PyResult<Vec<Option<&'static str>>> {
+        let core = self.core()?;
+        Ok(core
             .divergences()
             .into_iter()
             .map(|d| d.map(divergence_name))
-            .collect()
+            .collect())
     }
 
     /// Mean state over each vehicle's last completed right-wing cycle (N, 12),
     /// exact for the integrated solution; NaN before the first completed cycle.
     #[getter]
-    fn last_beat_mean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let rows: Vec<[f64; 12]> = self
-            .inner
+    fn last_beat_mean<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let core = self.core()?;
+        let rows: Vec<[f64; 12]> = core
             .vehicles()
             .iter()
             .map(|v| {
@@ -438,18 +457,20 @@ impl PyBatch {
                     .unwrap_or([f64::NAN; 12])
             })
             .collect();
-        arrays::matrix(rows.into_iter()).into_pyarray(py)
+        Ok(arrays::matrix(rows.into_iter()).into_pyarray(py))
     }
 
-    fn __repr__(&self) -> String {
-        format!(
+    fn __repr__(&self) -> PyResult<String> {
+        let core = self.core()?;
+        let cfg = core.config();
+        Ok(format!(
             "Batch(num_vehicles={}, fidelity={:?}, integrator={:?}, steps_per_beat={}, stroke_rule={:?})",
-            self.inner.len(),
-            self.fidelity(),
-            self.integrator(),
-            self.steps_per_beat(),
-            self.stroke_rule()
-        )
+            core.len(),
+            choices::FIDELITY.name(cfg.fidelity),
+            integrator_name(cfg.integrator),
+            cfg.steps_per_beat,
+            choices::STROKE_RULE.name(cfg.stroke_rule)
+        ))
     }
 }
 

@@ -11,11 +11,12 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::{Mutex, MutexGuard};
 
 use crate::args::{self, command, index_list, usize_in};
 use crate::arrays;
 use crate::choices;
-use crate::errors::{Kind, core_err, error, guarded};
+use crate::errors::{Kind, core_err, error, guarded, lock};
 use crate::mission::{measurement, prefilter, timing, y_law};
 use crate::params::PyVehicleParams;
 
@@ -140,12 +141,32 @@ fn actions(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<[f64; 6]>> {
 }
 
 /// The RL task over N episodes (see `flapmav_env.envs`).
-#[pyclass(name = "EnvCore", module = "flapmav_env._core")]
+#[pyclass(frozen, name = "EnvCore", module = "flapmav_env._core")]
 pub struct PyEnvCore {
-    inner: EnvCore,
+    // (Behind a lock, as `Batch`: a second thread's call while `step` runs with the
+    // GIL released gets an error that says so.)
+    inner: Mutex<EnvSlots>,
+}
+
+/// Two NumPy vectors.
+type VectorPair<'py> = (
+    Bound<'py, numpy::PyArray1<f64>>,
+    Bound<'py, numpy::PyArray1<f64>>,
+);
+
+/// The env core and which slots have an episode.
+struct EnvSlots {
+    env: EnvCore,
     /// Whether each slot has had an episode started (`step` needs all of them:
     /// before, a slot would fly the default vehicle without a schedule).
     started: Vec<bool>,
+}
+
+impl PyEnvCore {
+    /// The env core, if no other thread's call holds it.
+    fn core(&self) -> PyResult<MutexGuard<'_, EnvSlots>> {
+        lock(&self.inner, "EnvCore")
+    }
 }
 
 #[pymethods]
@@ -221,15 +242,18 @@ impl PyEnvCore {
         }
         let inner = EnvCore::new(num_envs, design, sim, cfg, num_threads).map_err(core_err)?;
         Ok(Self {
-            inner,
-            started: vec![false; num_envs],
+            inner: Mutex::new(EnvSlots {
+                env: inner,
+                started: vec![false; num_envs],
+            }),
         })
     }
 
     /// Number of episodes (envs).
     #[getter]
-    fn num_envs(&self) -> usize {
-        self.inner.len()
+    fn num_envs(&self) -> PyResult<usize> {
+        let core = self.core()?;
+        Ok(core.env.len())
     }
 
     /// Observation size.
@@ -240,37 +264,34 @@ impl PyEnvCore {
 
     /// Controller carrier ω0 (rad/s).
     #[getter]
-    fn carrier_rad_s(&self) -> f64 {
-        self.inner.design().carrier_rad_s
+    fn carrier_rad_s(&self) -> PyResult<f64> {
+        let core = self.core()?;
+        Ok(core.env.design().carrier_rad_s)
     }
 
     /// Direct-mode centre and half-range of each input (6,), (6,).
     #[getter]
-    fn direct_map<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (
-        Bound<'py, numpy::PyArray1<f64>>,
-        Bound<'py, numpy::PyArray1<f64>>,
-    ) {
-        let c = self.inner.config();
-        (
+    fn direct_map<'py>(&self, py: Python<'py>) -> PyResult<VectorPair<'py>> {
+        let core = self.core()?;
+        let c = core.env.config();
+        Ok((
             Array1::from(c.direct_center.to_vec()).into_pyarray(py),
             Array1::from(c.direct_half_range.to_vec()).into_pyarray(py),
-        )
+        ))
     }
 
     /// Start new episodes in slots `indices` (vehicle params, initial states
     /// (M, 12), schedules); returns the reports of those slots.
     fn reset<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         indices: &Bound<'py, PyAny>,
         #[pyo3(from_py_with = args::params_seq)] params: Vec<PyVehicleParams>,
         initial_states: &Bound<'py, PyAny>,
         schedules: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let indices = index_list(indices, "indices", self.inner.len())?;
+        let mut core = self.core()?;
+        let indices = index_list(indices, "indices", core.env.len())?;
         let schedules = args::schedules(schedules, "schedules")?;
         let m = indices.len();
         if params.len() != m || schedules.len() != m {
@@ -290,10 +311,10 @@ impl PyEnvCore {
         }
         let mut reps = Vec::with_capacity(m);
         for (k, ((i, p), s)) in indices.into_iter().zip(params).zip(scheds).enumerate() {
-            let inner = &mut self.inner;
+            let inner = &mut core.env;
             let x: State = x0[k];
             reps.push(guarded(|| inner.reset_slot(i, p.0, x, s))?.map_err(core_err)?);
-            self.started[i] = true;
+            core.started[i] = true;
         }
         reports_dict(py, &reps)
     }
@@ -301,26 +322,28 @@ impl PyEnvCore {
     /// Step every env with actions (N, 6) in [−1, 1] (float32 or float64);
     /// returns the reports of all envs.
     fn step<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if let Some(i) = self.started.iter().position(|&s| !s) {
+        let mut core = self.core()?;
+        if let Some(i) = core.started.iter().position(|&s| !s) {
             return Err(error(
                 Kind::InvalidConfig,
                 format!("env {i} has no episode yet: reset() every slot before step()"),
             ));
         }
-        let a = actions(action, self.inner.len())?;
-        let inner = &mut self.inner;
+        let a = actions(action, core.env.len())?;
+        let inner = &mut core.env;
         py.detach(|| guarded(|| inner.step(&a)))?
             .map_err(core_err)?;
-        reports_dict(py, &self.inner.reports())
+        reports_dict(py, &core.env.reports())
     }
 
     /// Latest reports of all envs.
     fn reports<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        reports_dict(py, &self.inner.reports())
+        let core = self.core()?;
+        reports_dict(py, &core.env.reports())
     }
 }
 

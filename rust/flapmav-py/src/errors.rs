@@ -3,6 +3,7 @@
 //! base `FlapMAVError` and the builtin (`ValueError`/`TypeError`) callers expect.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use flapmav_core::CoreError;
 use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyTypeError, PyValueError};
@@ -24,6 +25,8 @@ pub enum Kind {
     DType,
     /// An internal failure (`RuntimeError`): a bug, never user input.
     Internal,
+    /// A native object used by a second thread while a call runs (`RuntimeError`).
+    Busy,
 }
 
 impl Kind {
@@ -35,6 +38,7 @@ impl Kind {
             Kind::Shape => "ShapeError",
             Kind::DType => "DTypeError",
             Kind::Internal => "SimulationError",
+            Kind::Busy => "ConcurrentUseError",
         }
     }
 }
@@ -52,11 +56,30 @@ pub fn error(kind: Kind, message: impl Into<String>) -> PyErr {
             Ok(cls) => PyErr::from_type(cls, message),
             Err(_) => match kind {
                 Kind::DType => PyTypeError::new_err(message),
-                Kind::Internal => PyRuntimeError::new_err(message),
+                Kind::Internal | Kind::Busy => PyRuntimeError::new_err(message),
                 _ => PyValueError::new_err(message),
             },
         }
     })
+}
+
+/// The contents of a native object's lock (`what` names the object), or
+/// `ConcurrentUseError` if another thread's call holds it: a call may run with
+/// the GIL released, and one object serves one call at a time.
+pub fn lock<'a, T>(m: &'a Mutex<T>, what: &str) -> PyResult<MutexGuard<'a, T>> {
+    match m.try_lock() {
+        Ok(guard) => Ok(guard),
+        Err(TryLockError::WouldBlock) => Err(error(
+            Kind::Busy,
+            format!(
+                "this {what} is in use by another thread's call: one {what} serves one call \
+                 at a time (use one per thread)"
+            ),
+        )),
+        // Only a panic outside `guarded` poisons it, which is a bug already reported;
+        // the state is as that call left it.
+        Err(TryLockError::Poisoned(p)) => Ok(p.into_inner()),
+    }
 }
 
 /// The Python type name of `obj`, for messages ("?" if it has none).
