@@ -170,7 +170,7 @@ impl PyBatch {
             }
         };
         let cfg = sim_config(steps_per_beat, integrator, stroke_rule, fidelity)?;
-        let inner = Batch::new(&params, x0, cfg, num_threads).map_err(core_err)?;
+        let inner = guarded(|| Batch::new(&params, x0, cfg, num_threads))?.map_err(core_err)?;
         Ok(Self {
             inner: Mutex::new(inner),
         })
@@ -232,7 +232,9 @@ impl PyBatch {
     fn set_inputs(&self, inputs: &Bound<'_, PyAny>) -> PyResult<()> {
         let mut core = self.core()?;
         let rows = arrays::rows::<6>(inputs, "inputs", core.len())?;
-        core.set_inputs(&rows).map_err(core_err)
+        // (Written on the batch's threads.)
+        let batch: &mut Batch = &mut core;
+        guarded(|| batch.set_inputs(&rows))?.map_err(core_err)
     }
 
     /// The latest inputs set (N, 6).

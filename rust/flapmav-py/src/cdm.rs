@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 
 use crate::args;
 use crate::arrays;
-use crate::errors::{Kind, core_err, error, single_input_err};
+use crate::errors::{Kind, core_err, error, guarded, single_input_err};
 use crate::params::PyVehicleParams;
 
 fn to_numpy<'py, R: Dim, C: Dim, S: RawStorage<f64, R, C>>(
@@ -79,7 +79,8 @@ pub fn control_effectiveness<'py>(
     #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let w = carrier(&params, carrier_rad_s)?;
-    Ok(to_numpy(py, &cdm::control_effectiveness(&params.0, w)))
+    let m = guarded(|| cdm::control_effectiveness(&params.0, w))?;
+    Ok(to_numpy(py, &m))
 }
 
 /// Analytic Jacobian (6, 6) of the summed averaged loads w.r.t. the inputs at
@@ -95,7 +96,8 @@ pub fn control_jacobian<'py>(
     let w = carrier(&params, carrier_rad_s)?;
     let u = inputs6(inputs)?;
     let c = flapmav_core::aero::AeroCoeffs::new(&params.0);
-    Ok(to_numpy(py, &cdm::control_jacobian(&c, &u, w)))
+    let m = guarded(|| cdm::control_jacobian(&c, &u, w))?;
+    Ok(to_numpy(py, &m))
 }
 
 /// Two NumPy matrices.
@@ -110,7 +112,7 @@ pub fn linear_cdm<'py>(
     #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<MatrixPair<'py>> {
     let w = carrier(&params, carrier_rad_s)?;
-    let (a, b) = cdm::linear_cdm(&params.0, w);
+    let (a, b) = guarded(|| cdm::linear_cdm(&params.0, w))?;
     Ok((to_numpy(py, &a), to_numpy(py, &b)))
 }
 
@@ -130,7 +132,8 @@ pub fn nonlinear_cdm<'py>(
         .unwrap_or([0.0; 12]);
     check_state(0, &x).map_err(core_err)?;
     let u = inputs6(inputs)?;
-    Ok(Array1::from(cdm::nonlinear_cdm(&params.0, w, &x, &u).to_vec()).into_pyarray(py))
+    let dx = guarded(|| cdm::nonlinear_cdm(&params.0, w, &x, &u))?;
+    Ok(Array1::from(dx.to_vec()).into_pyarray(py))
 }
 
 fn state_index(name: &str) -> PyResult<usize> {
@@ -175,8 +178,10 @@ pub fn output_selection<'py>(
         ));
     }
     let w = carrier(&params, carrier_rad_s)?;
-    let (a, b) = cdm::linear_cdm(&params.0, w);
-    let sel = nform::output_selection(&a, &b, [idx[0], idx[1], idx[2], idx[3]]);
+    let sel = guarded(|| {
+        let (a, b) = cdm::linear_cdm(&params.0, w);
+        nform::output_selection(&a, &b, [idx[0], idx[1], idx[2], idx[3]])
+    })?;
     let d = PyDict::new(py);
     d.set_item("outputs", sel.names().to_vec())?;
     d.set_item("relative_degrees", sel.relative_degrees.to_vec())?;
@@ -206,7 +211,7 @@ pub fn normal_form<'py>(
     #[pyo3(from_py_with = args::named::carrier_rad_s_or_none)] carrier_rad_s: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let w = carrier(&params, carrier_rad_s)?;
-    let nf = nform::normal_form(&params.0, w);
+    let nf = guarded(|| nform::normal_form(&params.0, w))?;
     nf.check("params").map_err(|e| match e {
         CoreError::InvalidConfig { message, .. } => error(Kind::InvalidParameter, message),
         e => core_err(e),

@@ -96,7 +96,7 @@ fn design_from(
         limits: InputLimits::default(),
         ..ControllerConfig::default()
     };
-    ControllerDesign::new(&design, &VehicleParams::nominal(), cfg).map_err(core_err)
+    guarded(|| ControllerDesign::new(&design, &VehicleParams::nominal(), cfg))?.map_err(core_err)
 }
 
 /// Extract actions (N, 6) as float64 or float32; NaN/inf rejected, values clipped to [−1, 1].
@@ -240,7 +240,8 @@ impl PyEnvCore {
         for (name, value) in reward.unwrap_or_default() {
             cfg.reward.set(&name, value).map_err(core_err)?;
         }
-        let inner = EnvCore::new(num_envs, design, sim, cfg, num_threads).map_err(core_err)?;
+        let inner =
+            guarded(|| EnvCore::new(num_envs, design, sim, cfg, num_threads))?.map_err(core_err)?;
         Ok(Self {
             inner: Mutex::new(EnvSlots {
                 env: inner,
@@ -394,7 +395,8 @@ impl PyControllerBank {
         let x = arrays::rows::<12>(measured, "measured", n)?;
         let c = arrays::rows::<4>(commands, "commands", n)?;
         let t = arrays::vector(times, "times", n)?;
-        let out = self.inner.act(&x, &c, &t).map_err(core_err)?;
+        let bank = &mut self.inner;
+        let out = guarded(|| bank.act(&x, &c, &t))?.map_err(core_err)?;
         Ok(arrays::matrix(out.iter().map(|o| o.inputs)).into_pyarray(py))
     }
 }

@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 use crate::args;
 use crate::batch::stroke_rule;
 use crate::choices;
-use crate::errors::{Kind, core_err, error, single_input_err};
+use crate::errors::{Kind, core_err, error, guarded, single_input_err};
 use crate::params::PyVehicleParams;
 
 fn wing(name: &str) -> PyResult<Wing> {
@@ -68,7 +68,7 @@ pub fn wing_loads<'py>(
     let seg = shape.segment_of(lambda_rad);
     let omega_w = carrier_rad_s * (1.0 + inp.u);
     let (mu, slope) = shape.mu_and_slope_in(seg, lambda_rad);
-    let loads = wing_loads_at(&c, w, &shape, seg, lambda_rad, omega_w, rule);
+    let loads = guarded(|| wing_loads_at(&c, w, &shape, seg, lambda_rad, omega_w, rule))?;
     Ok((
         Array1::from(loads.to_vec()).into_pyarray(py),
         mu,
@@ -100,10 +100,10 @@ pub fn cycle_average<'py>(
     check_carrier(0, carrier_rad_s).map_err(core_err)?;
     let c = AeroCoeffs::new(&params.0);
     let loads = match method {
-        "numeric" => {
+        "numeric" => guarded(|| {
             cycle_average_numeric(&c, w, inp, params.0.patch_width_rad, carrier_rad_s, rule)
-        }
-        "closed_form" => cycle_average_closed_form(&c, w, inp, carrier_rad_s),
+        })?,
+        "closed_form" => guarded(|| cycle_average_closed_form(&c, w, inp, carrier_rad_s))?,
         other => {
             return Err(error(
                 Kind::InvalidConfig,

@@ -150,8 +150,8 @@ fn flight_spec(d: &Bound<'_, PyDict>) -> PyResult<FlightSpec> {
         y_law: y_law(get::<String>(d, "y_law")?.as_deref().unwrap_or("printed"))?,
         limits,
     };
-    let controller =
-        ControllerDesign::new(&design, &VehicleParams::nominal(), cfg).map_err(core_err)?;
+    let controller = guarded(|| ControllerDesign::new(&design, &VehicleParams::nominal(), cfg))?
+        .map_err(core_err)?;
     let sim = crate::batch::sim_config(
         match d.get_item("steps_per_beat")? {
             Some(v) => crate::args::steps_per_beat(&v)?,
@@ -324,10 +324,10 @@ fn in_flight(py: Python<'_>, i: usize, e: PyErr) -> PyErr {
 /// The LQI gains, b5 and g of `params` (nominal if None), with a failure naming them.
 fn gains_of(params: Option<PyVehicleParams>) -> PyResult<(LqiGains, f64, f64)> {
     let p = params.map_or_else(VehicleParams::nominal, |p| p.0);
-    let nf = normal_form(&p, p.omega_star_rad_s());
+    let nf = guarded(|| normal_form(&p, p.omega_star_rad_s()))?;
     nf.check("params").map_err(core_err)?;
     let (b5, g) = (nf.b5, p.gravity_m_s2);
-    let k = LqiGains::design(g, b5).map_err(|e| match e {
+    let k = guarded(|| LqiGains::design(g, b5))?.map_err(|e| match e {
         // The Riccati solve fails only for a b5 or g it cannot stabilise: name them.
         CoreError::InvalidConfig { message, .. } => error(
             Kind::InvalidParameter,
@@ -388,13 +388,15 @@ pub fn climb_stability(
         ));
     }
     let (k, b5, g) = gains_of(params)?;
-    Ok((
-        critical_climb_speed(&k.kz, b5, g),
-        speeds
-            .iter()
-            .map(|&u| climb_spectral_abscissa(&k.kz, b5, g, u))
-            .collect(),
-    ))
+    guarded(|| {
+        (
+            critical_climb_speed(&k.kz, b5, g),
+            speeds
+                .iter()
+                .map(|&u| climb_spectral_abscissa(&k.kz, b5, g, u))
+                .collect(),
+        )
+    })
 }
 
 /// The reconstructed chapter-7 mission: [(t_s, [x_d, y_d, z_d, phi_d]), ...].
