@@ -173,7 +173,10 @@ pub fn validate_inputs(vehicle: usize, inputs: &[f64; 6]) -> CoreResult<()> {
     const NAMES: [&str; 6] = ["uRW", "uLW", "aRW1", "aLW1", "aRW2", "aLW2"];
     for (k, (&v, name)) in inputs.iter().zip(NAMES).enumerate() {
         let (ok, allowed) = if k < 2 {
-            (v.abs() <= PHASE_RATE_MAX, "[-0.999, 0.999] (|u| <= 0.999)")
+            (
+                (-PHASE_RATE_MAX..=PHASE_RATE_MAX).contains(&v),
+                "[-0.999, 0.999] (|u| <= 0.999)",
+            )
         } else {
             ((0.0..=1.0).contains(&v), "[0, 1] rad")
         };
@@ -374,7 +377,10 @@ impl Vehicle {
     /// `None` before that wing's first completed cycle.
     pub fn last_cycle_mean(&self, wing: Wing) -> Option<State> {
         let st = &self.wings[wing.index()].stats;
-        (st.last_duration_s > 0.0).then(|| st.last_integral.map(|v| v / st.last_duration_s))
+        // A cycle that ended in a diverged interval may hold NaN: no mean then.
+        (st.last_duration_s > 0.0)
+            .then(|| st.last_integral.map(|v| v / st.last_duration_s))
+            .filter(|m| m.iter().all(|v| v.is_finite()))
     }
 
     /// State at the start of the last completed cycle of `wing` (the current
@@ -634,8 +640,8 @@ impl Vehicle {
 
     /// Take the interval's end state `x_end` and state integral: cycle
     /// bookkeeping, phases, time, divergence check (a diverged vehicle keeps its
-    /// flight state from before the interval and its last cycle statistics; time
-    /// and phases advance as for any interval). Returns false if it diverged.
+    /// flight state from before the interval; time, phases and cycle statistics
+    /// advance as for any interval). Returns false if it diverged.
     #[inline(always)]
     pub(crate) fn finish_interval(
         &mut self,
@@ -662,15 +668,13 @@ impl Vehicle {
             self.attitude_sc = sc_end;
         }
         let dt = iv.dt;
-        // A diverged interval's integral may hold NaN: the beat means keep the last
-        // finite ones (the vehicle flies no more).
-        if why.is_none() {
-            for ws in &mut self.wings {
-                for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
-                    *r += i;
-                }
-                ws.stats.running_duration_s += dt;
+        // (A diverged interval's integral may hold NaN: `last_cycle_mean` reports
+        // no mean then. Tested here, the hot loop ran 3-5 % slower.)
+        for ws in &mut self.wings {
+            for (r, i) in ws.stats.running_integral.iter_mut().zip(integral) {
+                *r += i;
             }
+            ws.stats.running_duration_s += dt;
         }
         // Advance phases; snap a wing that reached its stop to the exact value.
         for w in 0..2 {
@@ -680,19 +684,17 @@ impl Vehicle {
                     ws.phase_rad = 0.0;
                     ws.cycles += 1;
                     self.last_wrapped[w] = true;
-                    if why.is_none() {
-                        let st = &mut ws.stats;
-                        st.last_integral = st.running_integral;
-                        st.last_duration_s = st.running_duration_s;
-                        st.running_integral = [0.0; 12];
-                        st.running_duration_s = 0.0;
-                        st.last_start_state = st.start_state;
-                        st.start_state = x_end;
-                        // Bound the carried trigonometry's round-off drift (a few
-                        // ulp per cycle, as a random walk) to 8 right-wing cycles.
-                        if w == 0 && ws.cycles % 8 == 0 {
-                            self.attitude_sc = attitude_sin_cos(&self.state);
-                        }
+                    let st = &mut ws.stats;
+                    st.last_integral = st.running_integral;
+                    st.last_duration_s = st.running_duration_s;
+                    st.running_integral = [0.0; 12];
+                    st.running_duration_s = 0.0;
+                    st.last_start_state = st.start_state;
+                    st.start_state = x_end;
+                    // Bound the carried trigonometry's round-off drift (a few
+                    // ulp per cycle, as a random walk) to 8 right-wing cycles.
+                    if w == 0 && ws.cycles % 8 == 0 && why.is_none() {
+                        self.attitude_sc = attitude_sin_cos(&self.state);
                     }
                 } else {
                     ws.phase_rad = iv.next[w];
