@@ -374,7 +374,8 @@ impl Vehicle {
     }
     /// Mean of the state over the last completed cycle of `wing` (exact for the
     /// RK4 solution: the integral is integrated as extra ODE components).
-    /// `None` before that wing's first completed cycle.
+    /// `None` before that wing's first completed cycle, and for a cycle that ended in
+    /// a diverged interval.
     pub fn last_cycle_mean(&self, wing: Wing) -> Option<State> {
         let st = &self.wings[wing.index()].stats;
         // A cycle that ended in a diverged interval may hold NaN: no mean then.
