@@ -293,7 +293,17 @@ def _train(args: argparse.Namespace) -> int:
         overrides["ensemble_steps"] = []
     # On resume --total-timesteps counts the steps to add (without it the run goes on
     # to its configured total).
-    keys = ["algo", "task", "control", "randomize", "num_envs", "seed", "ensemble_steps"]
+    keys = [
+        "algo",
+        "task",
+        "control",
+        "randomize",
+        "num_envs",
+        "n_steps",
+        "batch_size",
+        "seed",
+        "ensemble_steps",
+    ]
     if args.resume is None:
         keys.append("total_timesteps")
     for key in keys:
@@ -405,6 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--control", choices=["residual", "direct"])
     tr.add_argument("--randomize", choices=["none", "default", "thesis_perturbed"])
     tr.add_argument("--num-envs", dest="num_envs", type=int)
+    tr.add_argument("--n-steps", dest="n_steps", type=int, help="steps per env in each PPO rollout")
+    tr.add_argument("--batch-size", dest="batch_size", type=int, help="mini-batch size")
     tr.add_argument(
         "--total-timesteps",
         dest="total_timesteps",

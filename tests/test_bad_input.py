@@ -285,6 +285,51 @@ def test_an_allocation_too_large_raises_memory_error() -> None:
     assert "`num_vehicles`" in out.stdout and "`num_envs`" in out.stdout and "`samples`" in out.stdout
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="MemAvailable of /proc/meminfo, RLIMIT_AS")
+def test_a_request_above_the_free_memory_raises_before_anything_is_allocated() -> None:
+    # Linux grants a reservation beyond the free memory and kills the process as it
+    # is written, so a recording or a set of recorded flights larger than the memory
+    # available must be refused up front. Each request below is 4x the available
+    # memory; the address-space limit (the available memory) makes a regression fail
+    # as a plain reservation error instead of exhausting the machine.
+    info = dict(line.split(":", 1) for line in open("/proc/meminfo"))
+    avail = int(info["MemAvailable"].split()[0]) * 1024
+    per_beat = 1024 * 4096 * 13 * 8 * 2  # output arrays and the core's buffers
+    beats = -(-4 * avail // per_beat)
+    per_flight = int(1e4 * 240.99 * 2 * 1.1) * 432 * 2  # log and its NumPy copy
+    flights = -(-4 * avail // per_flight)
+    code = (
+        "from flapmav_env import Batch, VehicleParams, fly_missions\n"
+        "b = Batch(VehicleParams(), num_vehicles=1024)\n"
+        "for make in (\n"
+        f"    lambda: b.step_recorded({beats}, 4096),\n"
+        f"    lambda: fly_missions([dict(duration_s=1e4, record=True)] * {flights}),\n"
+        "):\n"
+        "    try:\n"
+        "        make()\n"
+        "    except MemoryError as e:\n"
+        "        print('MemoryError:', e)\n"
+        "print('time', float(b.time_s.max()))\n"
+    )
+
+    import resource
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (avail, avail))
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], preexec_fn=limit, capture_output=True, text=True, timeout=120, env=env
+    )
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert len(lines) == 3, out.stdout
+    for line, field in zip(lines, ("samples", "record"), strict=False):
+        assert line.startswith(f"MemoryError: not enough memory for `{field}`: "), out.stdout
+        assert line.endswith("GiB) available"), out.stdout
+    assert lines[2] == "time 0.0", out.stdout  # nothing was flown
+
+
 def test_audit_defects_stay_fixed(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """Findings of a bad-input audit (session 15): each used to hang, crash later or
     fail without naming the field."""
@@ -851,9 +896,10 @@ def test_a_design_without_normal_form_is_refused_where_a_controller_is_built() -
         flapmav_env.fly_missions([{"design": no_drag, "duration_s": 0.01}])
 
 
-def test_ctrl_c_interrupts_a_long_batch_step_and_advance() -> None:
+def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
     """A call of hours (65 536 steps per beat for 1e6 beats) stops at Ctrl-C with
-    KeyboardInterrupt within a piece (~1e7 vehicle-steps) instead of running on."""
+    KeyboardInterrupt within a piece (~1e7 vehicle-steps) instead of running on;
+    so does a minute of missions (400 of 120 s: pieces of ~1 s of work)."""
     code = (
         "import sys, time, flapmav_env as f\n"
         "p = f.VehicleParams()\n"
@@ -861,14 +907,17 @@ def test_ctrl_c_interrupts_a_long_batch_step_and_advance() -> None:
         "print('ready', flush=True)\n"
         "t = time.perf_counter()\n"
         "try:\n"
+        "    if sys.argv[1] == 'missions':\n"
+        "        f.fly_missions([dict(record=False)] * 400)\n"
         "    b.step(1_000_000) if sys.argv[1] == 'step' else b.advance(1e4)\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted after', b.time_s[0], 's of flight', flush=True)\n"
+        "    print('wall', time.perf_counter() - t, flush=True)\n"
     )
     import signal
     import time
 
-    for how in ("step", "advance"):
+    for how in ("step", "advance", "missions"):
         proc = subprocess.Popen(
             [sys.executable, "-c", code, how], stdout=subprocess.PIPE, text=True, env={**os.environ}
         )
@@ -883,7 +932,10 @@ def test_ctrl_c_interrupts_a_long_batch_step_and_advance() -> None:
             raise AssertionError(f"{how}: Ctrl-C did not stop the call") from None
         assert "interrupted after" in out, (how, out)
         flown = float(out.split()[2])
-        assert 0.0 < flown < 1e3, (how, out)
+        if how == "missions":
+            assert flown == 0.0 and float(out.split()[-1]) < 10.0, (how, out)
+        else:
+            assert 0.0 < flown < 1e3, (how, out)
 
 
 def test_a_pitch_through_the_singularity_is_gimbal_lock_in_a_lockstep_batch_too() -> None:

@@ -654,6 +654,40 @@ def test_cli_smoke_test_of_a_shipped_config_needs_its_own_ensemble(
         cli._ensemble_steps("1e6")
 
 
+def test_a_ppo_batch_larger_than_its_rollout_is_refused_with_the_fix(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SB3 only warns (and trains on each whole rollout as one truncated mini-batch)
+    when fewer envs make a rollout smaller than the mini-batch, e.g. `--num-envs 4`
+    with a shipped config; the config names the sizes and the option that fixes it."""
+    from flapmav_env import cli
+
+    with pytest.raises(InvalidConfigError, match=r"`batch_size` = 8192 exceeds one PPO rollout, n_steps"):
+        TrainConfig(num_envs=4, n_steps=512, batch_size=8192)
+    TrainConfig(num_envs=4, n_steps=512, batch_size=2048)  # one whole rollout is fine
+    TrainConfig(algo="sac", num_envs=4, n_steps=512, batch_size=8192)  # (no rollouts)
+    out = tmp_path / "small"
+    argv = ["train", "--config", "configs_residual_ppo_hover.json", "--num-envs", "4", "--out", str(out)]
+    with pytest.raises(SystemExit) as stop:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and not out.exists()
+    assert "512 × 4 = 2048: set batch_size to at most 2048" in err and "`--batch-size`" in err
+    # The CLI's --n-steps and --batch-size reach the config given to train().
+    import train.run
+
+    class Accepted(Exception):
+        pass
+
+    def accept(cfg: TrainConfig, *args: object, **kwargs: object) -> None:
+        assert (cfg.num_envs, cfg.n_steps, cfg.batch_size) == (4, 64, 256)
+        raise Accepted
+
+    monkeypatch.setattr(train.run, "train", accept)
+    with pytest.raises(Accepted):
+        cli.main([*argv, "--n-steps", "64", "--batch-size", "256"])
+
+
 def test_bootstrap_ci_is_the_95_percent_percentile_interval_of_the_mean() -> None:
     x = np.arange(10.0)
     means = x[np.random.default_rng(3).integers(0, 10, (2000, 10))].mean(axis=1)

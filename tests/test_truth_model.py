@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from flapmav_env import Batch, VehicleParams, cycle_average, hover_limit_cycle, wing_loads
+from flapmav_env import Batch, VehicleParams, cycle_average, errors, hover_limit_cycle, wing_loads
 
 
 def test_thesis_constants(vectors: dict[str, Any]) -> None:
@@ -247,6 +247,39 @@ def test_a_second_thread_gets_a_clear_error_and_changes_nothing() -> None:
     assert refused, "the step ended before this thread could try"
     assert refused[0].startswith("this Batch is in use by another thread's call")
     np.testing.assert_array_equal(b.states, alone.states)
+
+
+def test_a_controller_bank_acts_without_the_gil_and_refuses_a_second_thread() -> None:
+    """`ControllerBank.act` integrates each prefilter over the time since its last
+    update, which for a long gap takes a while: it runs with the GIL released (this
+    thread runs meanwhile), a second thread's call raises ConcurrentUseError, and the
+    outputs equal a bank's that acted undisturbed."""
+    from flapmav_env import ControllerBank
+    from flapmav_env.errors import ConcurrentUseError
+
+    n = 10_000
+    x, c = np.zeros((n, 12)), np.tile([0.0, 1.0, 0.5, 0.2], (n, 1))
+    bank, alone = ControllerBank(n), ControllerBank(n)
+    for b in (bank, alone):
+        b.act(x, c, np.zeros(n))
+    want = alone.act(x, c, np.full(n, 20.0))
+    got: list[np.ndarray] = []
+    t = threading.Thread(target=lambda: got.append(bank.act(x, c, np.full(n, 20.0))))
+    t.start()
+    refused: list[str] = []
+    while t.is_alive():
+        # (An index out of range: a call that gets the bank changes nothing.)
+        try:
+            bank.reset(n, [0.0, 0.0, 0.0, 0.0])
+        except ConcurrentUseError as e:
+            refused.append(str(e))
+        except errors.FlapMAVError:
+            pass
+        time.sleep(0.0005)
+    t.join()
+    assert refused, "the update ended before this thread could try (or held the GIL)"
+    assert refused[0].startswith("this ControllerBank is in use by another thread's call")
+    np.testing.assert_array_equal(got[0], want)
 
 
 def test_frame_split_records_means_and_threads_consistently() -> None:

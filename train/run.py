@@ -242,6 +242,14 @@ class TrainConfig:
             raise InvalidConfigError(
                 f"`mission_envs` must be an integer in [0, num_envs - 1 = {self.num_envs - 1}], got {m!r}"
             )
+        rollout = self.n_steps * self.num_envs
+        if self.algo == "ppo" and self.batch_size > rollout:
+            # (SB3 would only warn, and train on each whole rollout as one truncated batch.)
+            raise InvalidConfigError(
+                f"`batch_size` = {self.batch_size} exceeds one PPO rollout, n_steps × num_envs = "
+                f"{self.n_steps} × {self.num_envs} = {rollout}: set batch_size to at most {rollout}, "
+                "ideally a divisor of it (`--batch-size`), or raise n_steps or num_envs"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:

@@ -265,7 +265,16 @@ impl Batch {
             .ok_or_else(|| CoreError::OutOfMemory {
                 field: "samples".to_string(),
                 bytes: usize::MAX,
+                available: None,
             })?;
+        // (Each vehicle's buffer is small; together they may not be.)
+        let sample = std::mem::size_of::<(f64, State)>();
+        crate::error::ensure_memory(
+            per_vehicle
+                .saturating_mul(sample)
+                .saturating_mul(self.vehicles.len()),
+            "samples",
+        )?;
         let mut out: Vec<Vec<(f64, State)>> = try_vec(self.vehicles.len(), "samples")?;
         for _ in 0..self.vehicles.len() {
             out.push(try_vec(per_vehicle, "samples")?);

@@ -7,7 +7,7 @@ use crate::control::{
     Command, ControlOutput, ControllerDesign, ControllerState, Measurement, Timing,
 };
 use crate::dynamics::State;
-use crate::error::{CoreError, CoreResult};
+use crate::error::{CoreError, CoreResult, ensure_memory, try_vec};
 use crate::limit_cycle::checked_hover_limit_cycle;
 use crate::params::VehicleParams;
 use crate::sim::{SimConfig, Until, Vehicle};
@@ -157,6 +157,41 @@ pub struct FlightSpec {
     pub record: bool,
 }
 
+impl FlightSpec {
+    /// Controller updates the flight is expected to make: one per right-wing
+    /// cycle (right-wing timing) or per cycle of either wing (per-wing). The
+    /// wings beat near the plant's hover frequency whatever the controller's
+    /// carrier (its phase rates make up the difference), so the faster of the
+    /// two sets the count, with 10 % for the manoeuvres.
+    pub fn expected_updates(&self) -> usize {
+        let per_cycle = match self.controller.config.timing {
+            Timing::RightWing => 1.0,
+            Timing::PerWing => 2.0,
+        };
+        // (A duration that `fly` refuses counts as no updates.)
+        if !(self.duration_s > 0.0 && self.duration_s <= crate::sim::MAX_FLIGHT_S) {
+            return 0;
+        }
+        let rate_rad_s = self
+            .controller
+            .carrier_rad_s
+            .max(self.plant.omega_star_rad_s());
+        let cycles = self.duration_s * rate_rad_s / std::f64::consts::TAU;
+        // (A float-to-integer cast saturates.)
+        ((1.1 * per_cycle * cycles).ceil() as usize).saturating_add(2)
+    }
+
+    /// Bytes of the time histories the flight is expected to keep (0 if not recorded).
+    pub fn expected_log_bytes(&self) -> usize {
+        if self.record {
+            self.expected_updates()
+                .saturating_mul(FlightLog::ENTRY_BYTES)
+        } else {
+            0
+        }
+    }
+}
+
 /// Per-update time histories of a flight.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FlightLog {
@@ -170,6 +205,26 @@ pub struct FlightLog {
     pub command: Vec<Command>,
     /// Controller outputs (inputs, errors, references, virtual inputs).
     pub output: Vec<ControlOutput>,
+}
+
+impl FlightLog {
+    /// Bytes one update adds to the log.
+    pub const ENTRY_BYTES: usize = std::mem::size_of::<f64>()
+        + 2 * std::mem::size_of::<State>()
+        + std::mem::size_of::<Command>()
+        + std::mem::size_of::<ControlOutput>();
+
+    /// An empty log with room for `updates` entries, or `OutOfMemory` (not an
+    /// abort of the process as the log grows).
+    fn with_room(updates: usize) -> CoreResult<Self> {
+        Ok(Self {
+            time_s: try_vec(updates, "record")?,
+            state: try_vec(updates, "record")?,
+            measured: try_vec(updates, "record")?,
+            command: try_vec(updates, "record")?,
+            output: try_vec(updates, "record")?,
+        })
+    }
 }
 
 /// Summary of a flight.
@@ -237,7 +292,10 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
     let mut st = ControllerState::default();
     let first_cmd = spec.schedule.command_at(0.0);
     st.prefilter = crate::control::PrefilterState::at_rest(&first_cmd);
-    let mut log = spec.record.then(FlightLog::default);
+    let mut log = match spec.record {
+        true => Some(FlightLog::with_room(spec.expected_updates())?),
+        false => None,
+    };
     let mut acc = Accumulator::default();
     let mut lost: Option<(f64, &'static str)> = None;
     let mut wing = Wing::Right;
@@ -307,11 +365,26 @@ pub fn fly_all(specs: &[FlightSpec], threads: Option<usize>) -> CoreResult<Vec<F
 }
 
 /// [`fly_all`], with each flight's own outcome (so a caller can say which failed).
+/// Refuses flights whose logs together would not fit in the available memory
+/// (`OutOfMemory` naming `record`) before flying any.
 pub fn fly_each(
     specs: &[FlightSpec],
     threads: Option<usize>,
 ) -> CoreResult<Vec<CoreResult<FlightResult>>> {
-    Ok(crate::workers::Workers::new(threads)?.map(specs, fly))
+    let workers = crate::workers::Workers::new(threads)?;
+    fly_each_on(&workers, specs)
+}
+
+/// [`fly_each`] on the given workers (a caller flying many pieces keeps one pool).
+pub fn fly_each_on(
+    workers: &crate::workers::Workers,
+    specs: &[FlightSpec],
+) -> CoreResult<Vec<CoreResult<FlightResult>>> {
+    let log_bytes = specs
+        .iter()
+        .fold(0usize, |b, s| b.saturating_add(s.expected_log_bytes()));
+    ensure_memory(log_bytes, "record")?;
+    Ok(workers.map(specs, fly))
 }
 
 #[derive(Default)]

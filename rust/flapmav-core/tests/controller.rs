@@ -524,3 +524,50 @@ fn y_laws_differ_by_g_in_the_feedback_only() {
     assert!(rel(lp.virtual_inputs[1], 0.3 / g) <= 1e-15);
     assert!(rel(ll.virtual_inputs[1], 0.3 / g) <= 1e-15);
 }
+
+/// A recorded flight's log is reserved up front from `expected_updates`, so it
+/// never grows (an allocation failure while growing would abort the process);
+/// the estimate is also what `fly_missions` checks against the free memory.
+/// It must cover the updates flown and not overstate them much.
+#[test]
+fn expected_updates_cover_a_recorded_flight_tightly() {
+    let mut specs = Vec::new();
+    for timing in [Timing::PerWing, Timing::RightWing] {
+        for design in [VehicleParams::nominal(), VehicleParams::perturbed()] {
+            let cfg = ControllerConfig {
+                timing,
+                ..ControllerConfig::default()
+            };
+            let mut s = spec(
+                VehicleParams::nominal(),
+                design,
+                Fidelity::BladeElement,
+                cfg,
+            );
+            s.duration_s = 25.0;
+            s.record = true;
+            specs.push(s);
+        }
+    }
+    let results = fly_all(&specs, None).expect("flights");
+    for (s, r) in specs.iter().zip(&results) {
+        let log = r.log.as_ref().expect("recorded");
+        let (n, bound) = (log.time_s.len(), s.expected_updates());
+        eprintln!(
+            "{:?}: {n} updates, expected at most {bound}",
+            s.controller.config.timing
+        );
+        assert!(r.metrics.lost_at_s.is_none());
+        assert_eq!(n, r.metrics.updates);
+        // Measured 0.74–0.91 of the estimate: per-wing timing makes one update
+        // where both wings' cycles start together, and the perturbed design's
+        // larger amplitudes let its wings beat below the plant's 241 Hz.
+        assert!(
+            n <= bound && n as f64 >= 0.7 * bound as f64,
+            "{n} of {bound}"
+        );
+        assert!(log.output.capacity() <= bound + 8, "the log grew");
+        // time 8 + true and measured state 2 × 96 + command 32 + output 200 bytes.
+        assert_eq!(s.expected_log_bytes(), bound * 432);
+    }
+}

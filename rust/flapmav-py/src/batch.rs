@@ -1,7 +1,7 @@
 //! `Batch`: N vehicles stepped together. Arguments are extracted while holding
 //! the GIL; the stepping itself runs in `py.detach` (GIL released), in parallel.
 
-use flapmav_core::error::try_vec;
+use flapmav_core::error::{ensure_memory, try_vec};
 use flapmav_core::limit_cycle::checked_hover_limit_cycle;
 use flapmav_core::sim::{FRAME_STEPS_PER_BEAT, IMPULSE_STEPS_PER_BEAT, RK4_STEPS_PER_BEAT};
 use flapmav_core::{Batch, Divergence, Integrator, SimConfig, State, StrokeRule};
@@ -385,6 +385,12 @@ impl PyBatch {
             v.resize(len, f64::NAN);
             Ok(v)
         };
+        // The output arrays and the core's buffers are alive together.
+        let both = n
+            .saturating_mul(m.saturating_add(1))
+            .saturating_mul(13 * std::mem::size_of::<f64>())
+            .saturating_mul(2);
+        ensure_memory(both, "samples").map_err(core_err)?;
         let mut times = nan_filled(n.checked_mul(m))?;
         let mut states = nan_filled(n.checked_mul(m).and_then(|l| l.checked_mul(12)))?;
         let inner: &mut Batch = &mut core;

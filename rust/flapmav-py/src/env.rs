@@ -349,9 +349,16 @@ impl PyEnvCore {
 }
 
 /// N thesis controllers used as a policy (see `flapmav_env.policies.LQIPolicy`).
-#[pyclass(name = "ControllerBank", module = "flapmav_env._core")]
+#[pyclass(frozen, name = "ControllerBank", module = "flapmav_env._core")]
 pub struct PyControllerBank {
-    inner: ControllerBank,
+    // (Behind a lock, as `EnvCore`: `act` runs with the GIL released.)
+    inner: Mutex<ControllerBank>,
+}
+
+impl PyControllerBank {
+    fn core(&self) -> PyResult<MutexGuard<'_, ControllerBank>> {
+        lock(&self.inner, "ControllerBank")
+    }
 }
 
 #[pymethods]
@@ -367,36 +374,37 @@ impl PyControllerBank {
     ) -> PyResult<Self> {
         let d = design_from(design, prefilter, measurement, y_law)?;
         Ok(Self {
-            inner: ControllerBank::new(d, num_envs),
+            inner: Mutex::new(ControllerBank::new(d, num_envs)),
         })
     }
 
     /// Restart controller `index` at rest at the episode's first command (x_d, y_d, z_d, φ_d).
-    fn reset(
-        &mut self,
-        index: &Bound<'_, PyAny>,
-        first_command: &Bound<'_, PyAny>,
-    ) -> PyResult<()> {
-        let index = usize_in(index, "index", 0, self.inner.len().saturating_sub(1))?;
+    fn reset(&self, index: &Bound<'_, PyAny>, first_command: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut bank = self.core()?;
+        let index = usize_in(index, "index", 0, bank.len().saturating_sub(1))?;
         let c = command(first_command, "first_command")?;
-        self.inner.reset(index, &c).map_err(core_err)
+        bank.reset(index, &c).map_err(core_err)
     }
 
     /// One update of every controller: measured states (N, 12), commands (N, 4),
-    /// times (N,) → inputs (N, 6) [uRW uLW aRW1 aLW1 aRW2 aLW2].
+    /// times (N,) → inputs (N, 6) [uRW uLW aRW1 aLW1 aRW2 aLW2] (GIL released:
+    /// the prefilters integrate over the time since each controller's last update).
     fn act<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         measured: &Bound<'py, PyAny>,
         commands: &Bound<'py, PyAny>,
         times: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let n = self.inner.len();
+        let mut core = self.core()?;
+        let n = core.len();
         let x = arrays::rows::<12>(measured, "measured", n)?;
         let c = arrays::rows::<4>(commands, "commands", n)?;
         let t = arrays::vector(times, "times", n)?;
-        let bank = &mut self.inner;
-        let out = guarded(|| bank.act(&x, &c, &t))?.map_err(core_err)?;
+        let bank: &mut ControllerBank = &mut core;
+        let out = py
+            .detach(|| guarded(|| bank.act(&x, &c, &t)))?
+            .map_err(core_err)?;
         Ok(arrays::matrix(out.iter().map(|o| o.inputs)).into_pyarray(py))
     }
 }

@@ -5,10 +5,12 @@ use flapmav_core::control::{
     ControllerConfig, ControllerDesign, InputLimits, LqiGains, Measurement, PrefilterParams,
     Timing, YLaw, climb_spectral_abscissa, critical_climb_speed,
 };
+use flapmav_core::error::ensure_memory;
 use flapmav_core::mission::{
-    FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_each,
+    FlightResult, FlightSpec, LossCriteria, Schedule, THESIS_MISSION_DURATION_S, fly_each_on,
 };
 use flapmav_core::normal_form::normal_form;
+use flapmav_core::workers::Workers;
 use flapmav_core::{CoreError, VehicleParams};
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
@@ -304,15 +306,58 @@ pub fn fly_missions<'py>(
         })?;
         specs.push(flight_spec(d).map_err(|e| in_flight(py, i, e))?);
     }
-    let results = py
-        .detach(|| guarded(|| fly_each(&specs, num_threads)))?
-        .map_err(core_err)?;
-    specs
-        .iter()
-        .zip(results)
-        .enumerate()
-        .map(|(i, (s, r))| result_dict(py, s, &r.map_err(|e| in_flight(py, i, core_err(e)))?))
-        .collect()
+    let workers = Workers::new(num_threads).map_err(core_err)?;
+    let pieces = pieces(&specs, workers.threads());
+    // The NumPy copies of every log, and one piece's logs while they are copied.
+    let log_bytes = |s: &[FlightSpec]| {
+        s.iter()
+            .fold(0usize, |b, f| b.saturating_add(f.expected_log_bytes()))
+    };
+    let largest = pieces.iter().map(|p| log_bytes(p)).max().unwrap_or(0);
+    ensure_memory(log_bytes(&specs).saturating_add(largest), "record").map_err(core_err)?;
+    let mut out = Vec::with_capacity(specs.len());
+    for piece in pieces {
+        let results = py
+            .detach(|| guarded(|| fly_each_on(&workers, piece)))?
+            .map_err(core_err)?;
+        for (s, r) in piece.iter().zip(results) {
+            let i = out.len();
+            out.push(result_dict(
+                py,
+                s,
+                &r.map_err(|e| in_flight(py, i, core_err(e)))?,
+            )?);
+        }
+        py.check_signals()?;
+    }
+    Ok(out)
+}
+
+/// Flight time per thread in a piece of [`fly_missions`] (~1 s of work on a
+/// 2-core machine): Ctrl-C is seen between pieces. The flights are independent,
+/// so the pieces change no result.
+const PIECE_FLIGHT_S_PER_THREAD: f64 = 600.0;
+
+/// `specs` cut into consecutive pieces of about [`PIECE_FLIGHT_S_PER_THREAD`]
+/// of flight time per thread, each of at least `threads` flights (or the rest).
+fn pieces(specs: &[FlightSpec], threads: usize) -> Vec<&[FlightSpec]> {
+    let budget = PIECE_FLIGHT_S_PER_THREAD * threads as f64;
+    let mut out = Vec::new();
+    let (mut start, mut flown) = (0, 0.0);
+    for (i, s) in specs.iter().enumerate() {
+        // (An invalid duration, which its flight refuses, counts as 0 s.)
+        if s.duration_s.is_finite() {
+            flown += s.duration_s.clamp(0.0, flapmav_core::sim::MAX_FLIGHT_S);
+        }
+        if flown >= budget && i + 1 - start >= threads {
+            out.push(&specs[start..=i]);
+            (start, flown) = (i + 1, 0.0);
+        }
+    }
+    if start < specs.len() {
+        out.push(&specs[start..]);
+    }
+    out
 }
 
 /// `e` (the same exception class) with its message prefixed by `flights[i]`.
