@@ -52,8 +52,9 @@ class DTypeError(FlapMAVError, TypeError):
 
 
 class ConcurrentUseError(FlapMAVError, RuntimeError):
-    """A native object (a ``Batch``, an env's core) was called from a second thread while
-    another call on it ran with the GIL released: use one object per thread."""
+    """A native object (a ``Batch``, an env's core, a ``ControllerBank``) was called from a
+    second thread while another call on it ran with the GIL released: use one object per
+    thread."""
 
 
 class SimulationError(FlapMAVError, RuntimeError):

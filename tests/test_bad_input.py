@@ -326,7 +326,7 @@ def test_a_request_above_the_free_memory_raises_before_anything_is_allocated() -
     assert len(lines) == 3, out.stdout
     for line, field in zip(lines, ("samples", "record"), strict=False):
         assert line.startswith(f"MemoryError: not enough memory for `{field}`: "), out.stdout
-        assert line.endswith("GiB) available"), out.stdout
+        assert line.endswith(" available"), out.stdout
     assert lines[2] == "time 0.0", out.stdout  # nothing was flown
 
 
@@ -899,7 +899,7 @@ def test_a_design_without_normal_form_is_refused_where_a_controller_is_built() -
 def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
     """A call of hours (65 536 steps per beat for 1e6 beats) stops at Ctrl-C with
     KeyboardInterrupt within a piece (~1e7 vehicle-steps) instead of running on;
-    so does a minute of missions (400 of 120 s: pieces of ~1 s of work)."""
+    so do 4000 missions of 120 s (~7 min here; pieces of ~1 s of work)."""
     code = (
         "import sys, time, flapmav_env as f\n"
         "p = f.VehicleParams()\n"
@@ -908,8 +908,12 @@ def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
         "t = time.perf_counter()\n"
         "try:\n"
         "    if sys.argv[1] == 'missions':\n"
-        "        f.fly_missions([dict(record=False)] * 400)\n"
-        "    b.step(1_000_000) if sys.argv[1] == 'step' else b.advance(1e4)\n"
+        "        f.fly_missions([dict(record=False)] * 4000, num_threads=2)\n"
+        "    elif sys.argv[1] == 'step':\n"
+        "        b.step(1_000_000)\n"
+        "    else:\n"
+        "        b.advance(1e4)\n"
+        "    print('finished', flush=True)\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted after', b.time_s[0], 's of flight', flush=True)\n"
         "    print('wall', time.perf_counter() - t, flush=True)\n"
@@ -930,7 +934,7 @@ def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             raise AssertionError(f"{how}: Ctrl-C did not stop the call") from None
-        assert "interrupted after" in out, (how, out)
+        assert "interrupted after" in out and "finished" not in out, (how, out)
         flown = float(out.split()[2])
         if how == "missions":
             assert flown == 0.0 and float(out.split()[-1]) < 10.0, (how, out)

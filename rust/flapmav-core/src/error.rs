@@ -1,6 +1,8 @@
 //! The one error type of the core. Every user-reachable failure is a value of
 //! [`CoreError`]; nothing in the core panics on user input.
 
+use std::path::{Path, PathBuf};
+
 use thiserror::Error;
 
 /// Errors returned by the core. The binding crate maps each variant to one
@@ -68,7 +70,9 @@ fn available_note(available: Option<u64>) -> String {
 fn show_bytes(b: u64) -> String {
     const MIB: f64 = (1u64 << 20) as f64;
     let x = b as f64;
-    if x >= 1024.0 * MIB {
+    if b >= usize::MAX as u64 {
+        "more than can be addressed".to_string()
+    } else if x >= 1024.0 * MIB {
         format!("{b} bytes ({:.1} GiB)", x / (1024.0 * MIB))
     } else if x >= MIB {
         format!("{b} bytes ({:.1} MiB)", x / MIB)
@@ -109,33 +113,98 @@ pub fn available_memory_bytes() -> Option<u64> {
     Some(cgroup_available_bytes().map_or(system, |c| c.min(system)))
 }
 
-/// The cgroup's limit less its working set (usage less the inactive file
-/// cache, which the kernel reclaims first), cgroup v2 or v1; None without a
-/// numeric limit.
+/// What the process's memory cgroups (a container's, a job's or a systemd
+/// unit's limit) leave: the least of each limit less its group's working set
+/// (usage less the inactive file cache, which the kernel reclaims first), for
+/// cgroup v2 (the group and its parents) and v1 (the hierarchical limit).
+/// None without a numeric limit.
 fn cgroup_available_bytes() -> Option<u64> {
-    let read = |p: &str| std::fs::read_to_string(p).ok();
-    let number = |p: &str| read(p)?.trim().parse::<u64>().ok();
-    let stat = |p: &str, key: &str| {
-        read(p)
-            .and_then(|s| {
-                s.lines()
-                    .find_map(|l| l.strip_prefix(key)?.trim().parse::<u64>().ok())
-            })
-            .unwrap_or(0)
-    };
-    let (limit, usage, inactive) = match number("/sys/fs/cgroup/memory.max") {
-        Some(limit) => (
-            limit,
-            number("/sys/fs/cgroup/memory.current")?,
-            stat("/sys/fs/cgroup/memory.stat", "inactive_file "),
-        ),
-        None => (
-            number("/sys/fs/cgroup/memory/memory.limit_in_bytes")?,
-            number("/sys/fs/cgroup/memory/memory.usage_in_bytes")?,
-            stat("/sys/fs/cgroup/memory/memory.stat", "total_inactive_file "),
-        ),
-    };
-    Some(limit.saturating_sub(usage.saturating_sub(inactive)))
+    let groups = std::fs::read_to_string("/proc/self/cgroup").ok()?;
+    let mut least: Option<u64> = None;
+    for line in groups.lines() {
+        let mut fields = line.splitn(3, ':');
+        let (Some(_), Some(controllers), Some(path)) =
+            (fields.next(), fields.next(), fields.next())
+        else {
+            continue;
+        };
+        let left = if controllers.is_empty() {
+            let unified = Path::new("/sys/fs/cgroup/unified");
+            let mount = if unified.is_dir() {
+                unified
+            } else {
+                Path::new("/sys/fs/cgroup")
+            };
+            cgroup_v2_available(mount, path)
+        } else if controllers.split(',').any(|c| c == "memory") {
+            cgroup_v1_available(Path::new("/sys/fs/cgroup/memory"), path)
+        } else {
+            None
+        };
+        least = match (least, left) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+    }
+    least
+}
+
+fn read_number(p: &Path) -> Option<u64> {
+    std::fs::read_to_string(p).ok()?.trim().parse().ok()
+}
+
+/// The value of `key` in a cgroup's `memory.stat`.
+fn read_stat(dir: &Path, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(dir.join("memory.stat")).ok()?;
+    text.lines().find_map(|l| {
+        let (k, v) = l.split_once(' ')?;
+        if k == key {
+            v.trim().parse().ok()
+        } else {
+            None
+        }
+    })
+}
+
+/// The directory of the group at `path` under `mount`, or the mount itself
+/// where the path is not visible (a container sees its own group as the root).
+fn group_dir(mount: &Path, path: &str) -> PathBuf {
+    let dir = mount.join(path.trim_start_matches('/'));
+    if dir.is_dir() {
+        dir
+    } else {
+        mount.to_path_buf()
+    }
+}
+
+/// cgroup v2 under `mount`: the group at `path` and its parents.
+fn cgroup_v2_available(mount: &Path, path: &str) -> Option<u64> {
+    let mut least: Option<u64> = None;
+    let mut dir = group_dir(mount, path);
+    loop {
+        if let (Some(limit), Some(usage)) = (
+            read_number(&dir.join("memory.max")),
+            read_number(&dir.join("memory.current")),
+        ) {
+            let working = usage.saturating_sub(read_stat(&dir, "inactive_file").unwrap_or(0));
+            let left = limit.saturating_sub(working);
+            least = Some(least.map_or(left, |l| l.min(left)));
+        }
+        if dir.as_path() == mount || !dir.pop() {
+            return least;
+        }
+    }
+}
+
+/// cgroup v1's memory hierarchy under `mount`: the group at `path` (its
+/// `hierarchical_memory_limit` includes its parents' limits).
+fn cgroup_v1_available(mount: &Path, path: &str) -> Option<u64> {
+    let dir = group_dir(mount, path);
+    let limit = read_stat(&dir, "hierarchical_memory_limit")
+        .or_else(|| read_number(&dir.join("memory.limit_in_bytes")))?;
+    let usage = read_number(&dir.join("memory.usage_in_bytes"))?;
+    let working = usage.saturating_sub(read_stat(&dir, "total_inactive_file").unwrap_or(0));
+    Some(limit.saturating_sub(working))
 }
 
 /// Refuse `bytes` (sized by `field`) when they exceed the available memory.
@@ -154,11 +223,14 @@ pub fn ensure_memory(bytes: usize, field: &str) -> CoreResult<()> {
 /// [`ensure_memory`]'s decision for a known availability (None: no check).
 fn check_fits(bytes: usize, available: Option<u64>, field: &str) -> CoreResult<()> {
     match available {
-        Some(a) if bytes as u64 > a => Err(CoreError::OutOfMemory {
-            field: field.to_string(),
-            bytes,
-            available: Some(a),
-        }),
+        // (Less a margin: the rest of the process needs memory too.)
+        Some(a) if bytes as u64 > a.saturating_sub(MEMORY_CHECK_FROM_BYTES as u64) => {
+            Err(CoreError::OutOfMemory {
+                field: field.to_string(),
+                bytes,
+                available: Some(a),
+            })
+        }
         _ => Ok(()),
     }
 }
@@ -185,10 +257,64 @@ mod tests {
             "not enough memory for `samples`: 3221225472 bytes (3.0 GiB) requested, \
              2147483648 bytes (2.0 GiB) available"
         );
-        assert!(check_fits(2 << 30, Some(2 << 30), "samples").is_ok());
+        // (A margin of 64 MiB stays for the rest of the process.)
+        assert!(check_fits((2 << 30) - (64 << 20), Some(2 << 30), "samples").is_ok());
+        assert!(check_fits((2 << 30) - (64 << 20) + 1, Some(2 << 30), "samples").is_err());
         assert!(check_fits(usize::MAX, None, "samples").is_ok());
         // Small requests never read the system's figure.
         assert!(ensure_memory(MEMORY_CHECK_FROM_BYTES - 1, "samples").is_ok());
+    }
+
+    /// A scratch cgroup tree: `files` as (relative path, contents).
+    fn tree(name: &str, files: &[(&str, &str)]) -> PathBuf {
+        let root =
+            std::env::temp_dir().join(format!("flapmav-cgroup-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        for (rel, text) in files {
+            let p = root.join(rel);
+            std::fs::create_dir_all(p.parent().expect("parent")).expect("dir");
+            std::fs::write(p, text).expect("write");
+        }
+        root
+    }
+
+    #[test]
+    fn cgroup_limits_are_read_for_the_group_and_its_parents() {
+        // v2: the job's own limit is "max"; its parent's 8 GiB, of which 5 GiB are
+        // used, 1 GiB of it inactive file cache: 4 GiB left.
+        let v2 = tree(
+            "v2",
+            &[
+                ("slice/memory.max", "8589934592\n"),
+                ("slice/memory.current", "5368709120\n"),
+                (
+                    "slice/memory.stat",
+                    "active_file 7\ninactive_file 1073741824\n",
+                ),
+                ("slice/job/memory.max", "max\n"),
+                ("slice/job/memory.current", "1048576\n"),
+            ],
+        );
+        assert_eq!(cgroup_v2_available(&v2, "/slice/job"), Some(4 << 30));
+        // A path the mount does not show (a container's namespace) reads the root.
+        assert_eq!(cgroup_v2_available(&v2, "/elsewhere"), None);
+        // v1: the hierarchical limit, usage less inactive file cache.
+        let v1 = tree(
+            "v1",
+            &[
+                (
+                    "a/b/memory.stat",
+                    "hierarchical_memory_limit 3221225472\ntotal_inactive_file 1073741824\n",
+                ),
+                ("a/b/memory.limit_in_bytes", "9223372036854771712\n"),
+                ("a/b/memory.usage_in_bytes", "2147483648\n"),
+            ],
+        );
+        assert_eq!(cgroup_v1_available(&v1, "/a/b"), Some(2 << 30));
+        assert_eq!(cgroup_v1_available(&v1, "/a"), None);
+        for root in [v2, v1] {
+            let _ = std::fs::remove_dir_all(root);
+        }
     }
 
     #[cfg(target_os = "linux")]

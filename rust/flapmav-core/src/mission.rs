@@ -217,6 +217,7 @@ impl FlightLog {
     /// An empty log with room for `updates` entries, or `OutOfMemory` (not an
     /// abort of the process as the log grows).
     fn with_room(updates: usize) -> CoreResult<Self> {
+        ensure_memory(updates.saturating_mul(Self::ENTRY_BYTES), "record")?;
         Ok(Self {
             time_s: try_vec(updates, "record")?,
             state: try_vec(updates, "record")?,

@@ -335,7 +335,8 @@ pub fn fly_missions<'py>(
 
 /// Flight time per thread in a piece of [`fly_missions`] (~1 s of work on a
 /// 2-core machine): Ctrl-C is seen between pieces. The flights are independent,
-/// so the pieces change no result.
+/// so the pieces change no result. (A piece holds at least one flight per
+/// thread, so among flights of the 1e4-s limit Ctrl-C waits ~17 s here.)
 const PIECE_FLIGHT_S_PER_THREAD: f64 = 600.0;
 
 /// `specs` cut into consecutive pieces of about [`PIECE_FLIGHT_S_PER_THREAD`]
