@@ -726,6 +726,12 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         fresh entropy reports that entropy's seed."""
         return tuple(self.driver.seeds)
 
+    @property  # type: ignore[misc]  # (read-only, as SyncVectorEnv's)
+    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
+        """Each env's generator, the one that draws its episodes (as ``SyncVectorEnv``
+        returns its envs'; read-only here too: seed through ``reset(seed=...)``)."""
+        return tuple(self.driver.rngs)
+
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -746,8 +752,6 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
                     f"got {seed!r}"
                 )
             seeds = [int(seed) + i for i in range(self.num_envs)]
-            # The vector env's own generator, as Gymnasium's VectorEnv.reset seeds it.
-            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         else:
             seeds = _seed_list(seed, self.num_envs)
         for i, s in enumerate(seeds):

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import copy
 import inspect
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from flapmav_env._core import VehicleParams
 from flapmav_env.envs import _OBS_BOUND, Driver, FlapMAVEnv, _check_kwargs, _spaces
-from flapmav_env.errors import DTypeError, InvalidConfigError, ShapeError
+from flapmav_env.errors import DTypeError, InvalidConfigError, InvalidInputError, ShapeError
 
 
 def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
@@ -36,6 +36,13 @@ def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
         raise ShapeError(f"`actions` must have shape ({num_envs}, 6); got {a.shape}")
     if a.dtype not in (np.float32, np.float64):
         raise DTypeError(f"`actions` must be float32 or float64; got dtype {a.dtype}")
+    # Checked here too, as the native step does, so that a ConcatVecEnv refuses them
+    # before any part steps, naming the index in the whole VecEnv.
+    bad = np.argwhere(~np.isfinite(a))
+    if len(bad):
+        i, j = (int(k) for k in bad[0])
+        v = "NaN" if np.isnan(a[i, j]) else f"{a[i, j]}"
+        raise InvalidInputError(f"`actions`[{i}, {j}] = {v}: must be finite (in [-1, 1])")
     # (A copy: step_wait reads it later, and the caller may reuse its buffer meanwhile.)
     return a.copy()
 
@@ -47,11 +54,11 @@ def _index_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
         return list(range(num_envs))
     if isinstance(indices, int | np.integer):
         raw = [indices]
-    elif isinstance(indices, Sequence | np.ndarray | range):
-        raw = list(indices)
+    elif isinstance(indices, Iterable) and not isinstance(indices, str | bytes):
+        raw = list(indices)  # (SB3's VecEnvIndices: any iterable of integers)
     else:
         raise InvalidConfigError(
-            f"`indices` must be None, an integer or a sequence of integers, got {type(indices).__name__}"
+            f"`indices` must be None, an integer or an iterable of integers, got {type(indices).__name__}"
         )
     out = []
     for i in raw:
@@ -134,6 +141,7 @@ class FlapMAVVecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         self._check_open()
         _check_no_options(self._options)
+        self._actions = None  # (a pending step_async is cancelled, as SB3's contract says)
         for i in range(self.num_envs):
             s = self._seeds[i] if self._seeds else None
             if s is not None or not hasattr(self, "_seeded"):
@@ -192,6 +200,7 @@ class FlapMAVVecEnv(VecEnv):
     def close(self) -> None:
         """Mark the VecEnv closed: later `reset()`/`step()` raise `ClosedEnvironmentError`."""
         self._closed = True
+        self._actions = None
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         return _index_list(indices, self.num_envs)

@@ -516,6 +516,31 @@ def test_sb3_adapter_rejects_bad_actions_and_arguments() -> None:
     venv.reset()
     with pytest.raises(errors.ShapeError, match=r"\(2, 6\)"):
         venv.step_async(np.zeros(12, np.float32))  # 12 values, but not (2, 6)
+    # A reset cancels a pending step_async (SB3's contract): no old action is flown.
+    venv.step_async(np.ones((2, 6), np.float32))
+    venv.reset()
+    with pytest.raises(RuntimeError, match="no pending actions"):
+        venv.step_wait()
+
+
+def test_a_concatenated_vec_env_refuses_a_nan_before_any_part_steps() -> None:
+    """A NaN in the second part's rows used to be found by that part only, after the
+    first part had stepped, and was named by the part's own row."""
+    from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
+
+    c = ConcatVecEnv([FlapMAVVecEnv(2), FlapMAVVecEnv(2)])
+    c.reset()
+    a = np.zeros((4, 6), np.float32)
+    a[3, 0] = np.nan
+    with pytest.raises(errors.InvalidInputError, match=r"`actions`\[3, 0\] = NaN: must be finite"):
+        c.step_async(a)
+    a[3, 0] = np.inf
+    with pytest.raises(errors.InvalidInputError, match=r"`actions`\[3, 0\] = inf"):
+        c.step(a)
+    # No part took a step: the next step is the first of every env.
+    _, _, _, infos = c.step(np.zeros((4, 6), np.float32))
+    times = [info["time_s"] for info in infos]  # (each drawn vehicle beats at its own rate)
+    assert 0 < min(times) and max(times) < 1.1 * min(times), times
 
 
 def test_the_drawn_vehicle_is_the_one_flown() -> None:
@@ -584,8 +609,13 @@ def test_api_audit_findings_stay_fixed() -> None:
     assert v.env_is_wrapped(gym.Wrapper, indices=[-1, -2]) == [False, False]
     v.set_attr("note", 3, indices=[])
     assert not hasattr(v.driver, "note")
-    with pytest.raises(InvalidConfigError, match="`indices` must be None, an integer or a sequence"):
+    with pytest.raises(InvalidConfigError, match="`indices` must be None, an integer or an iterable"):
         v.get_attr("task", indices=1.0)  # type: ignore[arg-type]
+    # Any iterable of integers, as SB3's VecEnvIndices (a set, a generator, dict keys).
+    for it in ({1}, (i for i in [1]), {1: None}.keys()):
+        assert [t.name for t in v.get_attr("task", indices=it)] == ["hover"]
+    with pytest.raises(InvalidConfigError, match="`indices` must be None"):
+        v.get_attr("task", indices="1")  # type: ignore[arg-type]
     # Per-env attributes: np_random is replaced per env, the fixed ones refuse.
     g = np.random.default_rng(7)
     v.set_attr("np_random", g, indices=[1])
@@ -773,3 +803,21 @@ def test_a_task_other_than_the_ids_is_refused() -> None:
         assert gym.make(env_id).unwrapped.driver.task.name == task
         venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
         assert isinstance(venv, FlapMAVVectorEnv) and venv.driver.task.name == task
+
+
+def test_the_vector_envs_np_random_is_each_envs_episode_generator() -> None:
+    """As `SyncVectorEnv`'s: a tuple of the per-env generators that draw the episodes
+    (it was the vector env's own, unused generator, so seeding code written for
+    `SyncVectorEnv` silently controlled nothing), read-only, and after
+    `reset(seed=s)` env i's is a single env's generator seeded s + i."""
+    v = gym.make_vec("FlapMAV-Hover-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    s = gym.make_vec("FlapMAV-Hover-v0", num_envs=3, vectorization_mode="sync")
+    for e in (v, s):
+        e.reset(seed=5)
+        assert e.np_random_seed == (5, 6, 7)
+    assert isinstance(v.np_random, tuple) and len(v.np_random) == 3
+    single = gym.make("FlapMAV-Hover-v0")
+    single.reset(seed=6)
+    assert v.np_random[1].random() == single.unwrapped.np_random.random()
+    with pytest.raises(AttributeError):
+        v.np_random = np.random.default_rng(1)  # type: ignore[misc]
