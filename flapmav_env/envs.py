@@ -103,6 +103,25 @@ _OBS_BOUND = np.concatenate(
 ).astype(np.float32)
 REWARD_TERMS = ("tracking", "heading", "attitude", "effort", "smoothness", "crash")
 
+INFO_KEYS = (
+    *(f"reward_{n}" for n in REWARD_TERMS),
+    "state",
+    "measured_state",
+    "reference",
+    "command",
+    "first_command",
+    "inputs",
+    "lqi_inputs",
+    "saturated",
+    "time_s",
+    "crashed",
+    "diverged",
+    "termination_reason",
+    "episode_start",
+    "draw",
+)
+"""The keys of an env's step and reset info (``Driver.info``)."""
+
 
 @dataclass(frozen=True)
 class Task:
@@ -290,8 +309,22 @@ class Driver:
         self.last_report = rep
         return rep
 
-    def info(self, rep: dict[str, Any], k: int, index: int, episode_start: bool) -> dict[str, Any]:
-        """The info dict of row `k` of a report (env `index`)."""
+    def info(
+        self,
+        rep: dict[str, Any],
+        k: int,
+        index: int,
+        episode_start: bool,
+        keys: frozenset[str] | None = None,
+    ) -> dict[str, Any]:
+        """The info dict of row `k` of a report (env `index`): every key of
+        :data:`INFO_KEYS`, or only `keys` (none built at all for an empty set)."""
+        if keys is not None:
+            return (
+                {}
+                if not keys
+                else {n: v for n, v in self.info(rep, k, index, episode_start).items() if n in keys}
+            )
         info: dict[str, Any] = {
             f"reward_{n}": float(rep["reward_terms"][k, j]) for j, n in enumerate(REWARD_TERMS)
         }

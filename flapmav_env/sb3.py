@@ -23,7 +23,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from flapmav_env._core import VehicleParams
-from flapmav_env.envs import _OBS_BOUND, Driver, FlapMAVEnv, _check_kwargs, _spaces
+from flapmav_env.envs import _OBS_BOUND, INFO_KEYS, Driver, FlapMAVEnv, _check_kwargs, _spaces
 from flapmav_env.errors import DTypeError, InvalidConfigError, InvalidInputError, ShapeError
 
 
@@ -45,6 +45,19 @@ def _actions(actions: np.ndarray, num_envs: int) -> np.ndarray:
         raise InvalidInputError(f"`actions`[{i}, {j}] = {v}: must be finite (in [-1, 1])")
     # (A copy: step_wait reads it later, and the caller may reuse its buffer meanwhile.)
     return a.copy()
+
+
+def _info_keys(keys: Iterable[str] | None) -> frozenset[str] | None:
+    """`info_keys` as a set of known keys (None: all)."""
+    if keys is None:
+        return None
+    if isinstance(keys, str | bytes) or not isinstance(keys, Iterable):
+        raise InvalidConfigError(f"`info_keys` must be None or an iterable of info keys, got {keys!r}")
+    out = frozenset(keys)
+    unknown = sorted(str(k) for k in out - frozenset(INFO_KEYS))
+    if unknown:
+        raise InvalidConfigError(f"unknown `info_keys` {unknown}; allowed: {', '.join(INFO_KEYS)}")
+    return out
 
 
 def _index_list(indices: VecEnvIndices, num_envs: int) -> list[int]:
@@ -97,10 +110,26 @@ def _no_pending_step() -> RuntimeError:
 
 
 class FlapMAVVecEnv(VecEnv):
-    """SB3 VecEnv of ``num_envs`` episodes of a FlapMAV task (kwargs as the Gymnasium envs)."""
+    """SB3 VecEnv of ``num_envs`` episodes of a FlapMAV task (kwargs as the Gymnasium envs).
 
-    def __init__(self, num_envs: int, task: str = "hover", seed: int | None = None, **kwargs: Any) -> None:
+    `info_keys`: which of the Gymnasium envs' info keys (``flapmav_env.envs.INFO_KEYS``)
+    each step's ``infos[i]`` and ``reset_infos[i]`` carry; None (the default) all of them.
+    SB3's own keys (``TimeLimit.truncated``, ``terminal_observation``, ``episode``,
+    ``reset_info``) are always there, and SB3's algorithms and ``VecMonitor`` read no
+    others: ``info_keys=()`` skips building the rest, which costs more than the
+    simulation step itself for a few dozen envs (``flapmav train`` uses it).
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        task: str = "hover",
+        seed: int | None = None,
+        info_keys: Iterable[str] | None = None,
+        **kwargs: Any,
+    ) -> None:
         _check_kwargs({"task": task, **kwargs})
+        self._info_keys = _info_keys(info_keys)
         if kwargs.get("render_mode") is not None:
             raise InvalidConfigError(
                 "the SB3 adapter does not render; use a single env with render_mode='rgb_array'"
@@ -128,7 +157,8 @@ class FlapMAVVecEnv(VecEnv):
             self.seed(seed)
 
     def _infos(self, rep: dict[str, Any], start: np.ndarray) -> list[dict[str, Any]]:
-        return [self.driver.info(rep, i, i, bool(start[i])) for i in range(self.num_envs)]
+        keys = self._info_keys
+        return [self.driver.info(rep, i, i, bool(start[i]), keys) for i in range(self.num_envs)]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """SB3's seeding (env i gets ``seed + i`` at the next reset), with the seed checked."""
@@ -190,7 +220,7 @@ class FlapMAVVecEnv(VecEnv):
             r2 = self.driver.reset(done_idx)
             obs[done_idx] = np.clip(r2["obs"], -_OBS_BOUND, _OBS_BOUND)
             for k, i in enumerate(done_idx):
-                infos[i]["reset_info"] = self.driver.info(r2, k, i, True)
+                infos[i]["reset_info"] = self.driver.info(r2, k, i, True, self._info_keys)
                 # (As DummyVecEnv: `reset_infos` holds each env's current episode, its own copy.)
                 self.reset_infos[i] = copy.deepcopy(infos[i]["reset_info"])
             self._episode_returns[done_idx] = 0.0

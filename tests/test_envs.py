@@ -821,3 +821,41 @@ def test_the_vector_envs_np_random_is_each_envs_episode_generator() -> None:
     assert v.np_random[1].random() == single.unwrapped.np_random.random()
     with pytest.raises(AttributeError):
         v.np_random = np.random.default_rng(1)  # type: ignore[misc]
+
+
+def test_the_sb3_adapter_builds_only_the_info_keys_asked_for() -> None:
+    """`info_keys=()` (what `flapmav train` uses) leaves SB3's own keys only and flies
+    the same episodes; a subset keeps exactly those keys with the full info's values;
+    an unknown key is refused naming the allowed ones."""
+    from flapmav_env.envs import INFO_KEYS
+    from flapmav_env.sb3 import FlapMAVVecEnv
+
+    full, lean, some = (
+        FlapMAVVecEnv(2, seed=3, duration_s=0.03, info_keys=k) for k in (None, (), ["time_s"])
+    )
+    outs = [v.reset() for v in (full, lean, some)]
+    assert set(full.reset_infos[0]) == set(INFO_KEYS) and lean.reset_infos[0] == {}
+    assert some.reset_infos[1] == {"time_s": full.reset_infos[1]["time_s"]}
+    a = np.full((2, 6), 0.1, np.float32)
+    ended = 0
+    for _ in range(8):  # through the time limit at step 7 and its same-step reset
+        steps = [v.step(a) for v in (full, lean, some)]
+        ended += int(steps[0][2].sum())
+        for s in steps[1:]:
+            np.testing.assert_array_equal(s[0], steps[0][0])
+            np.testing.assert_array_equal(s[1], steps[0][1])
+        for i in range(2):
+            f, le, so = (s[3][i] for s in steps)
+            sb3 = {k for k in f if k not in INFO_KEYS}
+            assert set(le) == sb3 and set(so) == sb3 | {"time_s"}
+            assert so["time_s"] == f["time_s"]
+            if "terminal_observation" in f:
+                np.testing.assert_array_equal(le["terminal_observation"], f["terminal_observation"])
+                assert le["reset_info"] == {} and le["TimeLimit.truncated"]
+    assert ended == 2 and all(np.array_equal(o, outs[0]) for o in outs)
+    with pytest.raises(
+        InvalidConfigError, match=r"unknown `info_keys` \['colour'\]; allowed: reward_tracking"
+    ):
+        FlapMAVVecEnv(2, info_keys=["colour"])
+    with pytest.raises(InvalidConfigError, match="iterable of info keys"):
+        FlapMAVVecEnv(2, info_keys="state")

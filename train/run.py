@@ -568,9 +568,11 @@ def train(
         "reward": cfg.reward or None,
         "timing": cfg.timing,
     }
-    env: Any = FlapMAVVecEnv(cfg.num_envs - cfg.mission_envs, task=cfg.task, **env_kwargs)
+    # SB3 and VecMonitor read only the adapter's own info keys: the others are not built.
+    lean = {"info_keys": ()}
+    env: Any = FlapMAVVecEnv(cfg.num_envs - cfg.mission_envs, task=cfg.task, **lean, **env_kwargs)
     if cfg.mission_envs:
-        env = ConcatVecEnv([env, FlapMAVVecEnv(cfg.mission_envs, task="mission", **env_kwargs)])
+        env = ConcatVecEnv([env, FlapMAVVecEnv(cfg.mission_envs, task="mission", **lean, **env_kwargs)])
     env.seed(cfg.seed)
     venv: Any = VecMonitor(env)
     if cfg.obs_mask:
