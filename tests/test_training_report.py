@@ -135,9 +135,22 @@ def test_ensemble_members_and_config() -> None:
             TrainConfig(total_timesteps=2_000_000, ensemble_steps=bad)  # type: ignore[arg-type]
 
 
-def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> None:
+def test_resume_continues_from_a_checkpoint(
+    smoke_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A resume trains on to the run's configured total (or `add_timesteps` more) and
-    records the new total; what it refuses leaves no run behind."""
+    records the new total; what it refuses leaves no run behind. Its envs are seeded
+    with seed + the checkpoint's steps, so it does not replay the first run's episodes."""
+    from flapmav_env import sb3
+
+    seeds: list[int | None] = []
+    real_seed = sb3.FlapMAVVecEnv.seed
+
+    def record(self: sb3.FlapMAVVecEnv, seed: int | None = None) -> object:
+        seeds.append(seed)
+        return real_seed(self, seed)
+
+    monkeypatch.setattr(sb3.FlapMAVVecEnv, "seed", record)
     ckpt = sorted((smoke_run / "checkpoints").glob("step_*.zip"))[0]
     saved = json.loads((smoke_run / "config.json").read_text())
     cfg = TrainConfig.from_dict(saved)
@@ -148,7 +161,11 @@ def test_resume_continues_from_a_checkpoint(smoke_run: Path, tmp_path: Path) -> 
     assert not (tmp_path / "resumed" / "model.zip").exists()
     assert not (tmp_path / "resumed" / "config.json").exists()  # a refused run is no run
     cfg = TrainConfig.from_dict({**saved, "ensemble_steps": []})
+    seeds.clear()
     out = train(cfg, tmp_path / "resumed2", resume=ckpt, progress=False)
+    # The envs' construction, SB3's load (it seeds the env with the model's seed), then
+    # the resume's own, which the first reset of the training uses.
+    assert seeds == [cfg.seed, cfg.seed, cfg.seed + 1024], seeds
     assert (out / "model.zip").exists()
     rows = (out / "eval.csv").read_text().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in (rows[0], rows[-1])] == [1024, 2048]

@@ -640,6 +640,10 @@ def train(
         torch.nn.init.zeros_(linears[-1].weight)
         torch.nn.init.zeros_(linears[-1].bias)
     start = model.num_timesteps
+    if resume is not None:
+        # New episodes, not a replay of the first run's: the envs' seed moves on with
+        # the checkpoint's step count (still deterministic for a given checkpoint).
+        env.seed((cfg.seed + start) % 2**32)
     steps = cfg.total_timesteps - start if add_timesteps is None else add_timesteps
     if steps <= 0:
         raise InvalidConfigError(
