@@ -724,9 +724,13 @@ class FlapMAVVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         task: str = "hover",
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        disable_env_checker: bool | None = None,
         **kwargs: Any,
     ) -> None:
-        _check_kwargs({"task": task, **kwargs}, extra=("max_episode_steps",))
+        # (`disable_env_checker`: accepted as `gymnasium.make_vec` passes it through in
+        # every mode; no env checker wraps a vector env, so there is nothing to disable.)
+        del disable_env_checker
+        _check_kwargs({"task": task, **kwargs}, extra=("max_episode_steps", "disable_env_checker"))
         if max_episode_steps is not None and not (
             isinstance(max_episode_steps, int | np.integer)
             and not isinstance(max_episode_steps, bool)

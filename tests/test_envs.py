@@ -859,3 +859,18 @@ def test_the_sb3_adapter_builds_only_the_info_keys_asked_for() -> None:
         FlapMAVVecEnv(2, info_keys=["colour"])
     with pytest.raises(InvalidConfigError, match="iterable of info keys"):
         FlapMAVVecEnv(2, info_keys="state")
+
+
+def test_make_vec_takes_disable_env_checker_in_every_mode() -> None:
+    """`gymnasium.make_vec` hands `disable_env_checker` (which docs/envs.md suggests
+    after a failed first reset) to the vector entry point as well: accepted there too,
+    and both modes fly the same episodes."""
+    out = []
+    for mode in ("vector_entry_point", "sync"):
+        v = gym.make_vec("FlapMAV-Hover-v0", num_envs=2, vectorization_mode=mode, disable_env_checker=True)
+        obs, _ = v.reset(seed=4)
+        out.append((obs, v.step(np.zeros((2, 6), np.float32))[0]))
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(InvalidConfigError, match="unknown env argument `colour`"):
+        flapmav_env.FlapMAVVectorEnv(2, colour=1)
