@@ -416,7 +416,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--randomize", choices=["none", "default", "thesis_perturbed"])
     tr.add_argument("--num-envs", dest="num_envs", type=int)
     tr.add_argument("--n-steps", dest="n_steps", type=int, help="steps per env in each PPO rollout")
-    tr.add_argument("--batch-size", dest="batch_size", type=int, help="mini-batch size")
+    tr.add_argument(
+        "--batch-size",
+        dest="batch_size",
+        type=int,
+        help="mini-batch size (PPO: at most n_steps x num_envs; SAC uses at most 1024)",
+    )
     tr.add_argument(
         "--total-timesteps",
         dest="total_timesteps",

@@ -114,10 +114,11 @@ class FlapMAVVecEnv(VecEnv):
 
     `info_keys`: which of the Gymnasium envs' info keys (``flapmav_env.envs.INFO_KEYS``)
     each step's ``infos[i]`` and ``reset_infos[i]`` carry; None (the default) all of them.
-    SB3's own keys (``TimeLimit.truncated``, ``terminal_observation``, ``episode``,
-    ``reset_info``) are always there, and SB3's algorithms and ``VecMonitor`` read no
-    others: ``info_keys=()`` skips building the rest, which costs more than the
-    simulation step itself for a few dozen envs (``flapmav train`` uses it).
+    SB3's own keys (``TimeLimit.truncated`` on every step; ``terminal_observation``,
+    ``episode`` and ``reset_info`` when an episode ends) are set either way, and SB3's
+    algorithms and ``VecMonitor`` read no others: ``info_keys=()`` builds none of the
+    rest, which for a few dozen envs cost more than the simulation step itself
+    (``flapmav train`` uses it; a non-empty subset is filtered from the full info).
     """
 
     def __init__(
@@ -269,8 +270,8 @@ class FlapMAVVecEnv(VecEnv):
         return [value for _ in idx]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        self._check_settable(attr_name, value, indices)
-        idx = self._indices(indices)
+        idx = self._indices(indices)  # (once: a generator of indices is read only once)
+        self._check_settable(attr_name, value, idx)
         if attr_name == "np_random":
             for i in idx:
                 self.driver.rngs[i] = value  # each env's own stream, as get_attr reads it
@@ -344,7 +345,8 @@ class ConcatVecEnv(VecEnv):
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         out: list[int | None] = []
         for k, p in enumerate(self.parts):
-            out += p.seed(None if seed is None else seed + int(self._bounds[k]))
+            # (Wrapped into SB3's seed range, as env i's seed + i would be by NumPy.)
+            out += p.seed(None if seed is None else (seed + int(self._bounds[k])) % 2**32)
         return out
 
     def reset(self) -> VecEnvObs:

@@ -614,6 +614,9 @@ def test_api_audit_findings_stay_fixed() -> None:
     # Any iterable of integers, as SB3's VecEnvIndices (a set, a generator, dict keys).
     for it in ({1}, (i for i in [1]), {1: None}.keys()):
         assert [t.name for t in v.get_attr("task", indices=it)] == ["hover"]
+    g1 = np.random.default_rng(11)
+    v.set_attr("np_random", g1, indices=(i for i in [0]))  # (a generator is read once)
+    assert v.get_attr("np_random")[0] is g1
     with pytest.raises(InvalidConfigError, match="`indices` must be None"):
         v.get_attr("task", indices="1")  # type: ignore[arg-type]
     # Per-env attributes: np_random is replaced per env, the fixed ones refuse.

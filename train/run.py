@@ -242,6 +242,10 @@ class TrainConfig:
             raise InvalidConfigError(
                 f"`mission_envs` must be an integer in [0, num_envs - 1 = {self.num_envs - 1}], got {m!r}"
             )
+
+    def check_rollout(self) -> None:
+        """A fresh PPO run's mini-batch must fit in one rollout. (Not checked on resume: a
+        run made before the check keeps its fixed sizes.)"""
         rollout = self.n_steps * self.num_envs
         if self.algo == "ppo" and self.batch_size > rollout:
             # (SB3 would only warn, and train on each whole rollout as one truncated batch.)
@@ -555,6 +559,8 @@ def train(
     from flapmav_env.sb3 import ConcatVecEnv, FlapMAVVecEnv
 
     out = Path(out_dir)
+    if resume is None:
+        cfg.check_rollout()
     _check_run_dir(cfg, out, None if resume is None else Path(resume))
     _check_extra(cfg, PPO if cfg.algo == "ppo" else SAC)
     torch.set_num_threads(cfg.torch_threads)

@@ -215,7 +215,9 @@ impl FlightLog {
         + std::mem::size_of::<ControlOutput>();
 
     /// An empty log with room for `updates` entries, or `OutOfMemory` (not an
-    /// abort of the process as the log grows).
+    /// abort of the process as the log grows). [`FlightSpec::expected_updates`]
+    /// covers the flights measured; one whose phase rates sit near their limits
+    /// can beat up to ~2× faster, and its log then grows as a `Vec` does.
     fn with_room(updates: usize) -> CoreResult<Self> {
         ensure_memory(updates.saturating_mul(Self::ENTRY_BYTES), "record")?;
         Ok(Self {
