@@ -237,9 +237,10 @@ def output_selection(
 def thesis_output_cases() -> list[list[str]]: ...
 def normal_form(params: VehicleParams, carrier_rad_s: float | None = None) -> dict[str, Any]: ...
 def fly_missions(flights: Sequence[dict[str, Any]], num_threads: int | None = None) -> list[dict[str, Any]]:
-    """Fly one closed-loop flight per option dict, in parallel with the GIL released, in
-    pieces between which Ctrl-C stops the call. Recorded flights whose logs would not fit
-    in the available memory raise MemoryError before any is flown."""
+    """Fly one closed-loop flight per option dict, in parallel with the GIL released;
+    Ctrl-C stops every flight at its next wingbeat (``KeyboardInterrupt``). Recorded
+    flights whose logs would not fit in the available memory raise MemoryError before
+    any is flown."""
     ...
 
 def lqi_gains(params: VehicleParams | None = None) -> dict[str, Any]: ...
@@ -310,7 +311,8 @@ class ControllerBank:
     def act(self, measured: _F64, commands: _F64, times: _F64) -> _F64:
         """One update of every controller; each controller's times must not decrease
         nor jump by more than 1e4 s between updates (its prefilters integrate the gap,
-        with the GIL released: a second thread's call raises ConcurrentUseError)."""
+        with the GIL released: a second thread's call raises ConcurrentUseError). A long
+        gap stops at Ctrl-C (``KeyboardInterrupt``), changing no controller."""
         ...
 
 def vehicle_size_bytes() -> int: ...

@@ -10,8 +10,10 @@ vehicles and the task schedules.
 
 from __future__ import annotations
 
+import functools
 import numbers
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -318,12 +320,13 @@ class Driver:
         keys: frozenset[str] | None = None,
     ) -> dict[str, Any]:
         """The info dict of row `k` of a report (env `index`): every key of
-        :data:`INFO_KEYS`, or only `keys` (none built at all for an empty set)."""
+        :data:`INFO_KEYS`, or only `keys` (only those built; none for an empty set)."""
         if keys is not None:
+            # (Key by key costs ~10 % more than the whole dict below, built at once.)
             return (
-                {}
-                if not keys
-                else {n: v for n, v in self.info(rep, k, index, episode_start).items() if n in keys}
+                {n: _INFO_VALUES[n](self, rep, k, index, episode_start) for n in _ordered(keys)}
+                if keys
+                else {}
             )
         info: dict[str, Any] = {
             f"reward_{n}": float(rep["reward_terms"][k, j]) for j, n in enumerate(REWARD_TERMS)
@@ -339,7 +342,7 @@ class Driver:
             lqi_inputs=rep["lqi_inputs"][k].copy(),
             saturated=bool(rep["saturated"][k]),
             time_s=float(rep["time_s"][k]),
-            crashed=reason is not None and reason != "diverged",
+            crashed=_crashed(reason),
             diverged=reason == "diverged",
             termination_reason=reason,
             episode_start=episode_start,
@@ -363,7 +366,7 @@ class Driver:
             lqi_inputs=rep["lqi_inputs"],
             saturated=rep["saturated"],
             time_s=rep["time_s"],
-            crashed=np.array([r is not None and r != "diverged" for r in reasons]),
+            crashed=np.array([_crashed(r) for r in reasons]),
             diverged=np.array([r == "diverged" for r in reasons]),
             # (None where no episode ended, as the single env and SyncVectorEnv report it.)
             termination_reason=np.array(list(reasons), dtype=object),
@@ -378,6 +381,42 @@ class Driver:
             draw[i] = _copy_draw(self.draws[int(i)])
         info["draw"], info["_draw"] = draw, episode_start.copy()
         return info
+
+
+def _reward_term(j: int) -> Callable[[Driver, dict[str, Any], int, int, bool], Any]:
+    return lambda d, rep, k, i, start: float(rep["reward_terms"][k, j])
+
+
+def _row(key: str) -> Callable[[Driver, dict[str, Any], int, int, bool], Any]:
+    return lambda d, rep, k, i, start: rep[key][k].copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _ordered(keys: frozenset[str]) -> tuple[str, ...]:
+    """`keys` in the order of INFO_KEYS (once per set: an adapter asks every step)."""
+    return tuple(n for n in INFO_KEYS if n in keys)
+
+
+def _crashed(reason: str | None) -> bool:
+    return reason is not None and reason != "diverged"
+
+
+# How `Driver.info` builds each of INFO_KEYS alone from row k of a report (env i),
+# as its whole dict does (tests/test_envs.py checks key by key): copies, so that a
+# caller's change to an info never reaches the env.
+_INFO_VALUES: dict[str, Callable[[Driver, dict[str, Any], int, int, bool], Any]] = {
+    **{f"reward_{n}": _reward_term(j) for j, n in enumerate(REWARD_TERMS)},
+    **{key: _row(key) for key in ("state", "measured_state", "reference", "command")},
+    "first_command": lambda d, rep, k, i, start: d.first_commands[i].copy(),
+    **{key: _row(key) for key in ("inputs", "lqi_inputs")},
+    "saturated": lambda d, rep, k, i, start: bool(rep["saturated"][k]),
+    "time_s": lambda d, rep, k, i, start: float(rep["time_s"][k]),
+    "crashed": lambda d, rep, k, i, start: _crashed(rep["termination_reason"][k]),
+    "diverged": lambda d, rep, k, i, start: rep["termination_reason"][k] == "diverged",
+    "termination_reason": lambda d, rep, k, i, start: rep["termination_reason"][k],
+    "episode_start": lambda d, rep, k, i, start: start,
+    "draw": lambda d, rep, k, i, start: _copy_draw(d.draws[i]),
+}
 
 
 def _copy_draw(draw: dict[str, Any]) -> dict[str, Any]:

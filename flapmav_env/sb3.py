@@ -118,7 +118,8 @@ class FlapMAVVecEnv(VecEnv):
     ``episode`` and ``reset_info`` when an episode ends) are set either way, and SB3's
     algorithms and ``VecMonitor`` read no others: ``info_keys=()`` builds none of the
     rest, which for a few dozen envs cost more than the simulation step itself
-    (``flapmav train`` uses it; a non-empty subset is filtered from the full info).
+    (``flapmav train`` uses it). A subset builds only its keys: for 64 envs a step took
+    0.25 ms with two keys, 0.19 ms with none and 0.76 ms with all.
     """
 
     def __init__(

@@ -898,19 +898,29 @@ def test_a_design_without_normal_form_is_refused_where_a_controller_is_built() -
         flapmav_env.fly_missions([{"design": no_drag, "duration_s": 0.01}])
 
 
-def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
-    """A call of hours (65 536 steps per beat for 1e6 beats) stops at Ctrl-C with
-    KeyboardInterrupt within a piece (~1e7 vehicle-steps) instead of running on;
-    so do 4000 missions of 120 s (~7 min here; pieces of ~1 s of work)."""
+def test_ctrl_c_interrupts_long_batch_steps_missions_and_controller_gaps() -> None:
+    """Calls of minutes to hours stop at Ctrl-C with KeyboardInterrupt instead of
+    running on: a batch step or advance (65 536 steps per beat for 1e6 beats) within
+    a piece (~1e7 vehicle-steps); 4000 missions of 120 s (~7 min here) and a single
+    1e4-s mission (~17 s) within a wingbeat; a bank of 10 000 controllers across a
+    1e4-s gap (~6 min of prefilter steps) within a controller, leaving every
+    controller as it was."""
     code = (
-        "import sys, time, flapmav_env as f\n"
+        "import sys, time, numpy as np, flapmav_env as f\n"
         "p = f.VehicleParams()\n"
         "b = f.Batch(p, integrator='rk4', steps_per_beat=65536)\n"
+        "n = 10_000\n"
+        "bank, x, c = f.ControllerBank(n), np.zeros((n, 12)), np.zeros((n, 4))\n"
+        "first = bank.act(x, c, np.zeros(n))\n"
         "print('ready', flush=True)\n"
         "t = time.perf_counter()\n"
         "try:\n"
         "    if sys.argv[1] == 'missions':\n"
         "        f.fly_missions([dict(record=False)] * 4000, num_threads=2)\n"
+        "    elif sys.argv[1] == 'long_mission':\n"
+        "        f.fly_missions([dict(record=False, duration_s=1e4)], num_threads=1)\n"
+        "    elif sys.argv[1] == 'bank':\n"
+        "        bank.act(x, c, np.full(n, 1e4))\n"
         "    elif sys.argv[1] == 'step':\n"
         "        b.step(1_000_000)\n"
         "    else:\n"
@@ -919,11 +929,17 @@ def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
         "except KeyboardInterrupt:\n"
         "    print('interrupted after', b.time_s[0], 's of flight', flush=True)\n"
         "    print('wall', time.perf_counter() - t, flush=True)\n"
+        "    # An interrupted act changed no controller: the next update is a fresh\n"
+        "    # bank's second one.\n"
+        "    fresh = f.ControllerBank(n)\n"
+        "    fresh.act(x, c, np.zeros(n))\n"
+        "    t2 = np.full(n, 0.0041)\n"
+        "    print('unchanged', bool((bank.act(x, c, t2) == fresh.act(x, c, t2)).all()), flush=True)\n"
     )
     import signal
     import time
 
-    for how in ("step", "advance", "missions"):
+    for how in ("step", "advance", "missions", "long_mission", "bank"):
         proc = subprocess.Popen(
             [sys.executable, "-c", code, how], stdout=subprocess.PIPE, text=True, env={**os.environ}
         )
@@ -937,11 +953,14 @@ def test_ctrl_c_interrupts_a_long_batch_step_advance_and_fly_missions() -> None:
             proc.kill()
             raise AssertionError(f"{how}: Ctrl-C did not stop the call") from None
         assert "interrupted after" in out and "finished" not in out, (how, out)
+        assert "unchanged True" in out, (how, out)
         flown = float(out.split()[2])
-        if how == "missions":
-            assert flown == 0.0 and float(out.split()[-1]) < 10.0, (how, out)
-        else:
+        wall = float(out.split("wall")[1].split()[0])
+        if how in ("step", "advance"):
             assert 0.0 < flown < 1e3, (how, out)
+        else:
+            # (Signalled after 1 s; uninterrupted, each runs for 17 s or more.)
+            assert flown == 0.0 and wall < 5.0, (how, out)
 
 
 def test_a_pitch_through_the_singularity_is_gimbal_lock_in_a_lockstep_batch_too() -> None:

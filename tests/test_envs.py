@@ -826,6 +826,17 @@ def test_the_vector_envs_np_random_is_each_envs_episode_generator() -> None:
         v.np_random = np.random.default_rng(1)  # type: ignore[misc]
 
 
+def _same(a: object, b: object) -> bool:
+    """Equal in type and value, bit for bit (arrays, dicts of them, scalars)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (
+            type(a) is type(b) and a.dtype == b.dtype and a.tobytes() == b.tobytes()  # type: ignore[union-attr]
+        )
+    if isinstance(a, dict) and isinstance(b, dict):
+        return list(a) == list(b) and all(_same(a[k], b[k]) for k in a)
+    return type(a) is type(b) and a == b
+
+
 def test_the_sb3_adapter_builds_only_the_info_keys_asked_for() -> None:
     """`info_keys=()` (what `flapmav train` uses) leaves SB3's own keys only and flies
     the same episodes; a subset keeps exactly those keys with the full info's values;
@@ -856,6 +867,18 @@ def test_the_sb3_adapter_builds_only_the_info_keys_asked_for() -> None:
                 np.testing.assert_array_equal(le["terminal_observation"], f["terminal_observation"])
                 assert le["reset_info"] == {} and le["TimeLimit.truncated"]
     assert ended == 2 and all(np.array_equal(o, outs[0]) for o in outs)
+    # Each key built alone (how a subset is built) is the whole info's value.
+    from flapmav_env.envs import _INFO_VALUES
+
+    assert tuple(_INFO_VALUES) == INFO_KEYS
+    rep = full.driver.last_report
+    for start in (False, True):
+        whole = full.driver.info(rep, 1, 1, start)
+        for key in INFO_KEYS:
+            alone = full.driver.info(rep, 1, 1, start, frozenset({key}))
+            assert list(alone) == [key] and _same(alone[key], whole[key]), key
+    pair = full.driver.info(rep, 0, 0, False, frozenset({"time_s", "reward_tracking"}))
+    assert list(pair) == ["reward_tracking", "time_s"]  # (in the order of INFO_KEYS)
     with pytest.raises(
         InvalidConfigError, match=r"unknown `info_keys` \['colour'\]; allowed: reward_tracking"
     ):

@@ -9,6 +9,7 @@
 
 use std::borrow::{Borrow, BorrowMut};
 
+use crate::cancel::Cancel;
 use crate::cdm::TRIM_INPUTS;
 use crate::control::{
     ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PrefilterState,
@@ -808,6 +809,65 @@ impl ControllerBank {
         commands: &[[f64; 4]],
         times: &[f64],
     ) -> CoreResult<Vec<ControlOutput>> {
+        self.check_act(measured, commands, times)?;
+        let design = self.design;
+        self.states
+            .iter_mut()
+            .zip(measured.iter().zip(commands.iter().zip(times)))
+            .map(|(st, (x, (c, t)))| Ok(design.update(st, x, c, *t)))
+            .collect()
+    }
+
+    /// [`Self::act`], stopping with [`CoreError::Cancelled`] at the first
+    /// controller after `cancel` is set; a cancelled call changes no
+    /// controller (the new states are committed only when all are done).
+    pub fn act_with(
+        &mut self,
+        measured: &[State],
+        commands: &[[f64; 4]],
+        times: &[f64],
+        cancel: &Cancel,
+    ) -> CoreResult<Vec<ControlOutput>> {
+        self.check_act(measured, commands, times)?;
+        let design = self.design;
+        let mut next = try_vec(self.states.len(), "num_envs")?;
+        next.extend_from_slice(&self.states);
+        let out = next
+            .iter_mut()
+            .zip(measured.iter().zip(commands.iter().zip(times)))
+            .map(|(st, (x, (c, t)))| {
+                cancel.check()?;
+                Ok(design.update(st, x, c, *t))
+            })
+            .collect::<CoreResult<Vec<_>>>()?;
+        self.states = next;
+        Ok(out)
+    }
+
+    /// The prefilter steps (≤ 10 ms each) an [`Self::act`] at `times` would
+    /// integrate: a measure of its work, for a caller choosing how to run it
+    /// (times it would refuse count as no gap).
+    pub fn gap_steps(&self, times: &[f64]) -> f64 {
+        self.states
+            .iter()
+            .zip(times)
+            .map(|(st, t)| {
+                let gap = st.last_time_s.map_or(0.0, |t0| t - t0);
+                match (0.0..=MAX_UPDATE_GAP_S).contains(&gap) {
+                    true => (gap / 0.01).ceil(),
+                    false => 0.0,
+                }
+            })
+            .sum()
+    }
+
+    /// The checks of [`Self::act`], before any controller moves.
+    fn check_act(
+        &self,
+        measured: &[State],
+        commands: &[[f64; 4]],
+        times: &[f64],
+    ) -> CoreResult<()> {
         let n = self.states.len();
         for (field, len) in [
             ("measured", measured.len()),
@@ -857,12 +917,6 @@ impl ControllerBank {
                 });
             }
         }
-        let design = self.design;
-        Ok(self
-            .states
-            .iter_mut()
-            .zip(measured.iter().zip(commands.iter().zip(times)))
-            .map(|(st, (x, (c, t)))| design.update(st, x, c, *t))
-            .collect())
+        Ok(())
     }
 }

@@ -50,6 +50,10 @@ pub enum CoreError {
         /// The memory available when it was refused, if that was the reason.
         available: Option<u64>,
     },
+    /// The work was asked to stop ([`crate::cancel::Cancel`]) before it finished;
+    /// nothing it would have changed was changed.
+    #[error("cancelled before the work finished")]
+    Cancelled,
 }
 
 /// A rejected value for a message: plain when short, in exponent form when it

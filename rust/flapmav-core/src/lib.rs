@@ -28,6 +28,7 @@
 pub mod aero;
 pub mod averaging;
 pub mod batch;
+pub mod cancel;
 pub mod cdm;
 pub mod control;
 pub mod dynamics;

@@ -3,6 +3,7 @@
 //! tracking metrics. Each flight is independent, so a batch of flights runs in
 //! parallel and bit-identically for any thread count.
 
+use crate::cancel::{Cancel, NEVER};
 use crate::control::{
     Command, ControlOutput, ControllerDesign, ControllerState, Measurement, Timing,
 };
@@ -268,6 +269,13 @@ pub struct FlightResult {
 
 /// Fly one closed-loop flight.
 pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
+    fly_with(spec, &NEVER)
+}
+
+/// [`fly`], stopping with [`CoreError::Cancelled`] at the first wingbeat after
+/// `cancel` is set.
+pub fn fly_with(spec: &FlightSpec, cancel: &Cancel) -> CoreResult<FlightResult> {
+    cancel.check()?;
     spec.sim.validate()?;
     if !(spec.duration_s.is_finite()
         && spec.duration_s > 0.0
@@ -307,6 +315,7 @@ pub fn fly(spec: &FlightSpec) -> CoreResult<FlightResult> {
         if t >= spec.duration_s - 1e-12 {
             break;
         }
+        cancel.check()?;
         let cmd = spec.schedule.command_at(t);
         let truth = *vehicle.state();
         let Some(measured) = measure(&vehicle, wing, ctrl.config.measurement) else {
@@ -375,19 +384,24 @@ pub fn fly_each(
     threads: Option<usize>,
 ) -> CoreResult<Vec<CoreResult<FlightResult>>> {
     let workers = crate::workers::Workers::new(threads)?;
-    fly_each_on(&workers, specs)
+    fly_each_on(&workers, specs, &NEVER)
 }
 
-/// [`fly_each`] on the given workers (a caller flying many pieces keeps one pool).
+/// [`fly_each`] on the given workers (a caller flying many pieces keeps one
+/// pool). Once `cancel` is set, the flights stop at their next wingbeat and
+/// this returns [`CoreError::Cancelled`].
 pub fn fly_each_on(
     workers: &crate::workers::Workers,
     specs: &[FlightSpec],
+    cancel: &Cancel,
 ) -> CoreResult<Vec<CoreResult<FlightResult>>> {
     let log_bytes = specs
         .iter()
         .fold(0usize, |b, s| b.saturating_add(s.expected_log_bytes()));
     ensure_memory(log_bytes, "record")?;
-    Ok(workers.map(specs, fly))
+    let results = workers.map(specs, |s| fly_with(s, cancel));
+    cancel.check()?;
+    Ok(results)
 }
 
 #[derive(Default)]

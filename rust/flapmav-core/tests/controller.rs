@@ -571,3 +571,52 @@ fn expected_updates_cover_a_recorded_flight_tightly() {
         assert_eq!(s.expected_log_bytes(), bound * 432);
     }
 }
+
+#[test]
+fn a_cancelled_flight_or_controller_bank_stops_and_changes_nothing() {
+    use flapmav_core::cancel::Cancel;
+    use flapmav_core::env::ControllerBank;
+    use flapmav_core::mission::{fly, fly_each_on, fly_with};
+    use flapmav_core::workers::Workers;
+    use flapmav_core::{CoreError, State};
+
+    let p = VehicleParams::nominal();
+    let s = spec(p, p, Fidelity::BladeElement, ControllerConfig::default());
+    let set = Cancel::new();
+    set.set();
+    assert!(matches!(fly_with(&s, &set), Err(CoreError::Cancelled)));
+    assert!(matches!(
+        fly_each_on(
+            &Workers::new(Some(2)).expect("workers"),
+            &[s.clone(), s.clone()],
+            &set
+        ),
+        Err(CoreError::Cancelled)
+    ));
+    // A flag nobody sets leaves the flight as `fly` flies it.
+    let short = FlightSpec {
+        duration_s: 0.2,
+        ..s.clone()
+    };
+    let a = fly(&short).expect("flight").metrics;
+    let b = fly_with(&short, &Cancel::new()).expect("flight").metrics;
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+
+    let design = ControllerDesign::new(&p, &p, ControllerConfig::default()).expect("design");
+    let (x, c) = ([[0.0; 12] as State; 3], [[0.0; 4]; 3]);
+    let mut bank = ControllerBank::new(design, 3);
+    let mut fresh = bank.clone();
+    bank.act(&x, &c, &[0.0; 3]).expect("act");
+    fresh.act(&x, &c, &[0.0; 3]).expect("act");
+    assert_eq!(bank.gap_steps(&[1.0, 0.005, -1.0]), 100.0 + 1.0);
+    assert!(matches!(
+        bank.act_with(&x, &c, &[1.0; 3], &set),
+        Err(CoreError::Cancelled)
+    ));
+    let t = [0.0041; 3];
+    let unset = Cancel::new();
+    assert_eq!(
+        format!("{:?}", bank.act_with(&x, &c, &t, &unset).expect("act")),
+        format!("{:?}", fresh.act(&x, &c, &t).expect("act"))
+    );
+}

@@ -17,6 +17,7 @@ use crate::args::{self, command, index_list, usize_in};
 use crate::arrays;
 use crate::choices;
 use crate::errors::{Kind, core_err, error, guarded, lock};
+use crate::interrupt::interruptible;
 use crate::mission::{measurement, prefilter, timing, y_law};
 use crate::params::PyVehicleParams;
 
@@ -361,6 +362,10 @@ impl PyControllerBank {
     }
 }
 
+/// Prefilter steps above which [`PyControllerBank::act`] runs interruptibly
+/// (~50 ms of work here, against the ~20–50 µs a worker thread costs).
+const INTERRUPTIBLE_GAP_STEPS: f64 = 1.0e6;
+
 #[pymethods]
 impl PyControllerBank {
     #[new]
@@ -402,9 +407,14 @@ impl PyControllerBank {
         let c = arrays::rows::<4>(commands, "commands", n)?;
         let t = arrays::vector(times, "times", n)?;
         let bank: &mut ControllerBank = &mut core;
-        let out = py
-            .detach(|| guarded(|| bank.act(&x, &c, &t)))?
-            .map_err(core_err)?;
+        // A long gap (up to 1e4 s of prefilter steps per controller) can take
+        // minutes for a large bank: that work stops at Ctrl-C, changing nothing.
+        let out = if bank.gap_steps(&t) > INTERRUPTIBLE_GAP_STEPS {
+            interruptible(py, |cancel| bank.act_with(&x, &c, &t, cancel))?
+        } else {
+            py.detach(|| guarded(|| bank.act(&x, &c, &t)))?
+        }
+        .map_err(core_err)?;
         Ok(arrays::matrix(out.iter().map(|o| o.inputs)).into_pyarray(py))
     }
 }

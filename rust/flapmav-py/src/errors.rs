@@ -6,7 +6,9 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use flapmav_core::CoreError;
-use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{
+    PyKeyboardInterrupt, PyMemoryError, PyRuntimeError, PyTypeError, PyValueError,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -104,6 +106,9 @@ pub fn core_err(e: CoreError) -> PyErr {
         CoreError::InvalidInput { .. } => Kind::InvalidInput,
         CoreError::InvalidConfig { .. } => Kind::InvalidConfig,
         CoreError::OutOfMemory { .. } => return PyMemoryError::new_err(e.to_string()),
+        // (Only `interrupt::interruptible` cancels, and it raises the signal's
+        // exception instead.)
+        CoreError::Cancelled => return PyKeyboardInterrupt::new_err(e.to_string()),
     };
     error(kind, e.to_string())
 }

@@ -10,6 +10,7 @@ mod choices;
 mod env;
 mod errors;
 mod functions;
+mod interrupt;
 mod mission;
 mod params;
 

@@ -20,6 +20,7 @@ use pyo3::types::{PyDict, PySequence, PyString};
 use crate::args;
 use crate::choices;
 use crate::errors::{Kind, core_err, error, guarded};
+use crate::interrupt::interruptible;
 use crate::params::PyVehicleParams;
 
 const OPTIONS: &[&str] = &[
@@ -317,9 +318,8 @@ pub fn fly_missions<'py>(
     ensure_memory(log_bytes(&specs).saturating_add(largest), "record").map_err(core_err)?;
     let mut out = Vec::with_capacity(specs.len());
     for piece in pieces {
-        let results = py
-            .detach(|| guarded(|| fly_each_on(&workers, piece)))?
-            .map_err(core_err)?;
+        let results =
+            interruptible(py, |cancel| fly_each_on(&workers, piece, cancel))?.map_err(core_err)?;
         for (s, r) in piece.iter().zip(results) {
             let i = out.len();
             out.push(result_dict(
@@ -334,9 +334,10 @@ pub fn fly_missions<'py>(
 }
 
 /// Flight time per thread in a piece of [`fly_missions`] (~1 s of work on a
-/// 2-core machine): Ctrl-C is seen between pieces. The flights are independent,
-/// so the pieces change no result. (A piece holds at least one flight per
-/// thread, so among flights of the 1e4-s limit Ctrl-C waits ~17 s here.)
+/// 2-core machine). Only one piece's logs exist twice at a time (in Rust and
+/// as their NumPy copies). Ctrl-C stops a piece's flights at their next
+/// wingbeat ([`interruptible`]). The flights are independent, so the pieces
+/// change no result.
 const PIECE_FLIGHT_S_PER_THREAD: f64 = 600.0;
 
 /// `specs` cut into consecutive pieces of about [`PIECE_FLIGHT_S_PER_THREAD`]
