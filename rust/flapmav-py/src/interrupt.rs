@@ -9,6 +9,7 @@
 //! callers use this only for work that may take long.
 
 use std::sync::mpsc::{RecvTimeoutError, sync_channel};
+use std::sync::{Mutex, PoisonError};
 use std::time::Duration;
 
 use flapmav_core::cancel::Cancel;
@@ -26,16 +27,26 @@ pub fn interruptible<T: Send>(
 ) -> PyResult<T> {
     let cancel = Cancel::new();
     let mut signal: Option<PyErr> = None;
+    // (Taken by whichever thread runs it: the worker, or this one if none starts.)
+    let work = Mutex::new(Some(work));
+    let run = || {
+        let w = work.lock().unwrap_or_else(PoisonError::into_inner).take();
+        w.map(|w| guarded(|| w(&cancel)))
+    };
     let joined = py.detach(|| {
         std::thread::scope(|s| {
             let (done, finished) = sync_channel::<()>(1);
-            let flag = &cancel;
-            let worker = s.spawn(move || {
-                let out = guarded(|| work(flag));
+            let run = &run;
+            let spawned = std::thread::Builder::new().spawn_scoped(s, move || {
+                let out = run();
                 // (The receiver outlives the worker: the caller waits for it.)
                 let _ = done.send(());
                 out
             });
+            let Ok(worker) = spawned else {
+                // No thread to be had: the work runs here, without interruption.
+                return Ok(run());
+            };
             while let Err(RecvTimeoutError::Timeout) = finished.recv_timeout(POLL) {
                 if signal.is_none() {
                     if let Err(e) = Python::attach(|py| py.check_signals()) {
@@ -51,9 +62,9 @@ pub fn interruptible<T: Send>(
         return Err(e);
     }
     match joined {
-        Ok(out) => out,
+        Ok(Some(out)) => out,
         // (`guarded` catches the work's panics; only a failure to run it gets here.)
-        Err(_) => Err(error(
+        Ok(None) | Err(_) => Err(error(
             Kind::Internal,
             "internal error in the simulator (please report): the worker thread failed",
         )),
