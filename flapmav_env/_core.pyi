@@ -181,7 +181,9 @@ class Batch:
         stands: at its end time or at a right-wing cycle end before it."""
     def step_recorded(self, num_beats: int, samples_per_beat: int = 32) -> tuple[_F64, _F64]:
         """:meth:`step`, sampling ``samples_per_beat`` equally spaced right-wing phases per cycle:
-        (times (N, M), states (N, M, 12)), M = num_beats·samples_per_beat; NaN where diverged."""
+        (times (N, M), states (N, M, 12)), M = num_beats·samples_per_beat; NaN where diverged.
+        Like :meth:`step`, a long call runs in pieces (the same samples as one call) and
+        stops at Ctrl-C with ``KeyboardInterrupt``."""
     @property
     def time_s(self) -> _F64: ...
     @property

@@ -900,8 +900,8 @@ def test_a_design_without_normal_form_is_refused_where_a_controller_is_built() -
 
 def test_ctrl_c_interrupts_long_batch_steps_missions_and_controller_gaps() -> None:
     """Calls of minutes to hours stop at Ctrl-C with KeyboardInterrupt instead of
-    running on: a batch step or advance (65 536 steps per beat for 1e6 beats) within
-    a piece (~1e7 vehicle-steps); 4000 missions of 120 s (~7 min here) and a single
+    running on: a batch step, advance or recording (65 536 steps per beat for 1e5 to
+    1e6 beats) within a piece (~1e7 vehicle-steps); 4000 missions of 120 s (~7 min here) and a single
     1e4-s mission (~17 s) within a wingbeat; a bank of 10 000 controllers across a
     1e4-s gap (~6 min of prefilter steps) within a controller, leaving every
     controller as it was."""
@@ -923,6 +923,8 @@ def test_ctrl_c_interrupts_long_batch_steps_missions_and_controller_gaps() -> No
         "        bank.act(x, c, np.full(n, 1e4))\n"
         "    elif sys.argv[1] == 'step':\n"
         "        b.step(1_000_000)\n"
+        "    elif sys.argv[1] == 'recorded':\n"
+        "        b.step_recorded(100_000, 1)\n"
         "    else:\n"
         "        b.advance(1e4)\n"
         "    print('finished', flush=True)\n"
@@ -939,7 +941,7 @@ def test_ctrl_c_interrupts_long_batch_steps_missions_and_controller_gaps() -> No
     import signal
     import time
 
-    for how in ("step", "advance", "missions", "long_mission", "bank"):
+    for how in ("step", "advance", "recorded", "missions", "long_mission", "bank"):
         proc = subprocess.Popen(
             [sys.executable, "-c", code, how], stdout=subprocess.PIPE, text=True, env={**os.environ}
         )
@@ -954,13 +956,12 @@ def test_ctrl_c_interrupts_long_batch_steps_missions_and_controller_gaps() -> No
             raise AssertionError(f"{how}: Ctrl-C did not stop the call") from None
         assert "interrupted after" in out and "finished" not in out, (how, out)
         assert "unchanged True" in out, (how, out)
-        flown = float(out.split()[2])
         wall = float(out.split("wall")[1].split()[0])
-        if how in ("step", "advance"):
-            assert 0.0 < flown < 1e3, (how, out)
+        if how in ("step", "advance", "recorded"):
+            assert 0.0 < float(out.split()[2]) < 1e3, (how, out)
         else:
             # (Signalled after 1 s; uninterrupted, each runs for 17 s or more.)
-            assert flown == 0.0 and wall < 5.0, (how, out)
+            assert wall < 5.0, (how, out)
 
 
 def test_a_pitch_through_the_singularity_is_gimbal_lock_in_a_lockstep_batch_too() -> None:

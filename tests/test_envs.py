@@ -871,12 +871,15 @@ def test_the_sb3_adapter_builds_only_the_info_keys_asked_for() -> None:
     from flapmav_env.envs import _INFO_VALUES
 
     assert tuple(_INFO_VALUES) == INFO_KEYS
-    rep = full.driver.last_report
-    for start in (False, True):
-        whole = full.driver.info(rep, 1, 1, start)
-        for key in INFO_KEYS:
-            alone = full.driver.info(rep, 1, 1, start, frozenset({key}))
-            assert list(alone) == [key] and _same(alone[key], whole[key]), key
+    last = full.driver.last_report
+    for reason in (None, "diverged", "pitch"):
+        rep = {**last, "termination_reason": [reason, reason]}
+        for start in (False, True):
+            whole = full.driver.info(rep, 1, 1, start)
+            assert whole["crashed"] == (reason == "pitch") and whole["diverged"] == (reason == "diverged")
+            for key in INFO_KEYS:
+                alone = full.driver.info(rep, 1, 1, start, frozenset({key}))
+                assert list(alone) == [key] and _same(alone[key], whole[key]), (key, reason)
     pair = full.driver.info(rep, 0, 0, False, frozenset({"time_s", "reward_tracking"}))
     assert list(pair) == ["reward_tracking", "time_s"]  # (in the order of INFO_KEYS)
     with pytest.raises(

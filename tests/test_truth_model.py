@@ -182,6 +182,20 @@ def test_recording_samples_the_cycle() -> None:
         assert np.all(np.abs(states[0, k] - probe.states[0]) <= 1e-6 * scale), k  # measured ≤ 2.3e-7
 
 
+def test_a_long_recording_in_pieces_is_consecutive_recordings() -> None:
+    """A recording longer than one piece (~1e7 vehicle-steps: 152 beats at 65 536 steps
+    per beat) gives the samples and end states of two recordings of half its length."""
+    p = VehicleParams.nominal()
+    a, b = (Batch(p, num_vehicles=2, integrator="rk4", steps_per_beat=65536) for _ in range(2))
+    for x in (a, b):
+        x.set_inputs(np.array([[0.01, -0.01, 0.52, 0.5, 0.48, 0.5], [0.0, 0.0, 0.5, 0.5, 0.5, 0.5]]))
+    times, states = a.step_recorded(200, 3)  # pieces of 76 beats for 2 vehicles
+    halves = [b.step_recorded(100, 3) for _ in range(2)]  # 76 + 24 beats each
+    np.testing.assert_array_equal(times, np.concatenate([h[0] for h in halves], axis=1))
+    np.testing.assert_array_equal(states, np.concatenate([h[1] for h in halves], axis=1))
+    assert not np.isnan(times).any() and np.array_equal(a.states, b.states)
+
+
 def test_gil_is_released_while_stepping() -> None:
     # If the step held the GIL, no Python bytecode could run in another thread between the
     # worker's entry into the native call and its return, so no timestamp taken by this thread

@@ -757,6 +757,14 @@ fn check_command(field: &str, i: usize, c: &[f64; 4]) -> CoreResult<()> {
     Ok(())
 }
 
+/// The controller states and outputs of one [`ControllerBank`] update, not yet
+/// made ([`ControllerBank::next_update`]).
+#[derive(Debug, Clone)]
+pub struct BankUpdate {
+    states: Vec<ControllerState>,
+    outputs: Vec<ControlOutput>,
+}
+
 /// N independent thesis controllers (prefilters, integrators) for use as a
 /// policy outside the env: fed with the same measurement, command and time as
 /// the env's residual base, they compute bit-identical inputs.
@@ -818,21 +826,23 @@ impl ControllerBank {
             .collect()
     }
 
-    /// [`Self::act`], stopping with [`CoreError::Cancelled`] at the first
-    /// controller after `cancel` is set; a cancelled call changes no
-    /// controller (the new states are committed only when all are done).
-    pub fn act_with(
-        &mut self,
+    /// The update [`Self::act`] would make, without making it (apply it with
+    /// [`Self::apply`]), stopping with [`CoreError::Cancelled`] at the first
+    /// controller after `cancel` is set. A caller that cancels on a signal
+    /// applies the update only if no signal came, so an interrupted call changes
+    /// no controller however late the signal arrives.
+    pub fn next_update(
+        &self,
         measured: &[State],
         commands: &[[f64; 4]],
         times: &[f64],
         cancel: &Cancel,
-    ) -> CoreResult<Vec<ControlOutput>> {
+    ) -> CoreResult<BankUpdate> {
         self.check_act(measured, commands, times)?;
         let design = self.design;
-        let mut next = try_vec(self.states.len(), "num_envs")?;
-        next.extend_from_slice(&self.states);
-        let out = next
+        let mut states = try_vec(self.states.len(), "num_envs")?;
+        states.extend_from_slice(&self.states);
+        let outputs = states
             .iter_mut()
             .zip(measured.iter().zip(commands.iter().zip(times)))
             .map(|(st, (x, (c, t)))| {
@@ -840,8 +850,15 @@ impl ControllerBank {
                 Ok(design.update(st, x, c, *t))
             })
             .collect::<CoreResult<Vec<_>>>()?;
-        self.states = next;
-        Ok(out)
+        Ok(BankUpdate { states, outputs })
+    }
+
+    /// Make an update of [`Self::next_update`] (of this bank, unchanged since);
+    /// returns its outputs.
+    pub fn apply(&mut self, update: BankUpdate) -> Vec<ControlOutput> {
+        debug_assert_eq!(update.states.len(), self.states.len());
+        self.states = update.states;
+        update.outputs
     }
 
     /// The prefilter steps (≤ 10 ms each) an [`Self::act`] at `times` would

@@ -610,13 +610,40 @@ fn a_cancelled_flight_or_controller_bank_stops_and_changes_nothing() {
     fresh.act(&x, &c, &[0.0; 3]).expect("act");
     assert_eq!(bank.gap_steps(&[1.0, 0.005, -1.0]), 100.0 + 1.0);
     assert!(matches!(
-        bank.act_with(&x, &c, &[1.0; 3], &set),
+        bank.next_update(&x, &c, &[1.0; 3], &set),
         Err(CoreError::Cancelled)
     ));
+    // An update made with a flag nobody sets is `act`'s.
     let t = [0.0041; 3];
-    let unset = Cancel::new();
+    let update = bank
+        .next_update(&x, &c, &t, &Cancel::new())
+        .expect("update");
     assert_eq!(
-        format!("{:?}", bank.act_with(&x, &c, &t, &unset).expect("act")),
+        format!("{:?}", bank.apply(update)),
         format!("{:?}", fresh.act(&x, &c, &t).expect("act"))
     );
+
+    // Set midway (after 50 ms of ~2 s of 1e4-s gaps, ~35 ms each), the flag stops the update
+    // at the next controller.
+    let n = 60;
+    let mut long = ControllerBank::new(design, n);
+    long.act(&vec![[0.0; 12]; n], &vec![[0.0; 4]; n], &vec![0.0; n])
+        .expect("act");
+    let late = Cancel::new();
+    let started = std::time::Instant::now();
+    let r = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            late.set();
+        });
+        long.next_update(
+            &vec![[0.0; 12]; n],
+            &vec![[0.0; 4]; n],
+            &vec![1e4; n],
+            &late,
+        )
+    });
+    let took = started.elapsed().as_secs_f64();
+    assert!(matches!(r, Err(CoreError::Cancelled)), "{r:?}");
+    assert!(took < 0.5, "stopped after {took} s");
 }

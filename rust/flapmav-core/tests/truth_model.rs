@@ -707,3 +707,65 @@ fn an_advance_in_pieces_equals_one_advance_bit_for_bit() {
         }
     }
 }
+
+/// The samples of `k` recorded beats laid out as the binding lays them out:
+/// per vehicle `k · s` (time, state) slots, NaN where no sample came; recorded
+/// in pieces of `pieces` beats (as a long `Batch.step_recorded` is).
+fn recording_in(b: &mut Batch, pieces: &[u64], s: u32) -> Vec<u64> {
+    let k: u64 = pieces.iter().sum();
+    let m = (k * u64::from(s)) as usize;
+    let mut out = vec![f64::NAN.to_bits(); b.len() * m * 13];
+    let mut first = 0;
+    for &kp in pieces {
+        let mp = (kp * u64::from(s)) as usize;
+        let rec = b.step_recorded(kp, s).expect("recording");
+        for (i, samples) in rec.iter().enumerate() {
+            for (j, (t, x)) in samples.iter().take(mp).enumerate() {
+                let at = (i * m + first + j) * 13;
+                out[at] = t.to_bits();
+                for (o, v) in out[at + 1..at + 13].iter_mut().zip(x) {
+                    *o = v.to_bits();
+                }
+            }
+        }
+        first += mp;
+    }
+    out.extend(states_of(b).iter().map(|v| v.to_bits()));
+    out
+}
+
+#[test]
+fn recording_in_pieces_is_one_recording() {
+    // Unequal phase rates (the wings' cycles drift apart) and a vehicle that
+    // diverges midway: the pieces' samples, laid end to end, and the end states
+    // are one call's, bit for bit.
+    let bad = VehicleParams {
+        inertia_yy_kg_m2: 1e-16,
+        ..VehicleParams::nominal()
+    };
+    let batch = || {
+        let mut b = mixed_batch(9, Some(2));
+        let mut both = Batch::new(
+            &[VehicleParams::nominal(), bad],
+            [0.0; 12],
+            SimConfig::default(),
+            Some(2),
+        )
+        .expect("batch");
+        both.set_inputs(&[TRIM, [0.0, 0.0, 0.9, 0.9, 0.1, 0.1]])
+            .expect("inputs");
+        b.step(1);
+        (b, both)
+    };
+    for s in [1, 7, 32] {
+        let (mut a, mut a2) = batch();
+        let (mut p, mut p2) = batch();
+        assert_eq!(
+            recording_in(&mut a, &[30], s),
+            recording_in(&mut p, &[11, 1, 18], s)
+        );
+        let whole = recording_in(&mut a2, &[200], s);
+        assert!(a2.divergences()[1].is_some() && whole.contains(&f64::NAN.to_bits()));
+        assert_eq!(whole, recording_in(&mut p2, &[70, 130], s));
+    }
+}

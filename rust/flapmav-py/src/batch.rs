@@ -139,10 +139,11 @@ impl PyBatch {
     }
 }
 
-/// Wingbeats per uninterrupted piece of a long call: ~1e7 vehicle-steps
-/// (a fraction of a second), so that Ctrl-C is seen soon.
-fn piece_beats(b: &Batch) -> u64 {
-    let per_beat = (b.len() as u64).saturating_mul(u64::from(b.config().steps_per_beat));
+/// Wingbeats per uninterrupted piece of a long call: ~1e7 vehicle-steps and
+/// recorded samples (a fraction of a second), so that Ctrl-C is seen soon.
+fn piece_beats(b: &Batch, samples_per_beat: u32) -> u64 {
+    let per_vehicle = u64::from(b.config().steps_per_beat) + u64::from(samples_per_beat);
+    let per_beat = (b.len() as u64).saturating_mul(per_vehicle);
     (10_000_000 / per_beat.max(1)).max(1)
 }
 
@@ -325,7 +326,7 @@ impl PyBatch {
         #[pyo3(from_py_with = args::num_beats)] num_beats: u64,
     ) -> PyResult<()> {
         let mut core = self.core()?;
-        let piece = piece_beats(&core);
+        let piece = piece_beats(&core, 0);
         let mut left = num_beats;
         loop {
             let k = left.min(piece);
@@ -349,7 +350,7 @@ impl PyBatch {
     ) -> PyResult<()> {
         let mut core = self.core()?;
         let t_end = core.end_times(duration_s).map_err(core_err)?;
-        let piece = piece_beats(&core);
+        let piece = piece_beats(&core, 0);
         loop {
             let inner: &mut Batch = &mut core;
             let done = py
@@ -365,7 +366,8 @@ impl PyBatch {
     /// Advance by `num_beats` right-wing cycles, sampling `samples_per_beat`
     /// equally spaced right-wing phases per cycle. Returns (times (N, M),
     /// states (N, M, 12)) with M = num_beats · samples_per_beat; samples a
-    /// diverged vehicle did not reach are NaN (see `diverged`).
+    /// diverged vehicle did not reach are NaN (see `diverged`). A long call
+    /// checks for Ctrl-C between pieces, as `step`.
     #[pyo3(signature = (num_beats, samples_per_beat=32))]
     fn step_recorded<'py>(
         &self,
@@ -385,22 +387,40 @@ impl PyBatch {
             v.resize(len, f64::NAN);
             Ok(v)
         };
-        // The output arrays and the core's buffers are alive together.
+        // A long recording runs in pieces (of ~1e7 vehicle-steps and samples),
+        // with Ctrl-C checked between them as in `step`. The samples of
+        // consecutive whole cycles are those of one call (the core's
+        // `recording_in_pieces_is_one_recording`).
+        let piece = piece_beats(&core, s);
+        let per_piece = usize::try_from(piece.min(k)).unwrap_or(usize::MAX) * s as usize;
+        // The output arrays and one piece's core buffers are alive together.
+        let sample_bytes = 13 * std::mem::size_of::<f64>();
         let both = n
-            .saturating_mul(m.saturating_add(1))
-            .saturating_mul(13 * std::mem::size_of::<f64>())
-            .saturating_mul(2);
+            .saturating_mul(m)
+            .saturating_add(n.saturating_mul(per_piece.saturating_add(1)))
+            .saturating_mul(sample_bytes);
         ensure_memory(both, "samples").map_err(core_err)?;
         let mut times = nan_filled(n.checked_mul(m))?;
         let mut states = nan_filled(n.checked_mul(m).and_then(|l| l.checked_mul(12)))?;
-        let inner: &mut Batch = &mut core;
-        let rec = py
-            .detach(|| guarded(|| inner.step_recorded(k, s)))?
-            .map_err(core_err)?;
-        for (i, samples) in rec.iter().enumerate() {
-            for (j, (t, x)) in samples.iter().take(m).enumerate() {
-                times[i * m + j] = *t;
-                states[(i * m + j) * 12..(i * m + j + 1) * 12].copy_from_slice(x);
+        let mut done = 0u64;
+        while done < k {
+            let kp = (k - done).min(piece);
+            let inner: &mut Batch = &mut core;
+            let rec = py
+                .detach(|| guarded(|| inner.step_recorded(kp, s)))?
+                .map_err(core_err)?;
+            // (Both fit in usize: the output arrays of `m` samples exist.)
+            let (first, mp) = (done as usize * s as usize, kp as usize * s as usize);
+            for (i, samples) in rec.iter().enumerate() {
+                for (j, (t, x)) in samples.iter().take(mp).enumerate() {
+                    let at = i * m + first + j;
+                    times[at] = *t;
+                    states[at * 12..(at + 1) * 12].copy_from_slice(x);
+                }
+            }
+            done += kp;
+            if done < k {
+                py.check_signals()?;
             }
         }
         let shape_err = |e: numpy::ndarray::ShapeError| error(Kind::Internal, e.to_string());

@@ -393,7 +393,8 @@ impl PyControllerBank {
 
     /// One update of every controller: measured states (N, 12), commands (N, 4),
     /// times (N,) → inputs (N, 6) [uRW uLW aRW1 aLW1 aRW2 aLW2] (GIL released:
-    /// the prefilters integrate over the time since each controller's last update).
+    /// the prefilters integrate over the time since each controller's last update;
+    /// a long gap stops at Ctrl-C with KeyboardInterrupt, changing no controller).
     fn act<'py>(
         &self,
         py: Python<'py>,
@@ -409,12 +410,17 @@ impl PyControllerBank {
         let bank: &mut ControllerBank = &mut core;
         // A long gap (up to 1e4 s of prefilter steps per controller) can take
         // minutes for a large bank: that work stops at Ctrl-C, changing nothing.
+        // The update is applied only if no signal came (`interruptible` raises
+        // then), however late in the call.
         let out = if bank.gap_steps(&t) > INTERRUPTIBLE_GAP_STEPS {
-            interruptible(py, |cancel| bank.act_with(&x, &c, &t, cancel))?
+            let shared: &ControllerBank = bank;
+            let update = interruptible(py, |cancel| shared.next_update(&x, &c, &t, cancel))?
+                .map_err(core_err)?;
+            bank.apply(update)
         } else {
             py.detach(|| guarded(|| bank.act(&x, &c, &t)))?
-        }
-        .map_err(core_err)?;
+                .map_err(core_err)?
+        };
         Ok(arrays::matrix(out.iter().map(|o| o.inputs)).into_pyarray(py))
     }
 }
