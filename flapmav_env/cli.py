@@ -222,7 +222,8 @@ def _need_training_extra(command: str) -> None:
     missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
     if missing:
         raise InvalidConfigError(
-            f"`flapmav {command}` needs {' and '.join(missing)}: pip install 'flapmav-env[train]'"
+            f"`flapmav {command}` needs {' and '.join(missing)}: "
+            "pip install '.[train]' in the source tree (or make setup)"
         )
 
 
@@ -403,8 +404,9 @@ def build_parser() -> argparse.ArgumentParser:
         "train",
         help="train a residual (or direct) policy with stable-baselines3",
         description="Train a policy with stable-baselines3. Options left out come from --config, "
-        "else from TrainConfig's defaults (residual PPO on the track task, default randomisation, "
-        "64 envs, 2,000,000 steps; docs/envs.md, 'Training').",
+        "else (with --resume) from the run's own config.json, else from TrainConfig's defaults "
+        "(residual PPO on the track task, default randomisation, 64 envs, 2,000,000 steps; "
+        "docs/envs.md, 'Training').",
     )
     tr.add_argument("--out", required=True, help="run directory")
     tr.add_argument(

@@ -649,7 +649,9 @@ def test_cli_finds_shipped_configs_and_names_the_training_extra(
         cli._config_path("/nonexistent/dir/configs_residual_ppo_hover.json")
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda m: None if m == "torch" else real(m))
-    with pytest.raises(InvalidConfigError, match=r"needs torch: pip install 'flapmav-env\[train\]'"):
+    with pytest.raises(
+        InvalidConfigError, match=r"needs torch: pip install '\.\[train\]' in the source tree"
+    ):
         cli._need_training_extra("train")
 
 
