@@ -375,13 +375,13 @@ impl PrefilterState {
     }
 
     /// Integrate the prefilters (Eq. 6.28, 6.41, 6.52, 6.63) over `dt` with the
-    /// command held (RK4, steps ≤ 10 ms; the filter poles are ≤ 5 rad/s, so this
-    /// is exact to ~1e-10).
+    /// command held (RK4, steps ≤ [`PREFILTER_STEP_S`]; the filter poles are
+    /// ≤ 5 rad/s, so this is exact to ~1e-10).
     pub fn advance(&mut self, p: &PrefilterParams, cmd: &Command, dt: f64) {
         if dt <= 0.0 {
             return;
         }
-        let n = (dt / 0.01).ceil().max(1.0);
+        let n = (dt / PREFILTER_STEP_S).ceil().max(1.0);
         let h = dt / n;
         let mut x = self.pack();
         let f = |v: &[f64; 12]| prefilter_rates(p, &Self::unpack(v), cmd).0;
@@ -407,6 +407,9 @@ impl PrefilterState {
         }
     }
 }
+
+/// The longest RK4 step of the prefilters across the gap between updates (s).
+pub const PREFILTER_STEP_S: f64 = 0.01;
 
 /// One vehicle's controller state: prefilters, integrators, last update time.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

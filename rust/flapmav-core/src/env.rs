@@ -12,8 +12,8 @@ use std::borrow::{Borrow, BorrowMut};
 use crate::cancel::Cancel;
 use crate::cdm::TRIM_INPUTS;
 use crate::control::{
-    ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PrefilterState,
-    Timing,
+    ControlOutput, ControllerDesign, ControllerState, ErrorCoords, Measurement, PREFILTER_STEP_S,
+    PrefilterState, Timing,
 };
 use crate::dynamics::State;
 use crate::error::{CoreError, CoreResult, try_vec};
@@ -861,7 +861,7 @@ impl ControllerBank {
         update.outputs
     }
 
-    /// The prefilter steps (≤ 10 ms each) an [`Self::act`] at `times` would
+    /// The prefilter steps ([`PREFILTER_STEP_S`] or shorter) an [`Self::act`] at `times` would
     /// integrate: a measure of its work, for a caller choosing how to run it
     /// (times it would refuse count as no gap).
     pub fn gap_steps(&self, times: &[f64]) -> f64 {
@@ -871,7 +871,7 @@ impl ControllerBank {
             .map(|(st, t)| {
                 let gap = st.last_time_s.map_or(0.0, |t0| t - t0);
                 match (0.0..=MAX_UPDATE_GAP_S).contains(&gap) {
-                    true => (gap / 0.01).ceil(),
+                    true => (gap / PREFILTER_STEP_S).ceil(),
                     false => 0.0,
                 }
             })
