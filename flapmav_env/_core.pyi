@@ -183,7 +183,8 @@ class Batch:
         """:meth:`step`, sampling ``samples_per_beat`` equally spaced right-wing phases per cycle:
         (times (N, M), states (N, M, 12)), M = num_beats·samples_per_beat; NaN where diverged.
         Like :meth:`step`, a long call runs in pieces (the same samples as one call) and
-        stops at Ctrl-C with ``KeyboardInterrupt``."""
+        stops at Ctrl-C with ``KeyboardInterrupt`` between them, leaving each vehicle at the
+        right-wing cycle end of the last finished piece; the samples taken are lost."""
     @property
     def time_s(self) -> _F64: ...
     @property

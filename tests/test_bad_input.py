@@ -296,7 +296,7 @@ def test_a_request_above_the_free_memory_raises_before_anything_is_allocated() -
     avail = int(info["MemAvailable"].split()[0]) * 1024
     if avail < 2**30:
         pytest.skip("the interpreter needs ~1 GiB of address space under the limit")
-    per_beat = 1024 * 4096 * 13 * 8 * 2  # output arrays and the core's buffers
+    per_beat = 1024 * 4096 * 13 * 8  # the output arrays (the core's buffers are per piece)
     beats = -(-4 * avail // per_beat)
     per_flight = int(1e4 * 240.99 * 2 * 1.1) * 432 * 2  # log and its NumPy copy
     flights = -(-4 * avail // per_flight)

@@ -183,17 +183,25 @@ def test_recording_samples_the_cycle() -> None:
 
 
 def test_a_long_recording_in_pieces_is_consecutive_recordings() -> None:
-    """A recording longer than one piece (~1e7 vehicle-steps: 152 beats at 65 536 steps
-    per beat) gives the samples and end states of two recordings of half its length."""
+    """A recording longer than one piece (~1e7 vehicle-steps: 76 beats for 2 vehicles at
+    65 536 steps per beat) gives the samples and end states of two recordings of half its
+    length, also when it starts mid-cycle (its first piece then has fewer samples, and the
+    row's empty slots trail)."""
     p = VehicleParams.nominal()
     a, b = (Batch(p, num_vehicles=2, integrator="rk4", steps_per_beat=65536) for _ in range(2))
     for x in (a, b):
         x.set_inputs(np.array([[0.01, -0.01, 0.52, 0.5, 0.48, 0.5], [0.0, 0.0, 0.5, 0.5, 0.5, 0.5]]))
-    times, states = a.step_recorded(200, 3)  # pieces of 76 beats for 2 vehicles
+        x.advance(0.003)  # 0.72 of a beat
+    times, states = a.step_recorded(200, 3)  # pieces of 76 + 76 + 48 beats
     halves = [b.step_recorded(100, 3) for _ in range(2)]  # 76 + 24 beats each
-    np.testing.assert_array_equal(times, np.concatenate([h[0] for h in halves], axis=1))
-    np.testing.assert_array_equal(states, np.concatenate([h[1] for h in halves], axis=1))
-    assert not np.isnan(times).any() and np.array_equal(a.states, b.states)
+    assert np.array_equal(a.states, b.states)
+    for i in range(2):
+        taken = ~np.isnan(times[i])
+        assert taken.sum() == 600 - 2 and not taken[-2:].any()  # (2 of 3 phases passed)
+        both = [h[0][i] for h in halves], [h[1][i] for h in halves]
+        t_h, x_h = np.concatenate(both[0]), np.concatenate(both[1])
+        np.testing.assert_array_equal(times[i, taken], t_h[~np.isnan(t_h)])
+        np.testing.assert_array_equal(states[i, taken], x_h[~np.isnan(t_h)])
 
 
 def test_gil_is_released_while_stepping() -> None:

@@ -715,20 +715,20 @@ fn recording_in(b: &mut Batch, pieces: &[u64], s: u32) -> Vec<u64> {
     let k: u64 = pieces.iter().sum();
     let m = (k * u64::from(s)) as usize;
     let mut out = vec![f64::NAN.to_bits(); b.len() * m * 13];
-    let mut first = 0;
+    let mut filled = vec![0; b.len()];
     for &kp in pieces {
-        let mp = (kp * u64::from(s)) as usize;
         let rec = b.step_recorded(kp, s).expect("recording");
-        for (i, samples) in rec.iter().enumerate() {
-            for (j, (t, x)) in samples.iter().take(mp).enumerate() {
-                let at = (i * m + first + j) * 13;
+        for ((i, samples), f) in rec.iter().enumerate().zip(&mut filled) {
+            let room = m - *f;
+            for (j, (t, x)) in samples.iter().take(room).enumerate() {
+                let at = (i * m + *f + j) * 13;
                 out[at] = t.to_bits();
                 for (o, v) in out[at + 1..at + 13].iter_mut().zip(x) {
                     *o = v.to_bits();
                 }
             }
+            *f += samples.len().min(room);
         }
-        first += mp;
     }
     out.extend(states_of(b).iter().map(|v| v.to_bits()));
     out
@@ -736,9 +736,9 @@ fn recording_in(b: &mut Batch, pieces: &[u64], s: u32) -> Vec<u64> {
 
 #[test]
 fn recording_in_pieces_is_one_recording() {
-    // Unequal phase rates (the wings' cycles drift apart) and a vehicle that
-    // diverges midway: the pieces' samples, laid end to end, and the end states
-    // are one call's, bit for bit.
+    // Unequal phase rates (the wings' cycles drift apart), a vehicle that
+    // diverges midway, and a start mid-cycle: the pieces' samples, laid end to
+    // end, and the end states are one call's, bit for bit.
     let bad = VehicleParams {
         inertia_yy_kg_m2: 1e-16,
         ..VehicleParams::nominal()
@@ -755,15 +755,19 @@ fn recording_in_pieces_is_one_recording() {
         both.set_inputs(&[TRIM, [0.0, 0.0, 0.9, 0.9, 0.1, 0.1]])
             .expect("inputs");
         b.step(1);
+        // (0.7 of a beat: the first piece starts mid-cycle, so it has fewer samples.)
+        b.advance_time(2.9e-3).expect("advance");
         (b, both)
     };
     for s in [1, 7, 32] {
         let (mut a, mut a2) = batch();
         let (mut p, mut p2) = batch();
-        assert_eq!(
-            recording_in(&mut a, &[30], s),
-            recording_in(&mut p, &[11, 1, 18], s)
-        );
+        let one = recording_in(&mut a, &[30], s);
+        // (Started 0.7 beat into a cycle, vehicle 0 has fewer than 30 · s samples:
+        // its last slot is empty.)
+        let m = 30 * s as usize;
+        assert!(s == 1 || one[(m - 1) * 13] == f64::NAN.to_bits());
+        assert_eq!(one, recording_in(&mut p, &[11, 1, 18], s));
         let whole = recording_in(&mut a2, &[200], s);
         assert!(a2.divergences()[1].is_some() && whole.contains(&f64::NAN.to_bits()));
         assert_eq!(whole, recording_in(&mut p2, &[70, 130], s));

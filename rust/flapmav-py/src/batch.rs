@@ -367,7 +367,9 @@ impl PyBatch {
     /// equally spaced right-wing phases per cycle. Returns (times (N, M),
     /// states (N, M, 12)) with M = num_beats · samples_per_beat; samples a
     /// diverged vehicle did not reach are NaN (see `diverged`). A long call
-    /// checks for Ctrl-C between pieces, as `step`.
+    /// checks for Ctrl-C between pieces, as `step`: KeyboardInterrupt leaves
+    /// each vehicle at the right-wing cycle end of the last finished piece, and
+    /// the samples taken are lost.
     #[pyo3(signature = (num_beats, samples_per_beat=32))]
     fn step_recorded<'py>(
         &self,
@@ -379,6 +381,9 @@ impl PyBatch {
         let (k, s) = (num_beats, samples_per_beat);
         // The output arrays are reserved first (as the core reserves its
         // buffers): too large a recording raises MemoryError before any step.
+        // (A later piece's buffers can still be refused if the free memory
+        // shrinks meanwhile; the vehicles then stand at a cycle end, as after
+        // Ctrl-C.)
         let n = core.len();
         let m = usize::try_from(k).unwrap_or(0) * s as usize;
         let nan_filled = |len: Option<usize>| -> PyResult<Vec<f64>> {
@@ -393,15 +398,21 @@ impl PyBatch {
         // `recording_in_pieces_is_one_recording`).
         let piece = piece_beats(&core, s);
         let per_piece = usize::try_from(piece.min(k)).unwrap_or(usize::MAX) * s as usize;
-        // The output arrays and one piece's core buffers are alive together.
+        // The output arrays and one piece's core buffers are alive together (and
+        // per vehicle a few buffer headers and a fill count).
         let sample_bytes = 13 * std::mem::size_of::<f64>();
         let both = n
             .saturating_mul(m)
             .saturating_add(n.saturating_mul(per_piece.saturating_add(1)))
-            .saturating_mul(sample_bytes);
+            .saturating_mul(sample_bytes)
+            .saturating_add(n.saturating_mul(64));
         ensure_memory(both, "samples").map_err(core_err)?;
         let mut times = nan_filled(n.checked_mul(m))?;
         let mut states = nan_filled(n.checked_mul(m).and_then(|l| l.checked_mul(12)))?;
+        // Each vehicle's samples follow on from its last piece's: a piece ends at
+        // a right-wing cycle end, but a call that starts mid-cycle (after
+        // `advance`) has fewer samples in its first piece.
+        let mut filled = vec![0usize; n];
         let mut done = 0u64;
         while done < k {
             let kp = (k - done).min(piece);
@@ -409,14 +420,14 @@ impl PyBatch {
             let rec = py
                 .detach(|| guarded(|| inner.step_recorded(kp, s)))?
                 .map_err(core_err)?;
-            // (Both fit in usize: the output arrays of `m` samples exist.)
-            let (first, mp) = (done as usize * s as usize, kp as usize * s as usize);
-            for (i, samples) in rec.iter().enumerate() {
-                for (j, (t, x)) in samples.iter().take(mp).enumerate() {
-                    let at = i * m + first + j;
+            for ((i, samples), f) in rec.iter().enumerate().zip(&mut filled) {
+                let room = m - *f;
+                for (j, (t, x)) in samples.iter().take(room).enumerate() {
+                    let at = i * m + *f + j;
                     times[at] = *t;
                     states[at * 12..(at + 1) * 12].copy_from_slice(x);
                 }
+                *f += samples.len().min(room);
             }
             done += kp;
             if done < k {
