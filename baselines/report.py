@@ -32,9 +32,19 @@ from flapmav_env.randomization import PRESETS, Randomization
 from flapmav_env.render import new_figure
 
 HELD_OUT_SEED = 30_000_000
-"""Seed of the held-out draws 30000000.. (training uses 1..65, validation 900000.., the grid
-700000.., the ε sweep 800000..). Until session 2 it was 20261212; those draws were then used
-to compare training configurations, so they are no longer held out."""
+"""Seed of the held-out draws 30000000.. (training draws from seeds seed .. seed + num_envs − 1
+of its config, 10..73 for the shipped run; validation uses 900000.. and 700000.., the grid
+GRID_SEED.., the ε sweep 800000..). Until session 2 it was 20261212; those draws were then used
+to compare training configurations, so they are no longer held out. These have not been used
+to train or to pick checkpoints, but were read for earlier candidate policies (docs/envs.md)."""
+
+GRID_SEED = 40_000_000
+"""Seed of the robustness grid's draws (until session 28 it was 700000, a validation set)."""
+
+PER_WING_LQI = "LQI (per-wing timing)"
+"""The report's name for the LQI with an update at each wing's cycle start (the mission
+runner's default and the stronger baseline; docs/model.md), flown beside the LQI of the
+residual policy's own timing when the two differ."""
 
 
 @dataclass(frozen=True)
@@ -112,8 +122,21 @@ def _paired(learned: EpisodeMetrics, lqi: EpisodeMetrics, seed: int) -> dict[str
         if both.any()
         else float("nan")
     )
+    # The reduction's interval: a paired bootstrap over draws of 1 − mean(learned)/mean(LQI).
+    rng = np.random.default_rng(seed + 1)
+    idx = rng.integers(0, len(d), (2000, len(d)))
+    ratios = 1.0 - learned.rms_position[idx].mean(axis=1) / lqi.rms_position[idx].mean(axis=1)
+    lo, hi = np.quantile(ratios, [0.025, 0.975])
+    phi_l, phi_q = learned.rms_error[both, 3], lqi.rms_error[both, 3]
     return {
         "rms_position_reduction": float(rel),
+        "rms_position_reduction_ci95": (float(lo), float(hi)),
+        "rms_position_reduction_below_30pct_fraction": float((ratios < 0.30).mean()),
+        "lqi_rms_phi_both_survive_rad": float(phi_q.mean()) if both.any() else float("nan"),
+        "learned_rms_phi_both_survive_rad": float(phi_l.mean()) if both.any() else float("nan"),
+        "lqi_median_rms_phi_both_survive_rad": float(np.median(phi_q)) if both.any() else float("nan"),
+        "learned_median_rms_phi_both_survive_rad": float(np.median(phi_l)) if both.any() else float("nan"),
+        "rms_phi_worse_fraction_both_survive": float((phi_l > phi_q).mean()) if both.any() else float("nan"),
         "both_survive": int(both.sum()),
         "rms_position_reduction_both_survive": float(rel_both),
         "lqi_rms_position_both_survive_m": float(lqi.rms_position[both].mean())
@@ -132,7 +155,7 @@ def _paired(learned: EpisodeMetrics, lqi: EpisodeMetrics, seed: int) -> dict[str
 def _history_figure(hists: dict[str, dict[str, np.ndarray]], path: Path, title: str) -> Path:
     fig = new_figure(figsize=(8, 9))
     axes = fig.subplots(4, 1, sharex=True)
-    styles = {"LQI": "-", "LQI + residual": "--", "direct": ":"}
+    styles = {"LQI": "-", "LQI + residual": "--", PER_WING_LQI: "-.", "direct": ":"}
     for name, h in hists.items():
         t, s, r, u = h["time_s"], h["state"], h["reference"], h["inputs"]
         ls = styles.get(name, "-")
@@ -177,14 +200,21 @@ def _grid_figure(grid: dict[str, Any], path: Path) -> Path:
     for j, name in enumerate(names):
         succ = np.array(grid["policies"][name]["success"])
         err = np.array(grid["policies"][name]["rms_position_m"])
-        for i, (data, lab, cmap) in enumerate(
-            [(succ, "success rate", "RdYlGn"), (err, "mean RMS position error (m)", "viridis")]
+        # (Success on a fixed 0-1 scale, so that the panels compare and a policy that
+        # fails everywhere does not get a degenerate colour bar.)
+        for i, (data, lab, cmap, vlim) in enumerate(
+            [
+                (succ, "success rate", "RdYlGn", (0.0, 1.0)),
+                (err, "mean RMS position error (m)", "viridis", None),
+            ]
         ):
             ax = axes[i, j]
             im = ax.imshow(
                 data,
                 origin="lower",
                 cmap=cmap,
+                vmin=None if vlim is None else vlim[0],
+                vmax=None if vlim is None else vlim[1],
                 aspect="auto",
                 extent=[da[0] * 100, da[-1] * 100, dm[0] * 100, dm[-1] * 100],
             )
@@ -281,6 +311,8 @@ def build(
     _check_control(policy_dir, "residual", "--policy")
     learned = load_policy(policy_dir)
     policies: dict[str, Any] = {"LQI": "lqi", "LQI + residual": learned}
+    if learned.timing != "per_wing":
+        policies[PER_WING_LQI] = "lqi_per_wing"
     if direct_policy is not None:
         _check_control(direct_policy, "direct", "--direct-policy")
         policies["direct"] = load_policy(direct_policy)
@@ -291,12 +323,16 @@ def build(
         res["policy_kind"] = _policy_kind(Path(policy_dir))
     train_cfg = json.loads((Path(policy_dir) / "config.json").read_text())
     res["training_config"] = train_cfg
+    if direct_policy is not None and (Path(direct_policy) / "config.json").exists():
+        res["direct_training_config"] = json.loads((Path(direct_policy) / "config.json").read_text())
     task = train_cfg["task"]
     # The LQI flies the residual policy's env timing (the learned policies their own).
     lqi_timing = learned.timing
 
     def fly(pol: Any, *args: Any, **kwargs: Any) -> EpisodeMetrics:
-        if pol == "lqi":
+        if pol == "lqi_per_wing":
+            pol, kwargs["timing"] = "lqi", "per_wing"
+        elif pol == "lqi":
             kwargs.setdefault("timing", lqi_timing)
         return run_scenarios(pol, *args, **kwargs)
 
@@ -318,6 +354,15 @@ def build(
         "randomize": "default",
         "summary": {n: _summary(m, 11) for n, m in held.items()},
         "paired_with_lqi": {n: _paired(m, held["LQI"], 13) for n, m in held.items() if n != "LQI"},
+        **(
+            {
+                "paired_with_per_wing_lqi": {
+                    "LQI + residual": _paired(held["LQI + residual"], held[PER_WING_LQI], 23)
+                }
+            }
+            if PER_WING_LQI in held
+            else {}
+        ),
         "per_draw": {n: m.to_dict() for n, m in held.items()},
     }
     # (b) thesis cases on the mission, and (d) with the thesis prefilters.
@@ -357,7 +402,7 @@ def build(
         for i, m_off in enumerate(dm):
             for j, a_off in enumerate(da):
                 r = replace(base, mass_scale=1.0 + float(m_off), alpha_scale=1.0 + float(a_off))
-                m = fly(pol, task, 700_000, c.grid_draws, r, duration_s=c.grid_duration_s)
+                m = fly(pol, task, GRID_SEED, c.grid_draws, r, duration_s=c.grid_duration_s)
                 succ[i, j] = 1.0 - m.crashed.mean()
                 err[i, j] = m.rms_position.mean()
         grid["policies"][name] = {"success": succ.tolist(), "rms_position_m": err.tolist()}
@@ -380,15 +425,22 @@ def _change(rel: float) -> str:
     return f"{100 * rel:.1f} % lower" if rel >= 0 else f"{-100 * rel:.1f} % higher"
 
 
+def _ci_pct(p: dict[str, Any], key: str) -> str:
+    """' [95 % interval a to b %]' of a relative reduction, if the results have it."""
+    ci = p.get(f"{key}_ci95")
+    return "" if ci is None else f" [95 % paired bootstrap interval {100 * ci[0]:.1f} to {100 * ci[1]:.1f} %]"
+
+
 def _headline(res: dict[str, Any]) -> list[str]:
     s = res["held_out"]["summary"]
     p = res["held_out"]["paired_with_lqi"]["LQI + residual"]
     lqi, lrn = s["LQI"], s["LQI + residual"]
     nom = res["thesis_cases"]["nominal"]
-    return [
+    lines = [
         f"- Held-out draws ({lqi['episodes']}, {res['held_out']['task']} task, default randomisation, seed {res['held_out']['seed']}): "
         f"mean RMS position error LQI {lqi['mean_rms_position_m'] * 1e3:.2f} mm, LQI + residual "
-        f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{_change(p['rms_position_reduction'])}** (goal: ≥ 30 % lower).",
+        f"{lrn['mean_rms_position_m'] * 1e3:.2f} mm: **{_change(p['rms_position_reduction'])}**"
+        f"{_ci_pct(p, 'rms_position_reduction')} (goal: ≥ 30 % lower).",
         (
             f"- On the {p['both_survive']} draws both survive: LQI {p['lqi_rms_position_both_survive_m'] * 1e3:.2f} mm, "
             f"LQI + residual {p['learned_rms_position_both_survive_m'] * 1e3:.2f} mm "
@@ -396,12 +448,42 @@ def _headline(res: dict[str, Any]) -> list[str]:
             if p["both_survive"]
             else "- No draw survives under both policies."
         ),
+    ]
+    if p["both_survive"] and "lqi_rms_phi_both_survive_rad" in p:
+        q_phi, l_phi = p["lqi_rms_phi_both_survive_rad"], p["learned_rms_phi_both_survive_rad"]
+        lines.append(
+            f"- Heading on those draws: RMS φ LQI {q_phi * 1e3:.2f} mrad (median "
+            f"{p['lqi_median_rms_phi_both_survive_rad'] * 1e3:.2f}), LQI + residual {l_phi * 1e3:.2f} mrad (median "
+            f"{p['learned_median_rms_phi_both_survive_rad'] * 1e3:.2f}), {_change(1.0 - l_phi / q_phi)}; the "
+            f"residual's heading is worse on {100 * p['rms_phi_worse_fraction_both_survive']:.0f} % of them."
+        )
+    lines.append(
         f"- Crash rate: LQI {100 * lqi['crash_rate']:.1f} %, LQI + residual {100 * lrn['crash_rate']:.1f} %; the learned "
         f"policy crashes where LQI survives in {p['learned_crashes_where_lqi_survives']} draws, and survives where LQI "
-        f"crashes in {p['lqi_crashes_where_learned_survives']}.",
-        f"- Thesis nominal mission (gentle prefilters): RMS position LQI {_flight(nom['LQI'])}, "
-        f"LQI + residual {_flight(nom['LQI + residual'])}.",
-    ]
+        f"crashes in {p['lqi_crashes_where_learned_survives']}."
+    )
+    pw = res["held_out"].get("paired_with_per_wing_lqi", {}).get("LQI + residual")
+    if pw is not None:
+        w = s[PER_WING_LQI]
+        lines.append(
+            "- Against the LQI with per-wing timing (an update at each wing's cycle start, the stronger LQI "
+            "baseline; the residual's base updates once per right-wing cycle): "
+            f"{w['mean_rms_position_m'] * 1e3:.2f} mm, crash rate {100 * w['crash_rate']:.1f} %; "
+            f"LQI + residual {_change(pw['rms_position_reduction'])}{_ci_pct(pw, 'rms_position_reduction')}, "
+            f"crashes where it survives {pw['learned_crashes_where_lqi_survives']}, survives where it crashes "
+            f"{pw['lqi_crashes_where_learned_survives']}."
+        )
+    heading = (
+        f"; RMS heading LQI {nom['LQI']['mean_rms_phi'] * 1e3:.2f} mrad, LQI + residual "
+        f"{nom['LQI + residual']['mean_rms_phi'] * 1e3:.2f} mrad"
+        if "mean_rms_phi" in nom["LQI"]
+        else ""
+    )
+    lines.append(
+        f"- Thesis nominal mission (gentle prefilters, one flight): RMS position LQI {_flight(nom['LQI'])}, "
+        f"LQI + residual {_flight(nom['LQI + residual'])}{heading}."
+    )
+    return lines
 
 
 def _flight(s: dict[str, Any]) -> str:
@@ -455,8 +537,8 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
         "## (a) Held-out uncertainty draws",
         "",
         f"Task `{res['held_out']['task']}` (the policy's training task), default randomisation (m ± 30 %, α ± 20 %, "
-        "CL/CD ± 10 %, ε ∈ [0.05, 0.15], small initial offsets), seeds never used in training. Means with 95 % "
-        "bootstrap intervals.",
+        "CL/CD ± 10 %, ε ∈ [0.05, 0.15], small initial offsets), seeds never used in training or to pick checkpoints "
+        "(they were read for earlier candidate policies, docs/envs.md). Means with 95 % bootstrap intervals.",
         "",
         "| policy | crash rate (%) | RMS pos (mm) | RMS x (mm) | RMS y (mm) | RMS z (mm) | RMS φ (mrad) | effort | saturated (%) |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -490,6 +572,15 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
             f"({_change(p['rms_position_reduction'])}); crashes where LQI survives: "
             f"{p['learned_crashes_where_lqi_survives']}; survives where LQI crashes: {p['lqi_crashes_where_learned_survives']}."
         )
+    if "direct" in res["held_out"]["summary"]:
+        dc = res.get("direct_training_config", {})
+        steps = f"{dc['total_timesteps']:,} steps" if "total_timesteps" in dc else "its own run"
+        lines += [
+            "",
+            f"`direct` is a reference for the task without the LQI base, not a tuned competitor: PPO on the six "
+            f"inputs directly ({steps}, without the residual's exploration settings and observation mask). It "
+            "crashes in almost every draw, so its RMS figures cover only the flown part of each episode.",
+        ]
     lines += ["", "## (b) Thesis cases (Sec. 7.1-7.2) and (d) the thesis's own prefilters", ""]
     lines += [
         "| case | policy | outcome | RMS pos (mm) | RMS φ (mrad) | effort | saturated (%) |",

@@ -163,11 +163,11 @@ class FlapMAVVecEnv(VecEnv):
         return [self.driver.info(rep, i, i, bool(start[i]), keys) for i in range(self.num_envs)]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """SB3's seeding (env i gets ``seed + i`` at the next reset), with the seed checked."""
-        if seed is not None and (
-            not isinstance(seed, int | np.integer) or isinstance(seed, bool) or not 0 <= seed < 2**32
-        ):
-            raise InvalidConfigError(f"`seed` must be an integer in [0, 2**32 - 1] or None, got {seed!r}")
+        """SB3's seeding (env i gets ``seed + i`` at the next reset), with the seed checked
+        (any non-negative integer: NumPy seeds from all of its bits)."""
+        bad = not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0
+        if seed is not None and bad:
+            raise InvalidConfigError(f"`seed` must be a non-negative integer or None, got {seed!r}")
         return super().seed(None if seed is None else int(seed))
 
     def reset(self) -> np.ndarray:
@@ -346,8 +346,8 @@ class ConcatVecEnv(VecEnv):
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         out: list[int | None] = []
         for k, p in enumerate(self.parts):
-            # (Wrapped into SB3's seed range, as env i's seed + i would be by NumPy.)
-            out += p.seed(None if seed is None else (seed + int(self._bounds[k])) % 2**32)
+            # Env j of the whole gets seed + j, as in one VecEnv (never wrapped).
+            out += p.seed(None if seed is None else int(seed) + int(self._bounds[k]))
         return out
 
     def reset(self) -> VecEnvObs:

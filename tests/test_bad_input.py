@@ -408,8 +408,10 @@ def test_sb3_adapter_validates_like_the_gymnasium_envs() -> None:
     assert v.get_attr("spec") == [None, None]
     assert v.seed(np.int64(5)) == [5, 6]
     v.reset()  # NumPy-integer seeds work (they reached Gymnasium's seeding as np.int64)
+    assert v.seed(2**40) == [2**40, 2**40 + 1]  # any non-negative integer, as NumPy seeds
+    v.reset()
     for bad_seed in ("1", -1, 1.5, True):
-        with pytest.raises(errors.InvalidConfigError, match="`seed` must be an integer"):
+        with pytest.raises(errors.InvalidConfigError, match="`seed` must be a non-negative integer or None"):
             v.seed(bad_seed)  # type: ignore[arg-type]
     assert v.get_attr("np_random", np.int64(1))[0] is v.driver.rngs[1]
 

@@ -51,6 +51,18 @@ def _count(doc: str, what: str, printed: str, value: int) -> None:
     assert got == value, f"{doc}: {what} is printed as {printed}, the shipped report gives {value}"
 
 
+def _interval_and_heading(
+    doc: str, report: dict[str, Any], interval: tuple[str, ...], heading: tuple[str, ...]
+) -> None:
+    """The reduction's printed interval (low, high %) and the survivors' heading (count,
+    residual mrad, LQI mrad) equal the report's."""
+    _printed(doc, "reduction interval low (%)", interval[0], report["change_ci_pct"][0])
+    _printed(doc, "reduction interval high (%)", interval[1], report["change_ci_pct"][1])
+    _count(doc, "draws both fly", heading[0], report["both_fly"])
+    _printed(doc, "residual heading (mrad)", heading[1], report["both_res_phi_mrad"])
+    _printed(doc, "LQI heading (mrad)", heading[2], report["both_lqi_phi_mrad"])
+
+
 @pytest.fixture(scope="module")
 def report() -> dict[str, Any]:
     """The headline values from results.json (mm, %, counts, s)."""
@@ -91,6 +103,13 @@ def report() -> dict[str, Any]:
         "missions_mm": {c: (1e3 * a, 1e3 * b) for c, (a, b) in flights.items()},
         "missions_change_pct": {c: 100 * (b / a - 1) for c, (a, b) in flights.items()},
         "thesis_pf_lost_s": (thesis_pf["LQI"]["lost_at_s"], thesis_pf["LQI + residual"]["lost_at_s"]),
+        "change_ci_pct": [100 * v for v in p["rms_position_reduction_ci95"]],
+        "both_lqi_phi_mrad": 1e3 * p["lqi_rms_phi_both_survive_rad"],
+        "both_res_phi_mrad": 1e3 * p["learned_rms_phi_both_survive_rad"],
+        "per_wing_mm": 1e3 * s["LQI (per-wing timing)"]["mean_rms_position_m"],
+        "per_wing_crash_pct": 100 * s["LQI (per-wing timing)"]["crash_rate"],
+        "per_wing_change_pct": 100
+        * held["paired_with_per_wing_lqi"]["LQI + residual"]["rms_position_reduction"],
     }
 
 
@@ -125,6 +144,19 @@ def test_readme_headline(report: dict[str, Any]) -> None:
     nom_lqi, nom_res = _find(doc, text, rf"on the thesis's nominal mission {NUM} → {NUM} mm")
     _printed(doc, "nominal mission, LQI (mm)", nom_lqi, report["missions_mm"]["nominal"][0])
     _printed(doc, "nominal mission, residual (mm)", nom_res, report["missions_mm"]["nominal"][1])
+    _interval_and_heading(
+        doc,
+        report,
+        _find(doc, text, rf"paired bootstrap interval of the reduction is {NUM} to {NUM} %"),
+        _find(
+            doc,
+            text,
+            rf"on the (\d+) draws both fly, its RMS heading error is {NUM} mrad against the LQI's {NUM}",
+        ),
+    )
+    pw_mm, pw_change = _find(doc, text, rf"per-wing timing \({NUM} mm\) the reduction is {NUM} %")
+    _printed(doc, "per-wing LQI (mm)", pw_mm, report["per_wing_mm"])
+    _printed(doc, "reduction against the per-wing LQI (%)", pw_change, report["per_wing_change_pct"])
 
 
 def test_envs_doc_headline_table(report: dict[str, Any]) -> None:
@@ -215,3 +247,30 @@ def test_envs_doc_goals_and_crash_statements(report: dict[str, Any]) -> None:
     _printed(doc, "randomisation paragraph LQI crash rate (%)", rate, report["lqi_crash_pct"])
     _printed(doc, "first LQI crash (s)", lo, report["crash_window_s"][0])
     _printed(doc, "last LQI crash (s)", hi, report["crash_window_s"][1])
+
+
+def test_envs_doc_what_the_report_now_shows(report: dict[str, Any]) -> None:
+    """docs/envs.md, session 28: the reduction's interval, the survivors' heading and the
+    per-wing LQI, as the shipped report gives them."""
+    doc = "docs/envs.md"
+    text = _text(doc)
+    change, lo, hi = _find(
+        doc, text, rf"A paired bootstrap over the 200 draws gives {NUM} % \[{NUM}, {NUM}\] %"
+    )
+    _printed(doc, "reduction (%)", change, -report["change_pct"])
+    _interval_and_heading(
+        doc,
+        report,
+        (lo, hi),
+        _find(
+            doc,
+            text,
+            rf"On the (\d+) draws both fly the residual's heading is worse: {NUM} against {NUM} mrad RMS",
+        ),
+    )
+    pw_mm, pw_crash, pw_change = _find(
+        doc, text, rf"flies the held-out draws at {NUM} mm with {NUM} % crashes; the residual is {NUM} %"
+    )
+    _printed(doc, "per-wing LQI (mm)", pw_mm, report["per_wing_mm"])
+    _printed(doc, "per-wing LQI crash rate (%)", pw_crash, report["per_wing_crash_pct"])
+    _printed(doc, "reduction against the per-wing LQI (%)", pw_change, report["per_wing_change_pct"])

@@ -125,7 +125,7 @@ def test_seeding_is_reproducible_and_seeds_differ() -> None:
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_vector_env_equals_single_envs(threads: int) -> None:
-    n, steps = 11, 60  # one lockstep group of 8 and 3 envs stepped one by one
+    n, steps = 11, 60  # two parallel tasks of 6 and 5 envs (`task_size`), each a lockstep group
     venv = gym.make_vec(
         "FlapMAV-Hover-v0",
         num_envs=n,
@@ -153,6 +153,65 @@ def test_vector_env_equals_single_envs(threads: int) -> None:
             single.append(o)
         # Up to the end of each env's first episode (the vector env then autoresets).
         assert np.array_equal(np.array(single), np.array(vec)[: ends[i] + 1, i]), f"env {i}"
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"task": "hover", "randomize": "default", "duration_s": 0.03},
+        {
+            "task": "track",
+            "control": "direct",
+            "randomize": "default",
+            "timing": "per_wing",
+            "wingbeats_per_step": 3,
+            "duration_s": 0.06,
+        },
+    ],
+    ids=["hover-residual", "track-direct-per-wing"],
+)
+def test_episodes_after_autoresets_do_not_depend_on_num_envs_or_threads(kwargs: dict) -> None:
+    """Many short episodes: envs 0-3 of 4 envs on one thread and of 17 envs on two threads
+    (tasks of 8, 8 and 1: full lockstep groups) give the same bits in every episode after
+    the first, and env 0 equals a single env that continues its own stream after each end.
+    Actions depend on (env, step) only."""
+    steps, keep = 40, 4
+
+    def action(i: int, t: int) -> np.ndarray:
+        return np.random.default_rng([i, t]).uniform(-1, 1, 6).astype(np.float32)
+
+    def rows(n: int, threads: int) -> tuple[list[list[tuple]], int]:
+        venv = FlapMAVVectorEnv(n, num_threads=threads, **kwargs)
+        obs, info = venv.reset(seed=123)
+        out = [[(obs[i].tobytes(), info["state"][i].tobytes())] for i in range(keep)]
+        ends = 0
+        for t in range(steps):
+            obs, r, term, trunc, info = venv.step(np.stack([action(i, t) for i in range(n)]))
+            ends += int((term | trunc)[:keep].sum())
+            for i in range(keep):
+                out[i].append(
+                    (obs[i].tobytes(), float(r[i]), bool(term[i]), bool(trunc[i]), info["state"][i].tobytes())
+                )
+        return out, ends
+
+    small, ends = rows(4, 1)
+    assert ends >= 3 * keep  # at least three autoresets per env on average
+    large, _ = rows(17, 2)
+    for i in range(keep):
+        assert large[i] == small[i], f"env {i}"
+    env = FlapMAVEnv(**kwargs)
+    obs, info = env.reset(seed=123)
+    single, done = [(obs.tobytes(), info["state"].tobytes())], False
+    for t in range(steps):
+        if done:  # the vector env's NEXT_STEP autoreset: this step only resets
+            obs, info = env.reset()
+            single.append((obs.tobytes(), 0.0, False, False, info["state"].tobytes()))
+            done = False
+            continue
+        obs, r, term, trunc, info = env.step(action(0, t))
+        single.append((obs.tobytes(), float(r), bool(term), bool(trunc), info["state"].tobytes()))
+        done = term or trunc
+    assert single == small[0]
 
 
 def test_autoreset_next_step_and_isolation() -> None:

@@ -237,7 +237,7 @@ def test_per_wing_inputs_report_what_each_wing_flew() -> None:
 
 
 def test_per_wing_vector_env_equals_single_envs_in_lockstep_groups() -> None:
-    """9 envs (a lockstep group of 8 and a single vehicle) with per-wing timing and random
+    """9 envs (two parallel tasks of 5 and 4 envs, each a lockstep group) with per-wing timing and random
     actions: each row equals a single env seeded s + i, bit for bit."""
     n, steps = 9, 40
     rng = np.random.default_rng(1)

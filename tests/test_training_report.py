@@ -7,6 +7,7 @@ import json
 import types
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,7 +20,15 @@ from baselines.evaluate import (
     load_policy,
     run_scenarios,
 )
-from baselines.report import HELD_OUT_SEED, ReportConfig, _flight, _headline, _markdown, write_report
+from baselines.report import (
+    HELD_OUT_SEED,
+    PER_WING_LQI,
+    ReportConfig,
+    _flight,
+    _headline,
+    _markdown,
+    write_report,
+)
 from flapmav_env.errors import InvalidConfigError
 from flapmav_env.randomization import Randomization
 from train.run import (
@@ -27,6 +36,7 @@ from train.run import (
     ensemble_members,
     eval_columns,
     new_crashes,
+    resume_seed,
     run_config_path,
     selection_score,
     train,
@@ -140,7 +150,8 @@ def test_resume_continues_from_a_checkpoint(
 ) -> None:
     """A resume trains on to the run's configured total (or `add_timesteps` more) and
     records the new total; what it refuses leaves no run behind. Its envs are seeded
-    with seed + the checkpoint's steps, so it does not replay the first run's episodes."""
+    from (seed, the checkpoint's steps) above every evaluated seed range, so it replays
+    neither the first run's episodes nor validation or report draws."""
     from flapmav_env import sb3
 
     seeds: list[int | None] = []
@@ -165,7 +176,8 @@ def test_resume_continues_from_a_checkpoint(
     out = train(cfg, tmp_path / "resumed2", resume=ckpt, progress=False)
     # The envs' construction, SB3's load (it seeds the env with the model's seed), then
     # last the resume's own, which the first reset of the training uses.
-    assert seeds[0] == cfg.seed and seeds[-1] == cfg.seed + 1024, seeds
+    assert seeds[0] == cfg.seed and seeds[-1] == resume_seed(cfg.seed, 1024), seeds
+    assert 2**31 <= seeds[-1] < 2**31 + 2**30 and resume_seed(cfg.seed, 2048) != seeds[-1]
     assert (out / "model.zip").exists()
     rows = (out / "eval.csv").read_text().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in (rows[0], rows[-1])] == [1024, 2048]
@@ -372,6 +384,10 @@ def test_concat_vec_env_equals_its_parts() -> None:
 
     both = ConcatVecEnv([FlapMAVVecEnv(3, task="hover"), FlapMAVVecEnv(2, task="mission")])
     assert list(both.seed(5)) == [5, 6, 7, 8, 9]
+    # Env j of the whole gets seed + j across 2**32 too, as in one VecEnv (a review found the
+    # second part's base wrapped while the first part's envs did not).
+    assert list(both.seed(2**32 - 2)) == [2**32 - 2 + j for j in range(5)]
+    both.seed(5)
     parts = [FlapMAVVecEnv(3, task="hover", seed=5), FlapMAVVecEnv(2, task="mission", seed=8)]
     assert both.num_envs == 5
     np.testing.assert_array_equal(both.reset(), np.concatenate([p.reset() for p in parts]))
@@ -633,6 +649,21 @@ def test_gsde_and_observation_mask(tmp_path: Path) -> None:
     assert first[2:] == last[2:]  # (all but the wall time)
 
 
+def test_heading_config_is_the_shipped_one_with_a_heavier_heading_reward() -> None:
+    """docs/envs.md (session 28) compares the shipped run with this config's: they differ in
+    the reward's heading term only."""
+    shipped = json.loads((ROOT / "train" / "configs_residual_ppo_hover.json").read_text())
+    heading = json.loads((ROOT / "train" / "configs_residual_ppo_hover_heading.json").read_text())
+    assert heading.pop("reward") == {
+        "position_scale_m": 0.005,
+        "heading_weight": 0.5,
+        "heading_scale_rad": 0.02,
+    }
+    assert shipped.pop("reward") == {"position_scale_m": 0.005}
+    assert heading == shipped
+    TrainConfig.from_dict({**heading, "reward": {"heading_weight": 0.5, "heading_scale_rad": 0.02}})
+
+
 def test_cli_finds_shipped_configs_and_names_the_training_extra(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -862,7 +893,7 @@ def test_robustness_grid_success_is_one_minus_crash_rate(
     ) -> EpisodeMetrics:
         # The LQI flies the learned policy's env timing (the learned policy its own).
         assert kw.get("timing") == ("per_wing" if pol == "lqi" else None), (pol, kw)
-        if seed != 700_000:  # not the grid
+        if seed != rp.GRID_SEED:  # not the grid
             return _episodes([False] * n, 1e-3)
         i, j = int(randomize.mass_scale > 1), int(randomize.alpha_scale > 1)
         crashes = 2 * i + j if pol == "lqi" else 3 - (2 * i + j)
@@ -895,7 +926,7 @@ def test_headline_states_rates_in_percent_and_errors_in_mm() -> None:
         "learned_crashes_where_lqi_survives": 3,
         "lqi_crashes_where_learned_survives": 21,
     }
-    res = {
+    res: dict[str, Any] = {
         "held_out": {
             "summary": {"LQI": lqi, "LQI + residual": lrn},
             "paired_with_lqi": {"LQI + residual": p},
@@ -909,13 +940,46 @@ def test_headline_states_rates_in_percent_and_errors_in_mm() -> None:
             }
         },
     }
-    assert _headline(res) == [
+    first = (
         "- Held-out draws (200, track task, default randomisation, seed 30000000): mean RMS position error "
-        "LQI 12.35 mm, LQI + residual 7.65 mm: **38.0 % lower** (goal: ≥ 30 % lower).",
-        "- On the 160 draws both survive: LQI 10.10 mm, LQI + residual 7.10 mm (29.7 % lower).",
+        "LQI 12.35 mm, LQI + residual 7.65 mm: **38.0 % lower**"
+    )
+    both = "- On the 160 draws both survive: LQI 10.10 mm, LQI + residual 7.10 mm (29.7 % lower)."
+    crashes = (
         "- Crash rate: LQI 15.5 %, LQI + residual 6.5 %; the learned policy crashes where LQI survives "
-        "in 3 draws, and survives where LQI crashes in 21.",
-        "- Thesis nominal mission (gentle prefilters): RMS position LQI 11.34 mm, LQI + residual 4.56 mm.",
+        "in 3 draws, and survives where LQI crashes in 21."
+    )
+    mission = (
+        "- Thesis nominal mission (gentle prefilters, one flight): RMS position LQI 11.34 mm, "
+        "LQI + residual 4.56 mm"
+    )
+    # Results without the session-28 keys: no interval, heading or per-wing lines.
+    assert _headline(res) == [first + " (goal: ≥ 30 % lower).", both, crashes, mission + "."]
+    # With them: the reduction's interval, the survivors' heading, the per-wing LQI, the mission's heading.
+    p |= {
+        "rms_position_reduction_ci95": (0.351, 0.412),
+        "lqi_rms_phi_both_survive_rad": 0.00875,
+        "learned_rms_phi_both_survive_rad": 0.01952,
+        "lqi_median_rms_phi_both_survive_rad": 0.00119,
+        "learned_median_rms_phi_both_survive_rad": 0.0173,
+        "rms_phi_worse_fraction_both_survive": 0.834,
+    }
+    pw = dict(p, rms_position_reduction=0.256, rms_position_reduction_ci95=(0.22, 0.29))
+    res["held_out"]["paired_with_per_wing_lqi"] = {"LQI + residual": pw}
+    res["held_out"]["summary"][PER_WING_LQI] = {"mean_rms_position_m": 0.00563, "crash_rate": 0.14}
+    res["thesis_cases"]["nominal"]["LQI"]["mean_rms_phi"] = 0.00346
+    res["thesis_cases"]["nominal"]["LQI + residual"]["mean_rms_phi"] = 0.01688
+    assert _headline(res) == [
+        first + " [95 % paired bootstrap interval 35.1 to 41.2 %] (goal: ≥ 30 % lower).",
+        both,
+        "- Heading on those draws: RMS φ LQI 8.75 mrad (median 1.19), LQI + residual 19.52 mrad "
+        "(median 17.30), 123.1 % higher; the residual's heading is worse on 83 % of them.",
+        crashes,
+        "- Against the LQI with per-wing timing (an update at each wing's cycle start, the stronger LQI "
+        "baseline; the residual's base updates once per right-wing cycle): 5.63 mm, crash rate 14.0 %; "
+        "LQI + residual 25.6 % lower [95 % paired bootstrap interval 22.0 to 29.0 %], crashes where it "
+        "survives 3, survives where it crashes 21.",
+        mission + "; RMS heading LQI 3.46 mrad, LQI + residual 16.88 mrad.",
     ]
 
 

@@ -119,6 +119,32 @@ def test_hover_trim_balances_weight() -> None:
     assert abs(r[5] + left[5]) < 1e-12 * abs(r[5])
 
 
+def test_open_loop_hover_from_rest_drifts_but_does_not_tumble() -> None:
+    """model-notes says open-loop hover from rest "tumbles within ~1 s (q builds a mean of
+    ~1 rad/s)". Measured: the start at rest lacks the limit cycle's q(0) = -0.2316 rad/s,
+    and that missing offset becomes a mean pitch rate of +0.2316 rad/s (ε = 0, exactly
+    -q_lc(0) to 1e-6; 0.26 rad/s at ε = 0.1, whose patches add a small mean pitching
+    moment). So θ grows by ~0.23 rad/s and the tilted lift pushes the vehicle sideways
+    (z = -0.38 m after 1 s): a drift, not a tumble; the pitch reaches 0.69 / 0.84 rad
+    only after 3 s (docs/model.md, "Hover limit cycle")."""
+    for eps, mean_q, theta_3s in [(0.0, 0.2316, 0.695), (0.1, 0.2647, 0.845)]:
+        p = VehicleParams(patch_width_rad=eps)
+        q_lc0 = hover_limit_cycle(p)[10]
+        assert q_lc0 == pytest.approx(-0.2316, abs=1e-4)
+        b = Batch(p, initial_state=np.zeros(12))
+        b.set_inputs(np.array([[0.0, 0.0, 0.5, 0.5, 0.5, 0.5]]))
+        b.advance(1.0)
+        q_mean = b.last_beat_mean[0, 10]
+        assert q_mean == pytest.approx(mean_q, abs=5e-4), eps
+        if eps == 0.0:
+            assert q_mean == pytest.approx(-q_lc0, rel=1e-6)
+        x = b.states[0]
+        assert x[4] == pytest.approx(q_mean, rel=0.1)  # θ(1 s) ≈ the mean rate × 1 s
+        assert -0.40 < x[2] < -0.36 and np.abs(x[9:]).max() < 0.1
+        b.advance(2.0)
+        assert b.states[0, 4] == pytest.approx(theta_3s, abs=0.01)  # < 1 rad after 3 s
+
+
 def _mixed_draws(n: int) -> tuple[list[VehicleParams], np.ndarray]:
     """Parameters and inputs of `_mixed`'s vehicles (the same draws, independently)."""
     rng = np.random.default_rng(3)

@@ -528,6 +528,15 @@ def make_run_dir(out: Path) -> None:
     writable_dir(out)
 
 
+def resume_seed(seed: int, step: int) -> int:
+    """The envs' seed of a run resumed at `step`: drawn from (seed, step) into
+    [2³¹, 2³¹ + 2³⁰), above every fixed seed range the project evaluates on (validation
+    700000.. and 900000.., the report's 30000000.. and 40000000.., confirmation sets
+    7000000.. and 8000000..). Until session 28 it was seed + step, which for resumes at
+    5M-8M steps landed on those sets."""
+    return 2**31 + int(np.random.SeedSequence([seed, step]).generate_state(1)[0]) % 2**30
+
+
 def train(
     cfg: TrainConfig,
     out_dir: str | Path,
@@ -647,9 +656,9 @@ def train(
         torch.nn.init.zeros_(linears[-1].bias)
     start = model.num_timesteps
     if resume is not None:
-        # New episodes, not a replay of the first run's: the envs' seed moves on with
-        # the checkpoint's step count (still deterministic for a given checkpoint).
-        env.seed((cfg.seed + start) % 2**32)
+        # New episodes, not a replay of the first run's (still deterministic for a given
+        # checkpoint), and none of the validation or report draws.
+        env.seed(resume_seed(cfg.seed, start))
     steps = cfg.total_timesteps - start if add_timesteps is None else add_timesteps
     if steps <= 0:
         raise InvalidConfigError(

@@ -294,10 +294,23 @@ impl Vehicle {
         }
     }
 
-    /// Refresh the wings' cached phase rates from the carrier and active inputs.
+    /// Refresh the wings' cached phase rates from the carrier and active inputs,
+    /// and the closed-form averages of a cycle under way (Eq. 3.24–3.47), so that
+    /// the averaged fidelity, like the blade-element loads, flies the new carrier
+    /// or coefficients from the change on. (A wing at λ = 0 re-latches anyway;
+    /// the averages are read only at averaged fidelity, so blade-element flights
+    /// only pay this off the hot path.)
     fn refresh_rates(&mut self) {
-        for ws in &mut self.wings {
+        for (w, ws) in self.wings.iter_mut().enumerate() {
             ws.set_rate(self.carrier_rad_s);
+            if ws.phase_rad != 0.0 {
+                ws.averaged = cycle_average_closed_form(
+                    &self.coeffs,
+                    Wing::BOTH[w],
+                    ws.active,
+                    self.carrier_rad_s,
+                );
+            }
         }
     }
 
@@ -333,6 +346,7 @@ impl Vehicle {
             w.shape = CycleShape::with_trig(w.active.a1, w.active.a2, &self.patch);
             w.carried = None; // (its shift belonged to the old shape)
         }
+        self.refresh_rates(); // (the averages of a cycle under way use the new coefficients)
         Ok(())
     }
 
@@ -1567,6 +1581,61 @@ mod tests {
         }
         for x in xs {
             assert_eq!(ceil_at_least_one(x), library(x), "x = {x:e}");
+        }
+    }
+    /// At averaged fidelity a carrier or coefficient change in the middle of a
+    /// cycle acts at once, as it does on the blade-element loads: the rest of
+    /// the cycle flies the new closed-form averages (before, it kept the
+    /// averages latched at the cycle start until the next one). From rest at
+    /// trim, half a beat, then 1.2 ω* or 1.1 × C_L: the body's vertical
+    /// velocity grows at (ΣF̄x/m − g) of the new averages (to 1e-6, the
+    /// attitude having moved by < 1e-6 rad).
+    #[test]
+    fn averaged_fidelity_takes_a_mid_cycle_carrier_or_params_change_at_once() {
+        let p = VehicleParams::nominal();
+        let cfg = SimConfig {
+            fidelity: Fidelity::Averaged,
+            ..SimConfig::default()
+        };
+        let trim = [0.0, 0.0, 0.5, 0.5, 0.5, 0.5];
+        let period_s = TAU / p.omega_star_rad_s();
+        for change in ["carrier", "params"] {
+            let mut v = Vehicle::new(p, [0.0; 12]).expect("vehicle");
+            v.set_inputs(&trim).expect("inputs");
+            v.advance(&cfg, Until::Time(0.5 * period_s), None);
+            let (t0, u0) = (v.time_s(), v.state()[6]);
+            assert!(u0.abs() < 1e-8, "at trim: u = {u0:e}");
+            let mut q = p;
+            let mut carrier = p.omega_star_rad_s();
+            match change {
+                "carrier" => {
+                    carrier *= 1.2;
+                    v.set_carrier(carrier).expect("carrier");
+                }
+                _ => {
+                    q.cl_scale = 1.1;
+                    v.set_params(q).expect("params");
+                }
+            }
+            v.advance(&cfg, Until::RightCycles(1), None);
+            let dt = v.time_s() - t0;
+            let c = AeroCoeffs::new(&q);
+            let w = wing_inputs(&trim);
+            let fx: f64 = Wing::BOTH
+                .iter()
+                .zip(w)
+                .map(|(&wing, wi)| cycle_average_closed_form(&c, wing, wi, carrier)[0])
+                .sum();
+            let expected = (fx / q.mass_kg - q.gravity_m_s2) * dt;
+            let du = v.state()[6] - u0;
+            assert!(
+                expected > 1e-4,
+                "{change}: the change must lift ({expected:e})"
+            );
+            assert!(
+                (du - expected).abs() <= 1e-6 * expected,
+                "{change}: du = {du:e} m/s, expected {expected:e}"
+            );
         }
     }
 }
