@@ -123,7 +123,7 @@ def _paired(learned: EpisodeMetrics, lqi: EpisodeMetrics, seed: int) -> dict[str
         else float("nan")
     )
     # The reduction's interval: a paired bootstrap over draws of 1 − mean(learned)/mean(LQI).
-    rng = np.random.default_rng(seed + 1)
+    rng = np.random.default_rng(seed + 1000)  # (apart from every other interval's seed)
     idx = rng.integers(0, len(d), (2000, len(d)))
     ratios = 1.0 - learned.rms_position[idx].mean(axis=1) / lqi.rms_position[idx].mean(axis=1)
     lo, hi = np.quantile(ratios, [0.025, 0.975])
@@ -431,6 +431,11 @@ def _ci_pct(p: dict[str, Any], key: str) -> str:
     return "" if ci is None else f" [95 % paired bootstrap interval {100 * ci[0]:.1f} to {100 * ci[1]:.1f} %]"
 
 
+def _heading_change(learned: float, lqi: float) -> str:
+    """', 123.1 % higher' for the residual's heading against the LQI's ('' if the LQI's is 0)."""
+    return f", {_change(1.0 - learned / lqi)}" if lqi > 0 else ""
+
+
 def _headline(res: dict[str, Any]) -> list[str]:
     s = res["held_out"]["summary"]
     p = res["held_out"]["paired_with_lqi"]["LQI + residual"]
@@ -454,7 +459,7 @@ def _headline(res: dict[str, Any]) -> list[str]:
         lines.append(
             f"- Heading on those draws: RMS φ LQI {q_phi * 1e3:.2f} mrad (median "
             f"{p['lqi_median_rms_phi_both_survive_rad'] * 1e3:.2f}), LQI + residual {l_phi * 1e3:.2f} mrad (median "
-            f"{p['learned_median_rms_phi_both_survive_rad'] * 1e3:.2f}), {_change(1.0 - l_phi / q_phi)}; the "
+            f"{p['learned_median_rms_phi_both_survive_rad'] * 1e3:.2f}){_heading_change(l_phi, q_phi)}; the "
             f"residual's heading is worse on {100 * p['rms_phi_worse_fraction_both_survive']:.0f} % of them."
         )
     lines.append(
@@ -471,7 +476,14 @@ def _headline(res: dict[str, Any]) -> list[str]:
             f"{w['mean_rms_position_m'] * 1e3:.2f} mm, crash rate {100 * w['crash_rate']:.1f} %; "
             f"LQI + residual {_change(pw['rms_position_reduction'])}{_ci_pct(pw, 'rms_position_reduction')}, "
             f"crashes where it survives {pw['learned_crashes_where_lqi_survives']}, survives where it crashes "
-            f"{pw['lqi_crashes_where_learned_survives']}."
+            f"{pw['lqi_crashes_where_learned_survives']}"
+            + (
+                f"; heading on the {pw['both_survive']} draws both fly: RMS φ "
+                f"{pw['lqi_rms_phi_both_survive_rad'] * 1e3:.2f} mrad against the residual's "
+                f"{pw['learned_rms_phi_both_survive_rad'] * 1e3:.2f}."
+                if pw["both_survive"] and "lqi_rms_phi_both_survive_rad" in pw
+                else "."
+            )
         )
     heading = (
         f"; RMS heading LQI {nom['LQI']['mean_rms_phi'] * 1e3:.2f} mrad, LQI + residual "
@@ -575,11 +587,13 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     if "direct" in res["held_out"]["summary"]:
         dc = res.get("direct_training_config", {})
         steps = f"{dc['total_timesteps']:,} steps" if "total_timesteps" in dc else "its own run"
+        crash = 100 * res["held_out"]["summary"]["direct"]["crash_rate"]
         lines += [
             "",
-            f"`direct` is a reference for the task without the LQI base, not a tuned competitor: PPO on the six "
-            f"inputs directly ({steps}, without the residual's exploration settings and observation mask). It "
-            "crashes in almost every draw, so its RMS figures cover only the flown part of each episode.",
+            f"`direct` is a reference for the task without the LQI base, not a tuned competitor: "
+            f"{dc.get('algo', 'the algorithm').upper()} on the six inputs directly ({steps}, with its own "
+            f"reward and training settings; `direct_training_config` in results.json). It crashes in "
+            f"{crash:.1f} % of the draws, so its RMS figures cover only the flown part of those episodes.",
         ]
     lines += ["", "## (b) Thesis cases (Sec. 7.1-7.2) and (d) the thesis's own prefilters", ""]
     lines += [

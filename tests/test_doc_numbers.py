@@ -80,6 +80,7 @@ def report() -> dict[str, Any]:
     for case in ("nominal", "perturbed"):  # the docs print these as completed flights
         assert tc[case]["LQI"]["lost_at_s"] is None and tc[case]["LQI + residual"]["lost_at_s"] is None
     thesis_pf = tc["nominal, thesis prefilters"]
+    pw = held["paired_with_per_wing_lqi"]["LQI + residual"]
     return {
         "episodes": lqi["episodes"],
         "seed": held["seed"],
@@ -108,8 +109,10 @@ def report() -> dict[str, Any]:
         "both_res_phi_mrad": 1e3 * p["learned_rms_phi_both_survive_rad"],
         "per_wing_mm": 1e3 * s["LQI (per-wing timing)"]["mean_rms_position_m"],
         "per_wing_crash_pct": 100 * s["LQI (per-wing timing)"]["crash_rate"],
-        "per_wing_change_pct": 100
-        * held["paired_with_per_wing_lqi"]["LQI + residual"]["rms_position_reduction"],
+        "per_wing_change_pct": 100 * pw["rms_position_reduction"],
+        "per_wing_both_fly": pw["both_survive"],
+        "per_wing_lqi_phi_mrad": 1e3 * pw["lqi_rms_phi_both_survive_rad"],
+        "per_wing_res_phi_mrad": 1e3 * pw["learned_rms_phi_both_survive_rad"],
     }
 
 
@@ -157,6 +160,11 @@ def test_readme_headline(report: dict[str, Any]) -> None:
     pw_mm, pw_change = _find(doc, text, rf"per-wing timing \({NUM} mm\) the reduction is {NUM} %")
     _printed(doc, "per-wing LQI (mm)", pw_mm, report["per_wing_mm"])
     _printed(doc, "reduction against the per-wing LQI (%)", pw_change, report["per_wing_change_pct"])
+    res_phi, lqi_phi = _find(doc, text, rf"with a heading error of {NUM} against {NUM} mrad")
+    _printed(
+        doc, "residual heading against the per-wing LQI (mrad)", res_phi, report["per_wing_res_phi_mrad"]
+    )
+    _printed(doc, "per-wing LQI heading (mrad)", lqi_phi, report["per_wing_lqi_phi_mrad"])
 
 
 def test_envs_doc_headline_table(report: dict[str, Any]) -> None:
@@ -274,3 +282,11 @@ def test_envs_doc_what_the_report_now_shows(report: dict[str, Any]) -> None:
     _printed(doc, "per-wing LQI (mm)", pw_mm, report["per_wing_mm"])
     _printed(doc, "per-wing LQI crash rate (%)", pw_crash, report["per_wing_crash_pct"])
     _printed(doc, "reduction against the per-wing LQI (%)", pw_change, report["per_wing_change_pct"])
+    both, res_phi, lqi_phi = _find(
+        doc, text, rf"heading on the (\d+) draws both fly is {NUM} mrad RMS against the per-wing LQI's {NUM}"
+    )
+    _count(doc, "draws both fly (per-wing LQI)", both, report["per_wing_both_fly"])
+    _printed(
+        doc, "residual heading against the per-wing LQI (mrad)", res_phi, report["per_wing_res_phi_mrad"]
+    )
+    _printed(doc, "per-wing LQI heading (mrad)", lqi_phi, report["per_wing_lqi_phi_mrad"])

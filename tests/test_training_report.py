@@ -881,6 +881,18 @@ def _episodes(crashed: list[bool], rms_m: float) -> EpisodeMetrics:
     )
 
 
+def _fake_policy_and_flights(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, learned: object, fake_run: object
+) -> None:
+    """Point the report at a stand-in policy in `tmp_path` whose flights `fake_run` makes."""
+    import baselines.report as rp
+
+    monkeypatch.setattr(rp, "_check_control", lambda *a: None)
+    monkeypatch.setattr(rp, "load_policy", lambda p: learned)
+    monkeypatch.setattr(rp, "run_scenarios", fake_run)
+    (tmp_path / "config.json").write_text(json.dumps({"task": "hover"}))
+
+
 def test_robustness_grid_success_is_one_minus_crash_rate(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
@@ -899,17 +911,42 @@ def test_robustness_grid_success_is_one_minus_crash_rate(
         crashes = 2 * i + j if pol == "lqi" else 3 - (2 * i + j)
         return _episodes([k < crashes for k in range(n)], 1e-3 * (1 + 2 * i + j))
 
-    monkeypatch.setattr(rp, "_check_control", lambda *a: None)
     learned = types.SimpleNamespace(timing="per_wing")
-    monkeypatch.setattr(rp, "load_policy", lambda p: learned)
-    monkeypatch.setattr(rp, "run_scenarios", fake_run)
-    (tmp_path / "config.json").write_text(json.dumps({"task": "hover"}))
+    _fake_policy_and_flights(monkeypatch, tmp_path, learned, fake_run)
     cfg = ReportConfig(grid_points=2, grid_draws=4, held_out_draws=2, mission_draws=1, eps_values=(0.1,))
     grid = rp.build(tmp_path, cfg, progress=False)["robustness_grid"]
     assert grid["mass_offsets"] == [-0.45, 0.45] and grid["alpha_offsets"] == [-0.3, 0.3]
     assert grid["policies"]["LQI"]["success"] == [[1.0, 0.75], [0.5, 0.25]]
     assert grid["policies"]["LQI + residual"]["success"] == [[0.25, 0.5], [0.75, 1.0]]
     np.testing.assert_allclose(grid["policies"]["LQI"]["rms_position_m"], [[1e-3, 2e-3], [3e-3, 4e-3]])
+
+
+def test_a_right_wing_policy_is_reported_against_both_lqi_timings(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A residual trained on the right-wing base gets a third row, the LQI with per-wing
+    timing, flown with that timing in every section and paired with the residual."""
+    import baselines.report as rp
+
+    flown: list[tuple[str, object]] = []
+
+    def fake_run(
+        pol: object, task: str, seed: int, n: int, randomize: object, **kw: object
+    ) -> EpisodeMetrics:
+        flown.append(("learned" if pol is learned else str(pol), kw.get("timing")))
+        rms = {("lqi", "right_wing"): 2e-3, ("lqi", "per_wing"): 3e-3, ("learned", None): 1e-3}[flown[-1]]
+        return _episodes([False] * n, rms)
+
+    learned = types.SimpleNamespace(timing="right_wing")
+    _fake_policy_and_flights(monkeypatch, tmp_path, learned, fake_run)
+    cfg = ReportConfig(grid_points=2, grid_draws=1, held_out_draws=3, mission_draws=1, eps_values=(0.1,))
+    res = rp.build(tmp_path, cfg, progress=False)
+    assert list(res["held_out"]["summary"]) == ["LQI", "LQI + residual", PER_WING_LQI]
+    # Held-out, three missions, a 2 x 2 grid and one ε: 1 + 3 + 4 + 1 flights per policy.
+    assert flown.count(("lqi", "right_wing")) == 9 and flown.count(("lqi", "per_wing")) == 9
+    assert flown.count(("learned", None)) == 9 and len(flown) == 27
+    pw = res["held_out"]["paired_with_per_wing_lqi"]["LQI + residual"]
+    assert pw["rms_position_reduction"] == pytest.approx(1 - 1e-3 / 3e-3)
 
 
 def test_headline_states_rates_in_percent_and_errors_in_mm() -> None:
@@ -978,7 +1015,8 @@ def test_headline_states_rates_in_percent_and_errors_in_mm() -> None:
         "- Against the LQI with per-wing timing (an update at each wing's cycle start, the stronger LQI "
         "baseline; the residual's base updates once per right-wing cycle): 5.63 mm, crash rate 14.0 %; "
         "LQI + residual 25.6 % lower [95 % paired bootstrap interval 22.0 to 29.0 %], crashes where it "
-        "survives 3, survives where it crashes 21.",
+        "survives 3, survives where it crashes 21; heading on the 160 draws both fly: RMS φ 8.75 mrad "
+        "against the residual's 19.52.",
         mission + "; RMS heading LQI 3.46 mrad, LQI + residual 16.88 mrad.",
     ]
 

@@ -531,9 +531,9 @@ def make_run_dir(out: Path) -> None:
 def resume_seed(seed: int, step: int) -> int:
     """The envs' seed of a run resumed at `step`: drawn from (seed, step) into
     [2³¹, 2³¹ + 2³⁰), above every fixed seed range the project evaluates on (validation
-    700000.. and 900000.., the report's 30000000.. and 40000000.., confirmation sets
-    7000000.. and 8000000..). Until session 28 it was seed + step, which for resumes at
-    5M-8M steps landed on those sets."""
+    700000.. and 900000.., the report's 30000000.. and 40000000.., the documented
+    experiments' 5000000.. to 8000000..). Until session 28 it was seed + step, which for
+    resumes at 5M-8M steps landed on those sets."""
     return 2**31 + int(np.random.SeedSequence([seed, step]).generate_state(1)[0]) % 2**30
 
 
