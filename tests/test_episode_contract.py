@@ -236,6 +236,50 @@ def test_per_wing_inputs_report_what_each_wing_flew() -> None:
     assert not terminated and left_moved > 500  # the wings' cycles drift apart after the turn
 
 
+def _heading_under_null_input(
+    timing: str, measurement: str, null_input: float, fidelity: str = "blade_element"
+) -> tuple[float, float, float]:
+    """2 s of nominal hover with the constant residual a = [0, 0, 0, 0, null_input, 0]
+    (G2's first column: the right wing's phase rate up, its amplitudes down, no change of
+    the cycle-averaged loads): (min φ, max φ) in rad and the mean sampled p over the
+    second second (rad/s)."""
+    env = FlapMAVVectorEnv(
+        1, task="hover", randomize=None, timing=timing, measurement=measurement, fidelity=fidelity
+    )
+    env.reset(seed=1)
+    a = np.zeros((1, 6), np.float32)
+    a[0, 4] = null_input
+    phi, p = [], []
+    for _ in range(480):
+        _, _, term, _, info = env.step(a)
+        assert not term[0]
+        phi.append(info["state"][0, 3])
+        p.append(info["state"][0, 9])
+    return min(phi), max(phi), float(np.mean(p[240:]))
+
+
+def test_per_wing_heading_swings_with_a_wing_phase_offset() -> None:
+    """docs/envs.md, session 29: a null-space residual that only drifts the wings out of
+    phase leaves the right-wing-timed heading within ~10 mrad but swings the per-wing-timed
+    one by ~±100 mrad (less with the beat-mean measurement; not at all on the averaged model),
+    the base behaviour behind the per-wing residuals' lost heading. Zero residual: both hold
+    it within 2 mrad."""
+    for timing in ("right_wing", "per_wing"):
+        lo, hi, p = _heading_under_null_input(timing, "lag_compensated", 0.0)
+        assert -2e-3 < lo and hi < 2e-3 and abs(p) < 0.1, (timing, lo, hi, p)
+    lo, hi, p = _heading_under_null_input("right_wing", "lag_compensated", 0.2)
+    assert -1e-3 < lo and 8e-3 < hi < 12e-3, (lo, hi)
+    assert -10.5 < p < -9.5  # the within-beat yaw oscillation, no longer cancelled, sampled
+    lo, hi, _ = _heading_under_null_input("per_wing", "lag_compensated", 0.2)
+    assert -0.125 < lo < -0.110 and 0.045 < hi < 0.052, (lo, hi)
+    lo, hi, _ = _heading_under_null_input("per_wing", "beat_mean", 0.2)
+    assert -0.025 < lo < -0.018 and 0.014 < hi < 0.019, (lo, hi)
+    # Without within-beat loads (averaged model) the phase offset does nothing.
+    for timing in ("right_wing", "per_wing"):
+        lo, hi, _ = _heading_under_null_input(timing, "lag_compensated", 0.2, "averaged")
+        assert -1e-3 < lo and hi < 1e-3, (timing, lo, hi)
+
+
 def test_per_wing_vector_env_equals_single_envs_in_lockstep_groups() -> None:
     """9 envs (two parallel tasks of 5 and 4 envs, each a lockstep group) with per-wing timing and random
     actions: each row equals a single env seeded s + i, bit for bit."""

@@ -1069,3 +1069,42 @@ def test_cli_train_says_what_it_runs_only_once_accepted(
     out, err = capsys.readouterr()
     assert stop.value.code == 2 and "already holds a training run" in err
     assert "training" not in out and "resuming" not in out
+
+
+def test_confirmation_pairs_draws_and_reads_the_heading_on_the_draws_both_fly(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """`baselines.confirm`: crashes paired draw by draw across both seed sets, the heading
+    averaged over the draws both fly only, missions counted, the base's timing passed on."""
+    import baselines.confirm as cf
+
+    learned = types.SimpleNamespace(timing="right_wing")
+    timings: set[object] = set()
+
+    def fake_run(
+        pol: object, task: str, seed: int, n: int, randomize: object, **kw: object
+    ) -> EpisodeMetrics:
+        timings.add(kw["timing"])
+        k = np.arange(n)
+        if task == "mission":
+            return _episodes(list(k < (3 if pol is learned else 5)), 1e-3)
+        # LQI crashes draws 0-9 of each set, the policy draws 5-6; heading 1 / 2 mrad.
+        m = _episodes(
+            list(k < 10) if pol == "lqi" else list((k >= 5) & (k < 7)), 2e-3 if pol == "lqi" else 1e-3
+        )
+        m.rms_error[:, 3] = np.where(k % 2 == 0, 1e-3, 3e-3) * (1 if pol == "lqi" else 2)
+        return m
+
+    monkeypatch.setattr(cf, "load_policy", lambda p: learned)
+    monkeypatch.setattr(cf, "run_scenarios", fake_run)
+    c = cf.confirm("x", "per_wing")
+    assert timings == {"per_wing"}
+    assert c.draws == 4000 and c.lqi_crashes == 20 and c.policy_crashes == 4
+    assert c.lost_where_lqi_flies == 0 and c.saved == 16 and c.reduction == pytest.approx(0.5)
+    # Both fly draws 10..1999 of each set: half at 1 mrad, half at 3 (LQI), twice that (policy).
+    assert c.lqi_heading_both_fly_rad == pytest.approx(
+        2e-3
+    ) and c.policy_heading_both_fly_rad == pytest.approx(4e-3)
+    assert (c.missions_lost, c.lqi_missions_lost) == (3, 5)
+    assert cf.confirm("x").lost_where_lqi_flies == 0 and timings == {"per_wing", "right_wing"}
+    assert "reduction 50.0 %" in c.summary()
