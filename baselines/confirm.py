@@ -14,12 +14,13 @@ The policy flies on the base of ``--timing`` (default: the policy's own).
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from baselines.evaluate import EpisodeMetrics, load_policy, run_scenarios
+from baselines.report import _paired
 
 HOVER_SEEDS = (7_000_000, 8_000_000)
 HOVER_DRAWS = 2_000
@@ -59,25 +60,21 @@ class Confirmation:
         )
 
 
-def _joined(sets: list[EpisodeMetrics]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(RMS position, crashed, RMS heading) over the sets, draw by draw."""
-    return (
-        np.concatenate([m.rms_position for m in sets]),
-        np.concatenate([m.crashed for m in sets]),
-        np.concatenate([m.rms_error[:, 3] for m in sets]),
-    )
+def _joined(sets: list[EpisodeMetrics]) -> EpisodeMetrics:
+    """The sets' episodes as one set, draw by draw (no histories)."""
+    names = [f.name for f in fields(EpisodeMetrics) if f.name != "histories"]
+    cols: dict[str, Any] = {f: np.concatenate([getattr(m, f) for m in sets]) for f in names}
+    return EpisodeMetrics(**cols)
 
 
 def confirm(policy_dir: str, timing: str | None = None) -> Confirmation:
     """Fly the policy in `policy_dir` and the LQI (both on `timing`'s base; None: the
-    policy's own) on the confirmation draws."""
+    policy's own) on the confirmation draws, paired as the report pairs them."""
     policy = load_policy(policy_dir)
-    timing = timing or policy.timing
-    kw: dict[str, Any] = {"timing": timing}
+    kw: dict[str, Any] = {"timing": timing or policy.timing}
     lqi = _joined([run_scenarios("lqi", "hover", s, HOVER_DRAWS, "default", **kw) for s in HOVER_SEEDS])
     pol = _joined([run_scenarios(policy, "hover", s, HOVER_DRAWS, "default", **kw) for s in HOVER_SEEDS])
-    (lr, lc, lphi), (pr, pc, pphi) = lqi, pol
-    both = ~lc & ~pc
+    paired = _paired(pol, lqi, seed=HOVER_SEEDS[0])
 
     def missions(p: Any) -> int:
         m = run_scenarios(
@@ -86,15 +83,15 @@ def confirm(policy_dir: str, timing: str | None = None) -> Confirmation:
         return int(m.crashed.sum())
 
     return Confirmation(
-        lqi_rms_m=float(lr.mean()),
-        policy_rms_m=float(pr.mean()),
-        lqi_crashes=int(lc.sum()),
-        policy_crashes=int(pc.sum()),
-        draws=len(lr),
-        lost_where_lqi_flies=int((pc & ~lc).sum()),
-        saved=int((lc & ~pc).sum()),
-        lqi_heading_both_fly_rad=float(lphi[both].mean()),
-        policy_heading_both_fly_rad=float(pphi[both].mean()),
+        lqi_rms_m=float(lqi.rms_position.mean()),
+        policy_rms_m=float(pol.rms_position.mean()),
+        lqi_crashes=int(lqi.crashed.sum()),
+        policy_crashes=int(pol.crashed.sum()),
+        draws=len(lqi.crashed),
+        lost_where_lqi_flies=paired["learned_crashes_where_lqi_survives"],
+        saved=paired["lqi_crashes_where_learned_survives"],
+        lqi_heading_both_fly_rad=paired["lqi_rms_phi_both_survive_rad"],
+        policy_heading_both_fly_rad=paired["learned_rms_phi_both_survive_rad"],
         missions_lost=missions(policy),
         lqi_missions_lost=missions("lqi"),
     )
